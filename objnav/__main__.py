@@ -1,0 +1,3 @@
+from objnav.cli import main
+
+main()

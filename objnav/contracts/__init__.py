@@ -1,0 +1,1 @@
+"""Wire contracts: pydantic request/response models of every service, in one place."""

@@ -1,0 +1,156 @@
+"""Compact, self-describing binary encoding of numpy arrays (never pickle).
+
+Layout of one encoded array::
+
+    b"ONAR" | u8 version | u8 codec | u16 header_len (LE) | header (JSON, UTF-8) | payload
+
+The header is ``{"dtype": "<f4", "shape": [480, 640], "nbytes": 1228800}``;
+the payload is the C-ordered raw bytes, compressed with LZ4 (frame format) when
+``codec == 1``. Decoding checks the magic, version, codec, that the dtype is one
+of :data:`ALLOWED_DTYPES`, that ``nbytes == prod(shape) * itemsize`` and that
+the payload decompresses to exactly ``nbytes``; anything else raises
+:class:`~objnav.errors.MalformedArrayError`.
+
+On HTTP an encoded array travels as a body of type :data:`ARRAY_MEDIA_TYPE`.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from dataclasses import dataclass
+from enum import IntEnum
+
+import lz4.frame
+import numpy as np
+import numpy.typing as npt
+
+from objnav.errors import ArraySpecMismatchError, MalformedArrayError
+
+MAGIC = b"ONAR"
+VERSION = 1
+ARRAY_MEDIA_TYPE = "application/x-objnav-array"
+_PREFIX = struct.Struct("<4sBBH")
+MAX_NDIM = 4
+MAX_HEADER_BYTES = 1024
+
+ALLOWED_DTYPES: frozenset[str] = frozenset(
+    np.dtype(name).str
+    for name in ("bool", "uint8", "uint16", "int16", "int32", "uint32", "int64", "float32", "float64")
+)
+
+
+class Codec(IntEnum):
+    RAW = 0
+    LZ4 = 1
+
+
+@dataclass(frozen=True)
+class ArraySpec:
+    """What a receiver expects: a dtype and a shape (``None`` for a free axis)."""
+
+    dtype: str
+    shape: tuple[int | None, ...]
+
+    def check(self, array: npt.NDArray[np.generic], name: str = "array") -> None:
+        if array.dtype != np.dtype(self.dtype):
+            raise ArraySpecMismatchError(
+                f"{name} must have dtype {np.dtype(self.dtype).name}, got {array.dtype.name}",
+                expected_dtype=np.dtype(self.dtype).name,
+                dtype=array.dtype.name,
+            )
+        ok = array.ndim == len(self.shape) and all(
+            want is None or want == got for want, got in zip(self.shape, array.shape, strict=False)
+        )
+        if not ok:
+            raise ArraySpecMismatchError(
+                f"{name} must have shape {_fmt_shape(self.shape)}, got {tuple(array.shape)}",
+                expected_shape=list(self.shape),
+                shape=list(array.shape),
+            )
+
+
+def _fmt_shape(shape: tuple[int | None, ...]) -> str:
+    return "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
+
+
+def encode_array(array: npt.NDArray[np.generic], codec: Codec = Codec.LZ4) -> bytes:
+    """Encode ``array`` (any allowed dtype, up to 4 dimensions)."""
+    arr = np.ascontiguousarray(array)
+    if arr.dtype.str not in ALLOWED_DTYPES and arr.dtype.newbyteorder("<").str in ALLOWED_DTYPES:
+        arr = arr.astype(arr.dtype.newbyteorder("<"))
+    if arr.dtype.str not in ALLOWED_DTYPES:
+        raise MalformedArrayError(f"dtype {arr.dtype} cannot be encoded", dtype=str(arr.dtype))
+    if arr.ndim > MAX_NDIM:
+        raise MalformedArrayError(f"at most {MAX_NDIM} dimensions, got {arr.ndim}")
+    raw = arr.tobytes()
+    payload = lz4.frame.compress(raw) if codec == Codec.LZ4 else raw
+    header = json.dumps(
+        {"dtype": arr.dtype.str, "shape": list(arr.shape), "nbytes": len(raw)},
+        separators=(",", ":"),
+    ).encode()
+    return _PREFIX.pack(MAGIC, VERSION, int(codec), len(header)) + header + payload
+
+
+def decode_array(
+    data: bytes, spec: ArraySpec | None = None, name: str = "array"
+) -> npt.NDArray[np.generic]:
+    """Decode bytes made by :func:`encode_array`; check them against ``spec`` if given."""
+    if len(data) < _PREFIX.size:
+        raise MalformedArrayError(f"{name}: {len(data)} bytes is too short for an array header")
+    magic, version, codec_id, header_len = _PREFIX.unpack_from(data)
+    if magic != MAGIC:
+        raise MalformedArrayError(f"{name}: not an objnav array (bad magic {magic!r})")
+    if version != VERSION:
+        raise MalformedArrayError(f"{name}: unsupported encoding version {version}")
+    if codec_id not in {c.value for c in Codec}:
+        raise MalformedArrayError(f"{name}: unknown codec {codec_id}")
+    if header_len > MAX_HEADER_BYTES or _PREFIX.size + header_len > len(data):
+        raise MalformedArrayError(f"{name}: truncated header")
+    header = _parse_header(data[_PREFIX.size : _PREFIX.size + header_len], name)
+    dtype, shape, nbytes = header
+    payload = data[_PREFIX.size + header_len :]
+    raw = _decompress(payload, Codec(codec_id), nbytes, name)
+    array = np.frombuffer(raw, dtype=dtype).reshape(shape)
+    if spec is not None:
+        spec.check(array, name)
+    return array
+
+
+def _parse_header(blob: bytes, name: str) -> tuple[np.dtype[np.generic], tuple[int, ...], int]:
+    try:
+        header = json.loads(blob.decode())
+        dtype = np.dtype(str(header["dtype"]))
+        shape = tuple(int(s) for s in header["shape"])
+        nbytes = int(header["nbytes"])
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+        raise MalformedArrayError(f"{name}: unreadable header ({exc})") from None
+    if dtype.str not in ALLOWED_DTYPES:
+        raise MalformedArrayError(f"{name}: dtype {dtype} is not allowed", dtype=str(dtype))
+    if len(shape) > MAX_NDIM or any(s < 0 for s in shape):
+        raise MalformedArrayError(f"{name}: invalid shape {list(shape)}")
+    if int(np.prod(shape, dtype=np.int64)) * dtype.itemsize != nbytes:
+        raise MalformedArrayError(
+            f"{name}: header says {nbytes} bytes but shape {list(shape)} of {dtype.name} "
+            f"needs {int(np.prod(shape, dtype=np.int64)) * dtype.itemsize}"
+        )
+    return dtype, shape, nbytes
+
+
+def _decompress(payload: bytes, codec: Codec, nbytes: int, name: str) -> bytes:
+    if codec == Codec.RAW:
+        raw = payload
+    else:
+        try:
+            decompressor = lz4.frame.LZ4FrameDecompressor()
+            raw = decompressor.decompress(payload, max_length=nbytes + 1)
+            complete = decompressor.eof
+        except RuntimeError as exc:
+            raise MalformedArrayError(f"{name}: corrupt compressed payload ({exc})") from None
+        if not complete and len(raw) <= nbytes:
+            raise MalformedArrayError(
+                f"{name}: truncated payload ({len(raw)} of {nbytes} bytes decompressed)"
+            )
+    if len(raw) != nbytes:
+        raise MalformedArrayError(f"{name}: payload holds {len(raw)} bytes, header says {nbytes}")
+    return raw

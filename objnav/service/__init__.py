@@ -1,0 +1,1 @@
+"""The thin HTTP edge every service shares: app factory, errors, metrics, dependencies."""

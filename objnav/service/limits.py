@@ -1,0 +1,88 @@
+"""Request body size limit, enforced before a handler reads the body."""
+
+from __future__ import annotations
+
+import json
+
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from objnav.errors import CommonError, ObjnavError
+
+
+def _too_large(limit: int, size: int | None) -> ObjnavError:
+    said = f"{size} bytes" if size is not None else "more"
+    return ObjnavError(
+        CommonError.PAYLOAD_TOO_LARGE,
+        f"request body of {said} exceeds the limit of {limit} bytes",
+        limit_bytes=limit,
+    )
+
+
+async def _send_error(send: Send, error: ObjnavError) -> None:
+    body = json.dumps(error.to_body()).encode()
+    await send(
+        {
+            "type": "http.response.start",
+            "status": error.status,
+            "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())],
+        }
+    )
+    await send({"type": "http.response.body", "body": body})
+
+
+class BodyLimitMiddleware:
+    """Rejects bodies over ``limit_bytes`` with a typed 413.
+
+    A declared ``Content-Length`` is checked up front; a chunked body is buffered
+    up to the limit and refused as soon as it passes it.
+    """
+
+    def __init__(self, app: ASGIApp, limit_bytes: int) -> None:
+        self.app = app
+        self.limit = limit_bytes
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        headers = dict(scope.get("headers") or [])
+        declared = headers.get(b"content-length")
+        if declared is not None:
+            try:
+                size = int(declared)
+            except ValueError:
+                await _send_error(send, ObjnavError(CommonError.VALIDATION_ERROR, "bad Content-Length"))
+                return
+            if size > self.limit:
+                await _send_error(send, _too_large(self.limit, size))
+                return
+            await self.app(scope, receive, send)
+            return
+        if scope.get("method") in {"GET", "HEAD", "DELETE", "OPTIONS"}:
+            await self.app(scope, receive, send)
+            return
+        chunks: list[bytes] = []
+        total = 0
+        while True:
+            message = await receive()
+            if message["type"] == "http.disconnect":
+                return
+            chunk = message.get("body", b"")
+            total += len(chunk)
+            if total > self.limit:
+                await _send_error(send, _too_large(self.limit, None))
+                return
+            chunks.append(chunk)
+            if not message.get("more_body", False):
+                break
+        body = b"".join(chunks)
+        replayed = False
+
+        async def replay() -> Message:
+            nonlocal replayed
+            if not replayed:
+                replayed = True
+                return {"type": "http.request", "body": body, "more_body": False}
+            return await receive()
+
+        await self.app(scope, replay, send)

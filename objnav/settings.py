@@ -1,0 +1,75 @@
+"""Settings: one pydantic-settings class per service, each with its own env prefix.
+
+Nothing else in the code base reads ``os.environ``. Services receive their
+settings through ``create_app(settings)`` and a cached dependency that tests
+override; nothing is built at import time.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from pathlib import Path
+from typing import ClassVar
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+DEFAULT_REDIS_URL = "redis://127.0.0.1:6390/0"
+"""The redis-server that ``objnav up`` starts (a port away from a system Redis on 6379)."""
+
+MEBIBYTE = 1024 * 1024
+DAY_S = 24 * 3600
+
+
+class ServiceName(StrEnum):
+    SIM = "sim"
+    MAPPER = "mapper"
+    DETECTOR = "detector"
+    SCORER = "scorer"
+    PLANNER = "planner"
+    ORCHESTRATOR = "orchestrator"
+
+
+DEFAULT_PORTS: dict[ServiceName, int] = {
+    ServiceName.ORCHESTRATOR: 8100,
+    ServiceName.SIM: 8101,
+    ServiceName.MAPPER: 8102,
+    ServiceName.DETECTOR: 8103,
+    ServiceName.SCORER: 8104,
+    ServiceName.PLANNER: 8105,
+}
+
+
+class ServiceSettings(BaseSettings):
+    """Fields every service has. Subclasses set ``service`` and their env prefix."""
+
+    service: ClassVar[ServiceName]
+
+    host: str = Field("127.0.0.1", description="Interface to bind; 0.0.0.0 in containers.")
+    port: int = Field(0, ge=0, le=65535, description="TCP port (0: the service's default).")
+    redis_url: str = Field(DEFAULT_REDIS_URL, description="Redis holding the shared episode state.")
+    log_level: str = Field("info", pattern="^(critical|error|warning|info|debug)$")
+    max_body_bytes: int = Field(8 * MEBIBYTE, gt=0, description="Largest request body accepted.")
+    episode_ttl_s: int = Field(DAY_S, gt=0, description="Time-to-live of episode keys in Redis.")
+    redis_timeout_s: float = Field(2.0, gt=0, description="Socket timeout for Redis commands.")
+
+    def resolved_port(self) -> int:
+        return self.port or DEFAULT_PORTS[self.service]
+
+    @classmethod
+    def env_prefix(cls) -> str:
+        return str(cls.model_config.get("env_prefix", ""))
+
+
+class StackSettings(BaseSettings):
+    """Settings of ``objnav up/down/status`` (the local process manager)."""
+
+    model_config = SettingsConfigDict(env_prefix="OBJNAV_", extra="ignore")
+
+    run_dir: Path = Field(Path(".objnav/run"), description="Pid files, logs and Redis data.")
+    redis_url: str | None = Field(
+        None, description="Use this Redis instead of starting one (unset: start redis-server)."
+    )
+    redis_port: int = Field(6390, ge=1, le=65535, description="Port of the managed redis-server.")
+    redis_server_bin: str = Field("redis-server", description="redis-server executable.")
+    ready_timeout_s: float = Field(120.0, gt=0, description="How long `up` waits per service.")

@@ -1,0 +1,1 @@
+"""objnav services: one sub-package each (core, app, settings)."""

@@ -1,0 +1,14 @@
+"""Settings of the planner service (env prefix ``OBJNAV_PLANNER_``)."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+from pydantic_settings import SettingsConfigDict
+
+from objnav.settings import ServiceName, ServiceSettings
+
+
+class PlannerSettings(ServiceSettings):
+    service: ClassVar[ServiceName] = ServiceName.PLANNER
+    model_config = SettingsConfigDict(env_prefix="OBJNAV_PLANNER_", extra="ignore")
