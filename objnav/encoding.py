@@ -76,7 +76,7 @@ def _fmt_shape(shape: tuple[int | None, ...]) -> str:
 
 def encode_array(array: npt.NDArray[np.generic], codec: Codec = Codec.LZ4) -> bytes:
     """Encode ``array`` (any allowed dtype, up to 4 dimensions)."""
-    arr = np.ascontiguousarray(array)
+    arr = np.require(array, requirements="C")  # ascontiguousarray would turn 0-d into 1-d
     if arr.dtype.str not in ALLOWED_DTYPES and arr.dtype.newbyteorder("<").str in ALLOWED_DTYPES:
         arr = arr.astype(arr.dtype.newbyteorder("<"))
     if arr.dtype.str not in ALLOWED_DTYPES:

@@ -30,8 +30,8 @@ class MapGeometry:
     def cell_of(self, x_m: float, y_m: float) -> tuple[int, int]:
         """(row, col) of an episode-frame point (may lie outside the grid)."""
         row0, col0 = self.origin_cell
-        return row0 - int(math.floor(y_m / self.cell_size_m + 0.5)), col0 + int(
-            math.floor(x_m / self.cell_size_m + 0.5)
+        return row0 - math.floor(y_m / self.cell_size_m + 0.5), col0 + math.floor(
+            x_m / self.cell_size_m + 0.5
         )
 
     def cells_of(

@@ -65,7 +65,8 @@ def _read_record(path: Path) -> ProcessRecord | None:
 def _is_ours(record: ProcessRecord) -> bool:
     try:
         proc = psutil.Process(record.pid)
-        return abs(proc.create_time() - record.started_at) < 1.0 and proc.status() != psutil.STATUS_ZOMBIE
+        same_process = abs(proc.create_time() - record.started_at) < 1.0
+        return bool(same_process and proc.status() != psutil.STATUS_ZOMBIE)
     except psutil.Error:
         return False
 
@@ -233,7 +234,6 @@ def format_table(rows: list[ProcessStatus]) -> str:
     lines = [f"{'service':<13} {'pid':>7}  {'ready':<5}  {'url':<28} reasons"]
     for row in rows:
         pid = str(row.pid) if row.pid else "-"
-        lines.append(
-            f"{row.name:<13} {pid:>7}  {'yes' if row.ready else 'no':<5}  {row.url:<28} {'; '.join(row.reasons)}"
-        )
+        ready = "yes" if row.ready else "no"
+        lines.append(f"{row.name:<13} {pid:>7}  {ready:<5}  {row.url:<28} {'; '.join(row.reasons)}")
     return "\n".join(lines)

@@ -60,6 +60,13 @@ def _guard() -> Iterator[None]:
         raise StoreUnavailableError(f"Redis refused the command: {exc}") from None
 
 
+def _as_bytes(value: object) -> bytes:
+    # The client never decodes responses (decode_responses=False), so values are bytes.
+    if not isinstance(value, bytes):
+        raise StoreUnavailableError(f"unexpected Redis value type {type(value).__name__}")
+    return value
+
+
 @dataclass(frozen=True)
 class Versioned:
     """A versioned hash: ``version`` 0 means the key does not exist yet."""
@@ -117,7 +124,7 @@ class Store:
                     raise KeyNotFoundError(frame_key, "frame")
                 raise KeyNotFoundError(f"{frame_key}#{name}", "frame channel")
             spec = (specs or {}).get(name)
-            out[name] = decode_array(blob, spec, name=name)
+            out[name] = decode_array(_as_bytes(blob), spec, name=name)
         return out
 
     def get_frame_fields(self, frame_key: str) -> dict[str, bytes]:
@@ -160,7 +167,7 @@ class Store:
             blob = self.redis.get(key)
         if blob is None:
             raise KeyNotFoundError(key)
-        return decode_array(blob, spec, name=key)
+        return decode_array(_as_bytes(blob), spec, name=key)
 
     def put_json(self, key: str, value: Any, ttl_s: int | None = None) -> None:
         """Store JSON; ``ttl_s=0`` stores without expiry (run records)."""

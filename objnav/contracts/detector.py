@@ -17,6 +17,8 @@ class DetectorError(StrEnum):
     TOO_MANY_FRAMES = "TOO_MANY_FRAMES"
     MODEL_NOT_LOADED = "MODEL_NOT_LOADED"
     UNKNOWN_BACKEND = "UNKNOWN_BACKEND"
+    CORRUPT_IMAGE = "CORRUPT_IMAGE"
+    GROUND_TRUTH_UNAVAILABLE = "GROUND_TRUTH_UNAVAILABLE"
 
 
 register_codes(
@@ -27,6 +29,8 @@ register_codes(
         DetectorError.TOO_MANY_FRAMES: 422,
         DetectorError.MODEL_NOT_LOADED: 503,
         DetectorError.UNKNOWN_BACKEND: 422,
+        DetectorError.CORRUPT_IMAGE: 422,
+        DetectorError.GROUND_TRUTH_UNAVAILABLE: 422,
     }
 )
 
@@ -51,3 +55,19 @@ class DetectResponse(BaseModel):
 
 class DetectBatchResponse(BaseModel):
     results: list[DetectResponse]
+
+
+class ModelInfo(BaseModel):
+    """``GET /v1/model``: what the detector runs and how its classes map to objnav's categories."""
+
+    backend: str = Field(description="'yolo' or 'ground-truth'.")
+    model: str = Field(description="Same string as DetectResponse.model.")
+    loaded: bool
+    reason: str | None = Field(None, description="Why the model is not loaded (names the weights path).")
+    weights_path: str | None = None
+    classes: dict[str, str | None] = Field(
+        default_factory=dict, description="Model class name -> objnav category (None: dropped)."
+    )
+    confidence_threshold: float | None = None
+    image_size_px: int | None = None
+    device: str | None = None

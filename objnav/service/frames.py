@@ -20,7 +20,7 @@ def _shapes(store: Store, key: str) -> dict[str, list[int]]:
     return {
         name: list(decode_array(blob, name=name).shape)
         for name, blob in fields.items()
-        if name in CHANNEL_SPECS.keys()
+        if name in CHANNEL_SPECS
     }
 
 

@@ -2,13 +2,55 @@
 
 from __future__ import annotations
 
+from enum import StrEnum
+from pathlib import Path
 from typing import ClassVar
 
+from pydantic import Field
 from pydantic_settings import SettingsConfigDict
 
 from objnav.settings import ServiceName, ServiceSettings
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+DEFAULT_WEIGHTS = WEIGHTS_DIR / "yolov8n-objnav.onnx"
+"""The shipped weights, trained on the embedded world (see weights/PROVENANCE.md)."""
+
+DEFAULT_CONFIDENCE = 0.5
+"""Chosen on the validation frames (docs/detector.md). The thesis's 0.9 was for COCO yolov8x;
+this small model trained on rendered frames loses most of its recall at 0.9."""
+
+DEFAULT_IMAGE_SIZE_PX = 320
+"""The size the shipped weights were trained at."""
+
+
+class BackendKind(StrEnum):
+    YOLO = "yolo"
+    GROUND_TRUTH = "ground-truth"
 
 
 class DetectorSettings(ServiceSettings):
     service: ClassVar[ServiceName] = ServiceName.DETECTOR
     model_config = SettingsConfigDict(env_prefix="OBJNAV_DETECTOR_", extra="ignore")
+
+    backend: BackendKind = Field(
+        BackendKind.YOLO, description="'yolo' (weights from a path) or 'ground-truth' (semantic mask)."
+    )
+    weights: Path = Field(DEFAULT_WEIGHTS, description="YOLO .pt or .onnx weights (the yolo backend).")
+    confidence_threshold: float = Field(DEFAULT_CONFIDENCE, ge=0.0, le=1.0, description="Minimum confidence.")
+    iou_threshold: float = Field(0.7, gt=0.0, le=1.0, description="Non-maximum suppression IoU.")
+    image_size_px: int = Field(
+        DEFAULT_IMAGE_SIZE_PX, ge=32, le=4096, multiple_of=32, description="Inference size (long side)."
+    )
+    device: str = Field("auto", description="'auto' (cuda:0 if available, else cpu), 'cpu', 'cuda:0', ...")
+    max_image_pixels: int = Field(
+        4096 * 4096, gt=0, description="Largest image (width x height) accepted; more is a 413."
+    )
+    max_batch: int = Field(32, ge=1, le=1024, description="Most frame keys in one batch request.")
+    category_aliases: dict[str, str] = Field(
+        default_factory=dict,
+        description="Class name -> objnav category, over the built-in table ('' drops a class); "
+        'JSON in the env, e.g. {"sofa": "couch", "person": ""}.',
+    )
+    ground_truth_min_pixels: int = Field(
+        1, ge=1, description="The ground-truth backend reports instances covering at least this many pixels."
+    )

@@ -1,0 +1,121 @@
+# The whole objnav system in containers: `docker compose up`.
+# Environment names are the services' settings (see README "Configuration"); a test checks them.
+x-service: &service
+  build: .
+  image: objnav:latest
+  restart: unless-stopped
+  depends_on:
+    redis:
+      condition: service_healthy
+
+services:
+  redis:
+    image: redis:7
+    command: ["redis-server", "--appendonly", "yes"]
+    volumes: ["redis-data:/data"]
+    ports: ["6390:6379"]
+    healthcheck:
+      test: ["CMD", "redis-cli", "ping"]
+      interval: 5s
+      timeout: 3s
+      retries: 20
+
+  sim:
+    <<: *service
+    command: ["objnav", "serve", "sim"]
+    ports: ["8101:8101"]
+    environment:
+      OBJNAV_SIM_HOST: 0.0.0.0
+      OBJNAV_SIM_PORT: "8101"
+      OBJNAV_SIM_REDIS_URL: redis://redis:6379/0
+    healthcheck:
+      test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8101/readyz"]
+      interval: 10s
+      timeout: 5s
+      retries: 30
+
+  mapper:
+    <<: *service
+    command: ["objnav", "serve", "mapper"]
+    ports: ["8102:8102"]
+    environment:
+      OBJNAV_MAPPER_HOST: 0.0.0.0
+      OBJNAV_MAPPER_PORT: "8102"
+      OBJNAV_MAPPER_REDIS_URL: redis://redis:6379/0
+    healthcheck:
+      test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8102/readyz"]
+      interval: 10s
+      timeout: 5s
+      retries: 30
+
+  detector:
+    <<: *service
+    command: ["objnav", "serve", "detector"]
+    ports: ["8103:8103"]
+    environment:
+      OBJNAV_DETECTOR_HOST: 0.0.0.0
+      OBJNAV_DETECTOR_PORT: "8103"
+      OBJNAV_DETECTOR_REDIS_URL: redis://redis:6379/0
+    healthcheck:
+      test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8103/readyz"]
+      interval: 10s
+      timeout: 5s
+      retries: 30
+
+  scorer:
+    <<: *service
+    command: ["objnav", "serve", "scorer"]
+    ports: ["8104:8104"]
+    environment:
+      OBJNAV_SCORER_HOST: 0.0.0.0
+      OBJNAV_SCORER_PORT: "8104"
+      OBJNAV_SCORER_REDIS_URL: redis://redis:6379/0
+      OBJNAV_SCORER_DETECTOR_URL: http://detector:8103
+    healthcheck:
+      test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8104/readyz"]
+      interval: 10s
+      timeout: 5s
+      retries: 60
+
+  planner:
+    <<: *service
+    command: ["objnav", "serve", "planner"]
+    ports: ["8105:8105"]
+    environment:
+      OBJNAV_PLANNER_HOST: 0.0.0.0
+      OBJNAV_PLANNER_PORT: "8105"
+      OBJNAV_PLANNER_REDIS_URL: redis://redis:6379/0
+    healthcheck:
+      test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8105/readyz"]
+      interval: 10s
+      timeout: 5s
+      retries: 30
+
+  orchestrator:
+    <<: *service
+    command: ["objnav", "serve", "orchestrator"]
+    ports: ["8100:8100"]
+    environment:
+      OBJNAV_ORCHESTRATOR_HOST: 0.0.0.0
+      OBJNAV_ORCHESTRATOR_PORT: "8100"
+      OBJNAV_ORCHESTRATOR_REDIS_URL: redis://redis:6379/0
+      OBJNAV_ORCHESTRATOR_SIM_URL: http://sim:8101
+      OBJNAV_ORCHESTRATOR_MAPPER_URL: http://mapper:8102
+      OBJNAV_ORCHESTRATOR_DETECTOR_URL: http://detector:8103
+      OBJNAV_ORCHESTRATOR_SCORER_URL: http://scorer:8104
+      OBJNAV_ORCHESTRATOR_PLANNER_URL: http://planner:8105
+    depends_on:
+      redis: {condition: service_healthy}
+      sim: {condition: service_healthy}
+      mapper: {condition: service_healthy}
+      detector: {condition: service_healthy}
+      scorer: {condition: service_healthy}
+      planner: {condition: service_healthy}
+    healthcheck:
+      test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8100/readyz"]
+      interval: 10s
+      timeout: 5s
+      retries: 30
+
+volumes:
+  redis-data:

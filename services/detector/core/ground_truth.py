@@ -1,0 +1,126 @@
+"""The ground-truth backend: boxes of the visible instances, from a frame's semantic mask.
+
+For ablations (a perfect detector) and for tests that must not depend on the learned
+model. It needs what only a simulator knows: the ``semantic`` channel (instance ids)
+and ``meta["instance_categories"]`` (``{"<instance id>": "<category>"}``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from objnav.contracts.common import Detection
+from objnav.contracts.detector import DetectorError
+from objnav.errors import ObjnavError
+from services.detector.core.backend import FrameData
+from services.detector.core.vocabulary import to_category
+
+GROUND_TRUTH = "ground-truth"
+INSTANCE_CATEGORIES = "instance_categories"
+
+
+def instance_boxes(
+    semantic: npt.NDArray[np.integer], ids: Sequence[int], min_pixels: int = 1
+) -> dict[int, tuple[float, float, float, float]]:
+    """Tight boxes of the given instance ids in a mask.
+
+    Parameters
+    ----------
+    semantic : ndarray of shape (H, W), instance ids
+    ids : instance ids of interest
+    min_pixels : an instance covering fewer pixels counts as not visible
+
+    Returns
+    -------
+    dict mapping id -> (x1, y1, x2, y2) in pixels, x = column; x2 and y2 are one
+    past the last covered column and row (so a single pixel at (r, c) is
+    (c, r, c + 1, r + 1)). Ids absent from the mask are left out.
+    """
+    wanted = np.asarray(sorted(set(ids)), dtype=np.int64)
+    flat = semantic.reshape(-1).astype(np.int64, copy=False)
+    present = np.isin(flat, wanted)
+    idx = np.flatnonzero(present)
+    if idx.size == 0:
+        return {}
+    labels = flat[idx]
+    rows, cols = np.divmod(idx, semantic.shape[1])
+    order = np.argsort(labels, kind="stable")
+    labels, rows, cols = labels[order], rows[order], cols[order]
+    uniq, starts, counts = np.unique(labels, return_index=True, return_counts=True)
+    boxes: dict[int, tuple[float, float, float, float]] = {}
+    for label, start, count in zip(uniq, starts, counts, strict=True):
+        if count < min_pixels:
+            continue
+        r = rows[start : start + count]
+        c = cols[start : start + count]
+        boxes[int(label)] = (float(c.min()), float(r.min()), float(c.max() + 1), float(r.max() + 1))
+    return boxes
+
+
+def parse_instance_categories(meta: Mapping[str, object], aliases: Mapping[str, str]) -> dict[int, str]:
+    """``meta["instance_categories"]`` as {instance id: objnav category}; typed 422 if absent."""
+    raw = meta.get(INSTANCE_CATEGORIES)
+    if not isinstance(raw, Mapping):
+        raise ObjnavError(
+            DetectorError.GROUND_TRUTH_UNAVAILABLE,
+            "the ground-truth backend needs a frame with a semantic channel and "
+            f"meta[{INSTANCE_CATEGORIES!r}] (written by the simulator); this frame has none",
+        )
+    out: dict[int, str] = {}
+    for key, name in raw.items():
+        try:
+            instance_id = int(key)
+        except (TypeError, ValueError):
+            raise ObjnavError(
+                DetectorError.GROUND_TRUTH_UNAVAILABLE,
+                f"meta[{INSTANCE_CATEGORIES!r}] has a non-integer instance id {key!r}",
+            ) from None
+        category = to_category(str(name), aliases)
+        if category is not None and instance_id != 0:
+            out[instance_id] = category
+    return out
+
+
+class GroundTruthBackend:
+    """Detections read from the simulator's semantic mask (confidence 1.0, source ``ground-truth``)."""
+
+    kind = GROUND_TRUTH
+    model = GROUND_TRUTH
+    channels = ("semantic",)
+
+    def __init__(self, aliases: Mapping[str, str], min_pixels: int = 1) -> None:
+        self.aliases = dict(aliases)
+        self.min_pixels = min_pixels
+        self.cache_id = f"{GROUND_TRUTH}:min_px={min_pixels}"
+
+    def load(self) -> None:
+        return None
+
+    @property
+    def load_error(self) -> str | None:
+        return None
+
+    def class_map(self) -> dict[str, str | None]:
+        return {}
+
+    def detect_batch(self, frames: Sequence[FrameData]) -> list[list[Detection]]:
+        return [self.detect(frame) for frame in frames]
+
+    def detect(self, frame: FrameData) -> list[Detection]:
+        if frame.semantic is None:
+            raise ObjnavError(
+                DetectorError.GROUND_TRUTH_UNAVAILABLE,
+                "the ground-truth backend reads a frame's semantic mask: send a frame key, not an image",
+            )
+        categories = parse_instance_categories(frame.meta, self.aliases)
+        boxes = instance_boxes(frame.semantic, list(categories), self.min_pixels)
+        return [
+            Detection(
+                category=categories[instance_id], confidence=1.0, box_xyxy_px=box,
+                source=GROUND_TRUTH, instance_id=instance_id,
+            )
+            for instance_id, box in sorted(boxes.items())
+        ]

@@ -1,0 +1,178 @@
+"""The YOLO backend: any ultralytics detection weights (``.pt`` or ``.onnx``) from a path.
+
+Nothing here downloads: ``YOLO_OFFLINE=1`` is set before ultralytics is imported,
+and weights are only ever read from the configured file. Class names come from
+the weights and are mapped onto objnav's vocabulary (:mod:`.vocabulary`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import threading
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from objnav.contracts.common import Detection
+from services.detector.core.backend import FrameData, WeightsError
+from services.detector.core.vocabulary import map_class_names
+
+log = logging.getLogger("objnav.detector")
+
+YOLO = "yolo"
+WEIGHT_SUFFIXES = (".pt", ".onnx")
+
+
+def import_ultralytics() -> Any:
+    """Import ultralytics in offline mode (it must never try to fetch weights or fonts)."""
+    os.environ["YOLO_OFFLINE"] = "1"
+    import ultralytics
+
+    return ultralytics
+
+
+def resolve_device(device: str) -> str:
+    """``auto`` -> ``cuda:0`` when a GPU is usable, else ``cpu``; anything else passes through."""
+    if device != "auto":
+        return device
+    import torch
+
+    return "cuda:0" if torch.cuda.is_available() else "cpu"
+
+
+def file_digest(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as handle:
+        for chunk in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def check_weights_file(path: Path) -> None:
+    """Raise :class:`WeightsError` naming the path and the fix when the file cannot be used."""
+    fix = (
+        "train weights with `objnav detector train --data DIR --out FILE`, or point "
+        "OBJNAV_DETECTOR_WEIGHTS at a YOLO .pt/.onnx file"
+    )
+    if not path.exists():
+        raise WeightsError(f"weights not found at {path}: {fix}")
+    if not path.is_file():
+        raise WeightsError(f"weights path {path} is not a file: {fix}")
+    if not os.access(path, os.R_OK):
+        raise WeightsError(f"weights at {path} are not readable (permissions): {fix}")
+    if path.suffix.lower() not in WEIGHT_SUFFIXES:
+        raise WeightsError(f"weights at {path} must be a .pt or .onnx file: {fix}")
+
+
+class YoloBackend:
+    """Ultralytics YOLO detection weights; ``load()`` must succeed before ``detect_batch``."""
+
+    kind = YOLO
+    channels = ("rgb",)
+
+    def __init__(
+        self,
+        weights_path: Path,
+        aliases: Mapping[str, str],
+        confidence_threshold: float,
+        image_size_px: int,
+        device: str = "auto",
+        iou_threshold: float = 0.7,
+    ) -> None:
+        self.weights_path = Path(weights_path)
+        self.aliases = dict(aliases)
+        self.confidence_threshold = confidence_threshold
+        self.image_size_px = image_size_px
+        self.requested_device = device
+        self.iou_threshold = iou_threshold
+        self.device: str | None = None
+        self.source = self.weights_path.stem
+        self.model = f"{YOLO}:{self.weights_path.name}"
+        self.cache_id = self.model
+        self._model: Any = None
+        self._names: dict[int, str] = {}
+        self._categories: dict[int, str | None] = {}
+        self._error: str | None = "not loaded yet"
+        self._lock = threading.Lock()
+
+    @property
+    def load_error(self) -> str | None:
+        return self._error
+
+    def load(self) -> None:
+        try:
+            check_weights_file(self.weights_path)
+            digest = file_digest(self.weights_path)
+            ultralytics = import_ultralytics()
+            self.device = resolve_device(self.requested_device)
+            try:
+                model = ultralytics.YOLO(str(self.weights_path), task="detect")
+            except Exception as exc:  # ultralytics raises many types for a bad file
+                raise WeightsError(
+                    f"cannot load weights at {self.weights_path} ({type(exc).__name__}: {exc}); "
+                    "is it an ultralytics YOLO detection model?"
+                ) from None
+            if getattr(model, "task", "detect") != "detect":
+                raise WeightsError(f"weights at {self.weights_path} are a {model.task} model, not detect")
+            self._model = model
+            self._names = {int(k): str(v) for k, v in dict(model.names).items()}
+            self._categories = map_class_names(self._names, self.aliases)
+            self.cache_id = (
+                f"{self.model}@{digest[:12]}:conf={self.confidence_threshold:g}:imgsz={self.image_size_px}"
+                f":iou={self.iou_threshold:g}"
+            )
+            self._error = None
+            self._predict([np.zeros((self.image_size_px, self.image_size_px, 3), np.uint8)])  # warm up
+        except WeightsError as exc:
+            self._model = None
+            self._error = str(exc)
+            raise
+        log.info("detector: loaded %s on %s (%d classes)", self.weights_path, self.device, len(self._names))
+
+    def class_map(self) -> dict[str, str | None]:
+        return {self._names[i]: category for i, category in sorted(self._categories.items())}
+
+    def _predict(self, rgb_images: Sequence[np.ndarray]) -> list[Any]:
+        # ultralytics takes numpy images in OpenCV's BGR order.
+        bgr = [np.ascontiguousarray(image[:, :, ::-1]) for image in rgb_images]
+        with self._lock:  # an ultralytics predictor is not thread-safe
+            results: list[Any] = self._model.predict(
+                bgr, imgsz=self.image_size_px, conf=self.confidence_threshold, iou=self.iou_threshold,
+                device=self.device, verbose=False, half=False,
+            )
+        return results
+
+    def detect_batch(self, frames: Sequence[FrameData]) -> list[list[Detection]]:
+        if self._model is None:
+            raise WeightsError(self._error or "model not loaded")
+        images = []
+        for frame in frames:
+            if frame.rgb is None:
+                raise ValueError("the YOLO backend needs an rgb image")
+            images.append(frame.rgb)
+        if not images:
+            return []
+        return [self._detections(result) for result in self._predict(images)]
+
+    def _detections(self, result: Any) -> list[Detection]:
+        boxes = result.boxes
+        xyxy = boxes.xyxy.cpu().numpy().astype(float)
+        confidences = boxes.conf.cpu().numpy().astype(float)
+        classes = boxes.cls.cpu().numpy().astype(int)
+        out: list[Detection] = []
+        for box, confidence, cls in zip(xyxy, confidences, classes, strict=True):
+            category = self._categories.get(int(cls))
+            if category is None:
+                continue
+            x1, y1, x2, y2 = (round(float(v), 2) for v in box)
+            out.append(
+                Detection(
+                    category=category, confidence=round(float(min(max(confidence, 0.0), 1.0)), 4),
+                    box_xyxy_px=(x1, y1, x2, y2), source=self.source,
+                )
+            )
+        return out

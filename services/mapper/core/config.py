@@ -1,0 +1,75 @@
+"""The mapper's numbers (thesis / L3MVN hyperparameters, see shared PROTOCOL.md)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from objnav.contracts.common import AGENT_RADIUS_M, FORWARD_STEP_M
+from objnav.geometry import MapGeometry
+
+
+@dataclass(frozen=True)
+class MapperConfig:
+    """Everything the mapping, frontier and context cores need to know.
+
+    Defaults are the thesis's values; the service builds one from its settings.
+    """
+
+    geometry: MapGeometry = field(default_factory=MapGeometry)
+    # -- layout map -----------------------------------------------------------
+    mapping_width_px: int = 160
+    """Depth is subsampled to this width before projection (160 x 120 for 640 x 480)."""
+    obstacle_min_height_m: float = 0.25
+    obstacle_above_camera_m: float = 0.5
+    """Obstacle band: from 0.25 m above the floor to camera height + 0.5 m."""
+    vision_range_m: float = 5.0
+    """Points farther than this (horizontally) from the agent are not mapped (100 cells)."""
+    agent_radius_m: float = AGENT_RADIUS_M
+    forward_step_m: float = FORWARD_STEP_M
+    collision_length_m: float = 0.10
+    """Depth of the strip marked in front of the agent's body when a forward move fails."""
+    collision_width_m: float = 0.15
+    """Width of that strip (3 cells, the widest SemExp/L3MVN's collision map grows to)."""
+    max_step_m: float = 1.0
+    """A pose that moves farther than this from the previous one is rejected (unless teleport)."""
+    # -- frontiers -------------------------------------------------------------
+    local_size_cells: int = 480
+    frontier_close_kernel_cells: int = 5
+    frontier_border_cells: int = 2
+    frontier_obstacle_kernel_cells: int = 3
+    frontier_max_dropped_area_cells: int = 4
+    """Chains of this many cells or fewer are dropped."""
+    frontier_min_distance_m: float = 0.5
+    frontier_max_distance_m: float = 5.0
+    frontier_near_m: float = 3.0
+    frontier_near_bonus: float = 8.0
+    frontier_count: int = 4
+    # -- contextual representation --------------------------------------------
+    fov_range_factor: float = 1.2
+    """Triangle range = this x the farthest frontier cell (from the observation's position)."""
+    fov_rays: int = 160
+    """Visibility rays stored per observation across the HFOV (0.5 degree apart at 79 degrees)."""
+    fov_max_range_m: float = 12.0
+    """Rays are cast this far (half the local window); farther is never asked for in practice."""
+    context_coverage: float = 0.5
+    context_window_divisor: int = 6
+    """Association window = local_size_cells / 6 around the frontier centroid (80 cells)."""
+    context_max_frames: int = 8
+    # -- goal localisation -------------------------------------------------------
+    object_depth_band_m: float = 1.0
+    """Box pixels farther than this from the box's median depth are background, not the object."""
+    object_max_pixels: int = 4096
+    """Box pixels are subsampled to at most about this many before projection."""
+
+    @property
+    def cell_size_m(self) -> float:
+        return self.geometry.cell_size_m
+
+    @property
+    def vision_range_cells(self) -> int:
+        return int(math.ceil(self.vision_range_m / self.cell_size_m))
+
+    @property
+    def context_half_window_cells(self) -> int:
+        return self.local_size_cells // self.context_window_divisor // 2

@@ -1,0 +1,38 @@
+"""The geodesic distance field: scikit-fmm from the goal region over the traversable cells."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.ma as ma
+import numpy.typing as npt
+import skfmm
+
+from services.planner.core.grid import BoolGrid
+
+FloatGrid = npt.NDArray[np.float32]
+
+
+def distance_field(traversable: BoolGrid, goal: BoolGrid) -> FloatGrid:
+    """FMM distance (cells) from ``goal`` to every traversable cell; ``inf`` where not reachable.
+
+    Parameters
+    ----------
+    traversable : ndarray of shape (H, W), bool
+    goal : ndarray of shape (H, W), bool
+        Goal cells; only the traversable ones seed the front. At least one must be traversable.
+
+    Returns
+    -------
+    ndarray of shape (H, W), float32, cells. Goal cells are 0, blocked and unreachable cells inf.
+    """
+    seeds = goal & traversable
+    if not seeds.any():
+        raise ValueError("no traversable goal cell")
+    phi = ma.masked_array(np.ones(traversable.shape), mask=~traversable)
+    phi[seeds] = 0.0
+    if seeds.all() or traversable.sum() == seeds.sum():
+        return np.where(seeds, 0.0, np.inf).astype(np.float32)
+    dist = skfmm.distance(phi, dx=1.0)
+    out: FloatGrid = ma.filled(dist, np.inf).astype(np.float32)
+    out[seeds] = 0.0
+    return out

@@ -1,0 +1,72 @@
+"""From a distance field to a short-term goal, a path and a discrete action (thesis local policy)."""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+import numpy.typing as npt
+
+from objnav.contracts.common import Action
+from objnav.geometry import grid_heading_rad, wrap_angle_rad
+from services.planner.core.field import FloatGrid
+from services.planner.core.grid import Cell
+
+
+@lru_cache(maxsize=32)
+def _disk_offsets(radius_cells: int) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    r = np.arange(-radius_cells, radius_cells + 1)
+    d_row, d_col = np.meshgrid(r, r, indexing="ij")
+    inside = d_row**2 + d_col**2 <= radius_cells**2
+    return d_row[inside], d_col[inside]
+
+
+def short_term_goal(field: FloatGrid, start: Cell, step_cells: int) -> Cell:
+    """The cell of least distance within a disk of ``step_cells`` around ``start`` (thesis: 5).
+
+    Returns ``start`` itself when no cell in the disk is closer to the goal.
+    """
+    d_row, d_col = _disk_offsets(step_cells)
+    rows = d_row + start[0]
+    cols = d_col + start[1]
+    inside = (rows >= 0) & (rows < field.shape[0]) & (cols >= 0) & (cols < field.shape[1])
+    rows, cols = rows[inside], cols[inside]
+    values = field[rows, cols]
+    best = int(np.argmin(values))
+    if not values[best] < field[start]:
+        return start
+    return int(rows[best]), int(cols[best])
+
+
+def path_waypoints(field: FloatGrid, start: Cell, step_cells: int, max_points: int) -> list[Cell]:
+    """Repeated short-term goals from ``start`` down to the goal region (start included)."""
+    path = [start]
+    cell = start
+    while len(path) < max_points and field[cell] > 0.0:
+        nxt = short_term_goal(field, cell, step_cells)
+        if nxt == cell:
+            break
+        path.append(nxt)
+        cell = nxt
+    return path
+
+
+def action_toward(
+    agent_rc: tuple[float, float], heading_rad: float, target: Cell, turn_angle_deg: float
+) -> Action:
+    """Turn toward ``target`` until it lies within half a turn of the heading, then move forward.
+
+    ``agent_rc`` is the agent's position in fractional (row, col), so that a target in
+    the agent's own cell does not give an arbitrary direction.
+    """
+    d_row, d_col = target[0] - agent_rc[0], target[1] - agent_rc[1]
+    if d_row == 0 and d_col == 0:
+        return Action.MOVE_FORWARD
+    relative = wrap_angle_rad(grid_heading_rad(d_row, d_col) - heading_rad)
+    half_turn = math.radians(turn_angle_deg) / 2.0
+    if relative > half_turn:
+        return Action.TURN_LEFT
+    if relative < -half_turn:
+        return Action.TURN_RIGHT
+    return Action.MOVE_FORWARD

@@ -1,0 +1,161 @@
+"""Language-model likelihood of each label for each description, with the context prefix run once.
+
+For frontier f and label l the token sequence is ``prefix_f + label_l`` (the
+thesis sentence, see :func:`~services.scorer.core.descriptions.sentence_parts`),
+tokenised as the concatenation of the two parts' tokens (no special tokens).
+
+One call runs two forward passes over the whole request:
+
+1. all F prefixes, left-padded into one batch: the prefix tokens' log-probabilities
+   (the same for every label) and the key/value cache;
+2. all F x L label continuations, right-padded into one batch, attending to the
+   prefix cache repeated L times.
+
+This equals scoring every full sentence on its own (``tests/unit/scorer`` checks
+it against the naive computation), at a fraction of the cost.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import torch
+
+
+@dataclass(frozen=True)
+class SentenceLogProbs:
+    """Summed log-probabilities (natural log) of a request's sentences.
+
+    Arrays of shape (F, L) unless noted: ``label_logprob`` = log P(label tokens | prefix);
+    ``prefix_logprob`` (F,) = sum over prefix tokens 2..P of log P(token | earlier tokens);
+    ``prefix_tokens`` (F,) and ``label_tokens`` (L,) are token counts.
+    """
+
+    label_logprob: npt.NDArray[np.float64]
+    prefix_logprob: npt.NDArray[np.float64]
+    prefix_tokens: npt.NDArray[np.int64]
+    label_tokens: npt.NDArray[np.int64]
+
+    def sentence_mean_logprob(self) -> npt.NDArray[np.float64]:
+        """Minus the mean token cross-entropy of each whole sentence (the thesis's score), (F, L).
+
+        Like ``model(ids, labels=ids).loss``: the first token is not predicted, so the
+        mean runs over P - 1 + C tokens.
+        """
+        total = self.prefix_logprob[:, None] + self.label_logprob
+        count = (self.prefix_tokens[:, None] - 1) + self.label_tokens[None, :]
+        return total / np.maximum(count, 1)
+
+
+def tokenize(tokenizer: Any, text: str) -> list[int]:
+    ids: list[int] = tokenizer(text, add_special_tokens=False)["input_ids"]
+    return ids
+
+
+def _left_pad(rows: Sequence[Sequence[int]], pad_id: int) -> tuple[torch.Tensor, torch.Tensor]:
+    width = max(len(r) for r in rows)
+    ids = torch.full((len(rows), width), pad_id, dtype=torch.long)
+    mask = torch.zeros((len(rows), width), dtype=torch.long)
+    for i, row in enumerate(rows):
+        if row:
+            ids[i, width - len(row) :] = torch.tensor(row, dtype=torch.long)
+            mask[i, width - len(row) :] = 1
+    return ids, mask
+
+
+def _positions(mask: torch.Tensor) -> torch.Tensor:
+    return (mask.cumsum(-1) - 1).clamp(min=0)
+
+
+@torch.inference_mode()
+def score_continuations(
+    model: Any,
+    prefix_ids: Sequence[Sequence[int]],
+    label_ids: Sequence[Sequence[int]],
+    pad_id: int = 0,
+) -> SentenceLogProbs:
+    """Log-probabilities of every ``prefix + label`` token sequence, prefixes computed once.
+
+    Parameters
+    ----------
+    model : a transformers causal LM (GPT-2, Llama, ...) in eval mode.
+    prefix_ids : F token lists, each of length >= 1.
+    label_ids : L token lists, each of length >= 1.
+    pad_id : any valid token id (padded positions are masked out).
+    """
+    n_frontiers, n_labels = len(prefix_ids), len(label_ids)
+    if n_frontiers == 0 or n_labels == 0:
+        raise ValueError("need at least one prefix and one label")
+    if any(len(p) == 0 for p in prefix_ids) or any(len(c) == 0 for c in label_ids):
+        raise ValueError("prefixes and labels must have at least one token")
+    device = next(model.parameters()).device
+
+    # Pass 1: the prefixes.
+    p_ids, p_mask = _left_pad(prefix_ids, pad_id)
+    p_ids, p_mask = p_ids.to(device), p_mask.to(device)
+    out = model(input_ids=p_ids, attention_mask=p_mask, position_ids=_positions(p_mask), use_cache=True)
+    logp = torch.log_softmax(out.logits.double(), dim=-1)  # (F, P, V)
+    next_tok = torch.gather(logp[:, :-1], 2, p_ids[:, 1:, None])[..., 0]  # (F, P-1)
+    # The first real token of a row is not predicted (nor are pads).
+    predicted = p_mask[:, 1:] * p_mask[:, :-1]
+    prefix_logprob = (next_tok * predicted).sum(-1)  # (F,)
+    last_logp = logp[:, -1]  # (F, V): predicts each label's first token
+
+    first = torch.tensor([c[0] for c in label_ids], device=device)
+    label_logprob = last_logp[:, first]  # (F, L)
+
+    # Pass 2: the label tokens after the first, attending to the repeated prefix cache.
+    rest_width = max(len(c) for c in label_ids) - 1
+    if rest_width > 0:
+        c_ids = torch.full((n_labels, rest_width), pad_id, dtype=torch.long)
+        c_mask = torch.zeros((n_labels, rest_width), dtype=torch.long)
+        targets = torch.full((n_labels, rest_width), pad_id, dtype=torch.long)
+        for j, c in enumerate(label_ids):
+            k = len(c) - 1
+            if k:
+                c_ids[j, :k] = torch.tensor(c[:-1])
+                c_mask[j, :k] = 1
+                targets[j, :k] = torch.tensor(c[1:])
+        c_ids, c_mask, targets = c_ids.to(device), c_mask.to(device), targets.to(device)
+        cache = out.past_key_values
+        cache.batch_repeat_interleave(n_labels)
+        ids = c_ids.repeat(n_frontiers, 1)  # row f * L + l
+        mask = torch.cat([p_mask.repeat_interleave(n_labels, 0), c_mask.repeat(n_frontiers, 1)], dim=1)
+        start = p_mask.sum(-1).repeat_interleave(n_labels, 0)[:, None]
+        positions = start + torch.arange(rest_width, device=device)[None, :]
+        out2 = model(
+            input_ids=ids, attention_mask=mask, position_ids=positions, past_key_values=cache, use_cache=False
+        )
+        logp2 = torch.log_softmax(out2.logits.double(), dim=-1)
+        tok = torch.gather(logp2, 2, targets.repeat(n_frontiers, 1)[..., None])[..., 0]
+        rest = (tok * c_mask.repeat(n_frontiers, 1)).sum(-1).view(n_frontiers, n_labels)
+        label_logprob = label_logprob + rest
+
+    return SentenceLogProbs(
+        label_logprob=label_logprob.cpu().numpy().astype(np.float64),
+        prefix_logprob=prefix_logprob.cpu().numpy().astype(np.float64),
+        prefix_tokens=np.array([len(p) for p in prefix_ids], dtype=np.int64),
+        label_tokens=np.array([len(c) for c in label_ids], dtype=np.int64),
+    )
+
+
+@torch.inference_mode()
+def naive_sentence_logprobs(model: Any, token_ids: Sequence[int]) -> tuple[float, float]:
+    """Reference for one whole sentence: (summed log-prob of tokens 2..n, minus HF's mean loss)."""
+    device = next(model.parameters()).device
+    ids = torch.tensor([list(token_ids)], device=device)
+    out = model(input_ids=ids, labels=ids)
+    logp = torch.log_softmax(out.logits.double(), dim=-1)
+    total = torch.gather(logp[0, :-1], 1, ids[0, 1:, None]).sum()
+    return float(total), -float(out.loss)
+
+
+def softmax(logits: npt.NDArray[np.float64], axis: int = -1) -> npt.NDArray[np.float64]:
+    shifted = logits - logits.max(axis=axis, keepdims=True)
+    e = np.exp(shifted)
+    out: npt.NDArray[np.float64] = e / e.sum(axis=axis, keepdims=True)
+    return out
