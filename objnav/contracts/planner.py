@@ -140,7 +140,9 @@ class InlinePlanRequest(BaseModel):
 class PlanResponse(BaseModel):
     """The next action and why. ``action`` is ``None`` when the policy must choose another goal."""
 
-    action: Action | None = Field(description="None when status is 'unreachable' or a non-object goal is reached.")
+    action: Action | None = Field(
+        description="None when the status is 'unreachable' or a non-object goal was reached."
+    )
     status: PlanStatus
     short_term_goal_cell: CellRC | None = Field(None, description="Where the agent heads now.")
     path_cells: list[CellRC] = Field(
@@ -156,6 +158,8 @@ class PlanResponse(BaseModel):
     failed_moves: int = Field(0, description="Failed forward moves toward this goal so far.")
     collision_cells_marked: int = Field(0, description="Cells this plan newly marked as collisions.")
     recomputed: bool = Field(description="Whether the distance field was computed for this plan.")
-    window: tuple[int, int, int, int] = Field(description="Planned region: row0, col0, row1, col1 (exclusive).")
+    window: tuple[int, int, int, int] = Field(
+        description="Planned region: row0, col0, row1, col1 (exclusive)."
+    )
     map_version: int | None = Field(None, description="Version of the stored map planned on.")
     notes: list[str] = Field(default_factory=list)

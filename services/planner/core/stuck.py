@@ -1,0 +1,107 @@
+"""Per-episode stuck state: failed forward moves become collision cells; bounded replans per goal.
+
+Kept small and JSON-serialisable, because the service stores it in Redis after every
+plan (any replica can serve the next step of any episode).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from objnav.contracts.common import Action, Pose
+from objnav.geometry import MapGeometry
+
+MAX_COLLISION_CELLS = 5000
+"""Collision cells kept per episode (oldest dropped first): bounds the state's size."""
+REPEAT_POSITION_M = 0.05
+"""A blocked move that left the agent within this of its last position widens the marked band."""
+# L3MVN's collision band: `length` cells deep, `width` cells wide, starting `buf` cells ahead
+# (20 cm: just beyond the 18 cm body), widened to 3 and 5 cells on repeated failures.
+BAND_BUF_CELLS = 4
+BAND_LENGTH_CELLS = 2
+BAND_MAX_WIDTH_CELLS = 5
+
+
+@dataclass
+class EpisodeState:
+    """What the planner remembers of one episode between steps."""
+
+    goal_key: str = ""
+    last_pose: tuple[float, float, float] | None = None
+    last_action: str | None = None
+    band_width_cells: int = 1
+    collision_cells: list[tuple[int, int]] = field(default_factory=list)
+    failed_moves: int = 0
+    best_remaining_m: float | None = None
+    plans_without_progress: int = 0
+    steps: int = 0
+    last_request: dict[str, Any] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, value: dict[str, Any]) -> EpisodeState:
+        state = cls(**{k: v for k, v in value.items() if k in cls.__dataclass_fields__})
+        state.last_pose = tuple(state.last_pose) if state.last_pose else None  # type: ignore[assignment]
+        state.collision_cells = [(int(r), int(c)) for r, c in state.collision_cells]
+        return state
+
+    def start_goal(self, goal_key: str) -> bool:
+        """Reset the per-goal counters when the goal changed; True if it did."""
+        if goal_key == self.goal_key:
+            return False
+        self.goal_key = goal_key
+        self.failed_moves = 0
+        self.best_remaining_m = None
+        self.plans_without_progress = 0
+        return True
+
+    def record_progress(self, remaining_m: float, min_gain_m: float) -> None:
+        if self.best_remaining_m is None or remaining_m < self.best_remaining_m - min_gain_m:
+            self.best_remaining_m = remaining_m
+            self.plans_without_progress = 0
+        else:
+            self.plans_without_progress += 1
+
+
+def forward_failed(
+    state: EpisodeState, pose: Pose, collided: bool, collision_threshold_m: float
+) -> bool:
+    """Whether the previous action was a forward move that did not move the agent."""
+    if state.last_action != Action.MOVE_FORWARD or state.last_pose is None:
+        return False
+    x0, y0, _ = state.last_pose
+    return collided or math.hypot(pose.x_m - x0, pose.y_m - y0) < collision_threshold_m
+
+
+def mark_collision(state: EpisodeState, pose: Pose, geometry: MapGeometry) -> list[tuple[int, int]]:
+    """Mark the band of cells in front of the last pose as collisions; return the new cells."""
+    assert state.last_pose is not None
+    x0, y0, heading0 = state.last_pose
+    buf, length = BAND_BUF_CELLS, BAND_LENGTH_CELLS
+    if abs(pose.x_m - x0) < REPEAT_POSITION_M and abs(pose.y_m - y0) < REPEAT_POSITION_M:
+        state.band_width_cells += 2
+        if state.band_width_cells > BAND_MAX_WIDTH_CELLS:
+            # Still stuck with the widest band: mark deeper, starting closer.
+            buf, length = BAND_BUF_CELLS - 1, 2 * BAND_LENGTH_CELLS
+        state.band_width_cells = min(state.band_width_cells, BAND_MAX_WIDTH_CELLS)
+    else:
+        state.band_width_cells = 1
+    width = state.band_width_cells
+    cos_h, sin_h = math.cos(heading0), math.sin(heading0)
+    cs = geometry.cell_size_m
+    known = set(state.collision_cells)
+    new: list[tuple[int, int]] = []
+    for i in range(length):
+        for j in range(width):
+            ahead, side = (i + buf) * cs, (j - width // 2) * cs
+            cell = geometry.cell_of(x0 + ahead * cos_h + side * sin_h, y0 + ahead * sin_h - side * cos_h)
+            if geometry.contains(*cell) and cell not in known:
+                known.add(cell)
+                new.append(cell)
+    state.collision_cells.extend(new)
+    del state.collision_cells[:-MAX_COLLISION_CELLS]
+    return new
