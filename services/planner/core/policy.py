@@ -25,6 +25,9 @@ def _disk_offsets(radius_cells: int) -> tuple[npt.NDArray[np.int64], npt.NDArray
 def short_term_goal(field: FloatGrid, start: Cell, step_cells: int) -> Cell:
     """The cell of least distance within a disk of ``step_cells`` around ``start`` (thesis: 5).
 
+    Unlike the thesis's plain argmin, the straight segment from ``start`` to the chosen
+    cell must stay on traversable (finite) cells, so that heading for it does not cut a
+    corner of the agent-radius margin; the next best cell is taken when it does not.
     Returns ``start`` itself when no cell in the disk is closer to the goal.
     """
     d_row, d_col = _disk_offsets(step_cells)
@@ -33,10 +36,25 @@ def short_term_goal(field: FloatGrid, start: Cell, step_cells: int) -> Cell:
     inside = (rows >= 0) & (rows < field.shape[0]) & (cols >= 0) & (cols < field.shape[1])
     rows, cols = rows[inside], cols[inside]
     values = field[rows, cols]
-    best = int(np.argmin(values))
-    if not values[best] < field[start]:
-        return start
-    return int(rows[best]), int(cols[best])
+    here = field[start]
+    for index in np.argsort(values, kind="stable"):
+        if not values[index] < here:
+            break
+        cell = int(rows[index]), int(cols[index])
+        if _clear(field, start, cell):
+            return cell
+    return start
+
+
+def _clear(field: FloatGrid, a: Cell, b: Cell) -> bool:
+    """Whether every cell on the segment a-b has a finite distance."""
+    n = max(abs(b[0] - a[0]), abs(b[1] - a[1]))
+    if n <= 1:
+        return True
+    t = np.arange(n + 1) / n
+    rows = np.rint(a[0] + (b[0] - a[0]) * t).astype(np.int64)
+    cols = np.rint(a[1] + (b[1] - a[1]) * t).astype(np.int64)
+    return bool(np.isfinite(field[rows, cols]).all())
 
 
 def path_waypoints(field: FloatGrid, start: Cell, step_cells: int, max_points: int) -> list[Cell]:

@@ -1,0 +1,338 @@
+"""The planner core on small literal grids: actions, paths, distances, stuck handling, errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.ma as ma
+import pytest
+import skfmm
+
+from objnav.contracts.common import Action, Pose
+from objnav.contracts.planner import GoalKind, PlannerError, PlanOptions, PlanStatus
+from objnav.errors import ObjnavError
+from objnav.geometry import MapGeometry
+from services.planner.core.cache import FieldCache
+from services.planner.core.grid import dilate, traversable_mask
+from services.planner.core.planner import MapGrids, Planner
+from services.planner.core.stuck import EpisodeState
+from tests.unit.planner.kinematics import step
+
+SIZE = 120
+GEO = MapGeometry(SIZE, 0.05)
+CENTRE = SIZE // 2
+
+
+def grids_of(obstacle: np.ndarray, collision: np.ndarray | None = None) -> MapGrids:
+    return MapGrids(obstacle, np.zeros_like(obstacle) if collision is None else collision, GEO)
+
+
+def corridor() -> np.ndarray:
+    """A corridor along +x: walls on rows CENTRE-10 and CENTRE+10."""
+    obstacle = np.zeros((SIZE, SIZE), bool)
+    obstacle[CENTRE - 10, :] = True
+    obstacle[CENTRE + 10, :] = True
+    return obstacle
+
+
+def run_episode(
+    planner: Planner,
+    map_obstacle: np.ndarray,
+    world_obstacle: np.ndarray,
+    pose: Pose,
+    goal: np.ndarray,
+    kind: GoalKind = GoalKind.OBJECT,
+    options: PlanOptions | None = None,
+    max_steps: int = 200,
+):
+    """Plan and move until the plan is not 'moving'; returns (actions, plans, final pose, state)."""
+    state, actions, plans, collided = EpisodeState(), [], [], False
+    for _ in range(max_steps):
+        plan = planner.plan(
+            grids_of(map_obstacle), pose, kind, goal, options or PlanOptions(), state, collided, "ep"
+        )
+        plans.append(plan)
+        if plan.action is None or plan.action == Action.STOP:
+            actions.append(plan.action)
+            break
+        actions.append(plan.action)
+        pose, collided = step(world_obstacle, GEO, pose, plan.action)
+    return actions, plans, pose, state
+
+
+def segment_cells(a: tuple[int, int], b: tuple[int, int]) -> list[tuple[int, int]]:
+    n = max(abs(b[0] - a[0]), abs(b[1] - a[1]), 1)
+    return [(round(a[0] + (b[0] - a[0]) * t / n), round(a[1] + (b[1] - a[1]) * t / n)) for t in range(n + 1)]
+
+
+def test_straight_corridor_moves_forward_then_stops_at_the_goal() -> None:
+    obstacle = corridor()
+    goal = np.array([[CENTRE, CENTRE + 50]])  # 2.5 m ahead along +x
+    actions, plans, pose, _ = run_episode(
+        Planner(), obstacle, obstacle, Pose(x_m=-2.0, y_m=0.0, heading_rad=0.0), goal
+    )
+    assert actions[-1] == Action.STOP
+    assert set(actions[:-1]) == {Action.MOVE_FORWARD}
+    assert plans[-1].status == PlanStatus.REACHED
+    # Stopped within 25 cm of the goal region (the goal dilated by 10 cells = 0.5 m).
+    goal_x_m = 50 * GEO.cell_size_m
+    assert goal_x_m - 0.5 - 0.25 <= pose.x_m <= goal_x_m - 0.5 + 0.01
+
+
+def test_wall_between_agent_and_goal_path_goes_around_never_through_obstacles() -> None:
+    obstacle = np.zeros((SIZE, SIZE), bool)
+    obstacle[CENTRE - 30 : CENTRE + 20, CENTRE] = True  # a wall at x = 0 with a gap at the bottom
+    obstacle[CENTRE - 30 : CENTRE - 28, :] = True
+    pose = Pose(x_m=-1.0, y_m=0.0, heading_rad=0.0)
+    goal = np.array([[CENTRE, CENTRE + 20]])
+    plan = Planner().plan(grids_of(obstacle), pose, GoalKind.POINT, goal, PlanOptions(goal_dilation_cells=0))
+    assert plan.status == PlanStatus.MOVING
+    cells = [c for a, b in zip(plan.path, plan.path[1:], strict=False) for c in segment_cells(a, b)]
+    blocked = dilate(obstacle, 3)
+    assert not any(blocked[c] for c in cells), "path crosses an obstacle (dilated by the agent's radius)"
+    assert max(r for r, _ in cells) > CENTRE + 20, "path goes around the wall's free end"
+    assert plan.path[-1] == (CENTRE, CENTRE + 20)
+    # The agent walks it to the goal. The thesis's 3-cell margin (15 cm) is less than the
+    # body's 18 cm radius, so grazing the wall's end once is possible and is recovered from.
+    actions, _, _, state = run_episode(
+        Planner(), obstacle, obstacle, pose, goal, GoalKind.OBJECT, PlanOptions(goal_dilation_cells=0)
+    )
+    assert actions[-1] == Action.STOP and state.failed_moves <= 1
+
+
+def test_goal_behind_the_agent_turns_first() -> None:
+    obstacle = corridor()
+    goal = np.array([[CENTRE, CENTRE - 40]])
+    actions, _, _, _ = run_episode(
+        Planner(), obstacle, obstacle, Pose(x_m=1.0, y_m=0.0, heading_rad=0.0), goal
+    )
+    first_forward = actions.index(Action.MOVE_FORWARD)
+    assert first_forward >= 5  # at least 150 of the 180 degrees are turned before moving
+    assert all(a in (Action.TURN_LEFT, Action.TURN_RIGHT) for a in actions[:first_forward])
+    assert len(set(actions[:first_forward])) == 1, "turns one way, no dithering"
+    assert actions[-1] == Action.STOP
+
+
+def test_collision_marks_cells_and_the_next_plan_avoids_them() -> None:
+    obstacle = np.zeros((SIZE, SIZE), bool)
+    world = obstacle.copy()
+    world[CENTRE - 2 : CENTRE + 3, CENTRE + 8 : CENTRE + 10] = True  # a box the map has not seen
+    pose = Pose(x_m=0.0, y_m=0.0, heading_rad=0.0)
+    goal = np.array([[CENTRE, CENTRE + 40]])
+    planner, state = Planner(FieldCache()), EpisodeState()
+    options = PlanOptions(goal_dilation_cells=0)
+    first = planner.plan(grids_of(obstacle), pose, GoalKind.OBJECT, goal, options, state, False, "ep")
+    assert first.action == Action.MOVE_FORWARD
+    moved, collided = step(world, GEO, pose, first.action)
+    assert collided and moved == pose
+    second = planner.plan(grids_of(obstacle), moved, GoalKind.OBJECT, goal, options, state, True, "ep")
+    assert second.collision_cells_marked > 0 and state.failed_moves == 1
+    marked = set(state.collision_cells)
+    assert (CENTRE, CENTRE + 4) in marked  # 4 cells (20 cm) ahead of the agent
+    assert second.recomputed, "the cached field crossed the new collision cells"
+    assert not any(
+        c in marked for a, b in zip(second.path, second.path[1:], strict=False) for c in segment_cells(a, b)
+    )
+    # Walking on, the agent gets around the box.
+    actions, _, _, _ = run_episode(planner, obstacle, world, pose, goal, options=options)
+    assert actions[-1] == Action.STOP
+
+
+def test_a_goal_behind_an_unseen_wall_becomes_unreachable_within_the_replan_bound() -> None:
+    obstacle = corridor()
+    world = obstacle.copy()
+    world[:, CENTRE + 12] = True  # the map never shows this wall across the corridor
+    options = PlanOptions(max_replans=4)
+    actions, plans, _, state = run_episode(
+        Planner(FieldCache()),
+        obstacle,
+        world,
+        Pose(x_m=0.0, y_m=0.0, heading_rad=0.0),
+        np.array([[CENTRE, CENTRE + 40]]),
+        options=options,
+        max_steps=300,
+    )
+    assert plans[-1].status == PlanStatus.UNREACHABLE and actions[-1] is None
+    assert state.failed_moves <= options.max_replans + 1
+    assert any("unreachable" in note for note in plans[-1].notes)
+
+
+def test_remaining_distance_equals_the_fmm_distance() -> None:
+    obstacle = corridor()
+    goal = np.array([[CENTRE, CENTRE + 30]])
+    options = PlanOptions(goal_dilation_cells=0, obstacle_dilation_cells=0, window_margin_cells=0)
+    plan = Planner().plan(
+        grids_of(obstacle), Pose(x_m=-1.0, y_m=0.0, heading_rad=0.0), GoalKind.OBJECT, goal, options
+    )
+    assert plan.remaining_m == pytest.approx(50 * 0.05)  # 20 + 30 cells along a straight line: exact in FMM
+    # Around an L-shaped wall: the same value scikit-fmm gives on the same grid.
+    obstacle = np.zeros((SIZE, SIZE), bool)
+    obstacle[CENTRE - 20 : CENTRE + 20, CENTRE + 5] = True
+    obstacle[CENTRE + 20, CENTRE - 20 : CENTRE + 6] = True
+    phi = ma.masked_array(np.ones((SIZE, SIZE)), mask=obstacle)
+    phi[CENTRE, CENTRE + 15] = 0
+    expected = skfmm.distance(phi, dx=1.0)[CENTRE, CENTRE - 5] * 0.05
+    plan = Planner().plan(
+        grids_of(obstacle),
+        Pose(x_m=-0.25, y_m=0.0, heading_rad=0.0),
+        GoalKind.OBJECT,
+        np.array([[CENTRE, CENTRE + 15]]),
+        options,
+    )
+    assert plan.remaining_m == pytest.approx(expected, rel=1e-5)
+    assert plan.remaining_m > 20 * 0.05 + 0.5  # longer than the straight line through the wall
+
+
+def test_windowed_and_cached_fields_give_the_whole_map_answer() -> None:
+    obstacle = corridor()
+    goal = np.array([[CENTRE, CENTRE + 30]])
+    pose = Pose(x_m=-1.0, y_m=0.3, heading_rad=0.4)
+    whole = Planner().plan(
+        grids_of(obstacle), pose, GoalKind.OBJECT, goal, PlanOptions(window_margin_cells=0)
+    )
+    cache = FieldCache()
+    windowed = Planner(cache).plan(
+        grids_of(obstacle),
+        pose,
+        GoalKind.OBJECT,
+        goal,
+        PlanOptions(window_margin_cells=5),
+        EpisodeState(),
+        cache_key="e",
+    )
+    assert windowed.window != whole.window
+    assert windowed.action == whole.action and windowed.short_term_goal == whole.short_term_goal
+    assert windowed.remaining_m == pytest.approx(whole.remaining_m, rel=1e-4)
+    # A new obstacle far from the path keeps the cached field; one on the path forces a recompute.
+    far = obstacle.copy()
+    far[CENTRE + 8, CENTRE - 30] = True
+    again = Planner(cache).plan(
+        grids_of(far),
+        pose,
+        GoalKind.OBJECT,
+        goal,
+        PlanOptions(window_margin_cells=5),
+        EpisodeState(),
+        cache_key="e",
+    )
+    assert not again.recomputed and again.action == whole.action
+    near = obstacle.copy()
+    near[CENTRE - 3 : CENTRE + 4, CENTRE + 10] = True
+    blocked = Planner(cache).plan(
+        grids_of(near),
+        pose,
+        GoalKind.OBJECT,
+        goal,
+        PlanOptions(window_margin_cells=5),
+        EpisodeState(),
+        cache_key="e",
+    )
+    assert blocked.recomputed
+
+
+def test_agent_standing_in_an_obstacle_plans_from_the_nearest_free_cell() -> None:
+    obstacle = corridor()
+    obstacle[CENTRE, CENTRE] = True  # mapping noise under the agent
+    plan = Planner().plan(
+        grids_of(obstacle),
+        Pose(x_m=0.0, y_m=0.0, heading_rad=0.0),
+        GoalKind.OBJECT,
+        np.array([[CENTRE, CENTRE + 40]]),
+        PlanOptions(),
+    )
+    assert plan.status == PlanStatus.MOVING and plan.start_cell != plan.agent_cell
+    # The nearest cell outside the disk of radius 3 around the noise cell: offset (1, 3).
+    assert math.dist(plan.start_cell, plan.agent_cell) == pytest.approx(math.sqrt(10))
+    assert any("agent in obstacle" in note for note in plan.notes)
+
+
+def test_goal_inside_an_obstacle_block_plans_to_the_nearest_traversable_cell() -> None:
+    obstacle = np.zeros((SIZE, SIZE), bool)
+    obstacle[CENTRE - 20 : CENTRE + 21, CENTRE + 15 : CENTRE + 56] = True  # nearest free side: -x
+    plan = Planner().plan(
+        grids_of(obstacle),
+        Pose(x_m=0.0, y_m=0.0, heading_rad=0.0),
+        GoalKind.OBJECT,
+        np.array([[CENTRE, CENTRE + 30]]),
+        PlanOptions(goal_dilation_cells=3),
+    )
+    assert plan.status == PlanStatus.MOVING and plan.action == Action.MOVE_FORWARD
+    assert any("goal region has no traversable cell" in note for note in plan.notes)
+
+
+def test_disconnected_goal_heads_to_the_nearest_reachable_cell_then_reports_unreachable() -> None:
+    obstacle = np.zeros((SIZE, SIZE), bool)
+    obstacle[:, CENTRE + 20] = True  # a wall through the whole map
+    goal = np.array([[CENTRE, CENTRE + 40]])
+    actions, plans, pose, _ = run_episode(
+        Planner(FieldCache()), obstacle, obstacle, Pose(x_m=0.0, y_m=0.0, heading_rad=0.0), goal
+    )
+    assert any("goal unreachable from the agent" in note for note in plans[0].notes)
+    assert plans[-1].status == PlanStatus.UNREACHABLE and actions[-1] is None
+    assert pose.x_m > 0.5  # it walked up to the wall first
+
+
+def test_reaching_a_frontier_reports_reached_without_stopping() -> None:
+    obstacle = corridor()
+    plan = Planner().plan(
+        grids_of(obstacle),
+        Pose(x_m=0.0, y_m=0.0, heading_rad=0.0),
+        GoalKind.FRONTIER,
+        np.array([[CENTRE, CENTRE + 12]]),
+        PlanOptions(),
+    )
+    assert plan.status == PlanStatus.REACHED and plan.action is None
+    obj = Planner().plan(
+        grids_of(obstacle),
+        Pose(x_m=0.0, y_m=0.0, heading_rad=0.0),
+        GoalKind.OBJECT,
+        np.array([[CENTRE, CENTRE + 12]]),
+        PlanOptions(),
+    )
+    assert obj.status == PlanStatus.REACHED and obj.action == Action.STOP
+
+
+@pytest.mark.parametrize(
+    ("pose", "goal", "code"),
+    [
+        (Pose(x_m=10.0, y_m=0.0, heading_rad=0.0), [[CENTRE, CENTRE]], PlannerError.POSE_OUTSIDE_MAP),
+        (Pose(x_m=0.0, y_m=0.0, heading_rad=0.0), [[CENTRE, SIZE]], PlannerError.GOAL_OUTSIDE_MAP),
+        (Pose(x_m=0.0, y_m=0.0, heading_rad=0.0), [[-1, 3]], PlannerError.GOAL_OUTSIDE_MAP),
+    ],
+)
+def test_bad_input_is_a_typed_error_and_leaves_the_state_unchanged(
+    pose: Pose, goal: list, code: PlannerError
+) -> None:
+    state = EpisodeState(last_action="move_forward", last_pose=(0.0, 0.0, 0.0), failed_moves=2)
+    before = state.to_json()
+    with pytest.raises(ObjnavError) as err:
+        Planner().plan(
+            grids_of(corridor()), pose, GoalKind.OBJECT, np.array(goal), PlanOptions(), state, True
+        )
+    assert err.value.code == code and err.value.status == 422
+    assert state.to_json() == before
+
+
+def test_a_map_without_traversable_cells_is_a_typed_error() -> None:
+    with pytest.raises(ObjnavError) as err:
+        Planner().plan(
+            grids_of(np.ones((SIZE, SIZE), bool)),
+            Pose(x_m=0.0, y_m=0.0, heading_rad=0.0),
+            GoalKind.OBJECT,
+            np.array([[CENTRE, CENTRE + 5]]),
+            PlanOptions(),
+        )
+    assert err.value.code == PlannerError.NO_TRAVERSABLE_AREA
+
+
+def test_traversable_is_obstacles_dilated_by_a_disk() -> None:
+    obstacle = np.zeros((11, 11), bool)
+    obstacle[5, 5] = True
+    blocked = dilate(obstacle, 3)
+    assert blocked.sum() == 29  # the disk of radius 3, as skimage.morphology.disk(3)
+    assert blocked[5, 2] and blocked[2, 5] and blocked[3, 3] and not blocked[3, 2]
+    assert not traversable_mask(obstacle, np.zeros_like(obstacle), 3)[5, 5 - 3]
+    collision = np.zeros_like(obstacle)
+    collision[0, 0] = True
+    assert not traversable_mask(obstacle, collision, 3)[0, 0]
