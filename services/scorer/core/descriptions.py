@@ -119,7 +119,9 @@ def describe(
     )
 
 
-def describe_words(words: Sequence[str], *, max_objects: int = 12, exclude: Sequence[str] = ()) -> Description:
+def describe_words(
+    words: Sequence[str], *, max_objects: int = 12, exclude: Sequence[str] = ()
+) -> Description:
     """Describe from a plain object list (one "frame"): repeated words count as more detections."""
     frame = [Detection(category=w, confidence=1.0, box_xyxy_px=(0, 0, 0, 0), source="words") for w in words]
     return describe([frame], max_objects=max_objects, exclude=exclude)

@@ -19,8 +19,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from objnav.errors import ObjnavError
-
 log = logging.getLogger("objnav.scorer.lm")
 
 PACKAGED_SMOLLM2 = "smollm2-135m-instruct"
@@ -152,5 +150,3 @@ def load_causal_lm(
 def describe_load_failure(name: str, exc: BaseException) -> str:
     return f"language model {name!r} could not be loaded: {type(exc).__name__}: {exc}"
 
-
-__all__ = ["PACKAGED_SMOLLM2", "LoadedModel", "ObjnavError", "load_causal_lm", "packaged_gguf_path"]

@@ -4,14 +4,18 @@ For frontier f and label l the token sequence is ``prefix_f + label_l`` (the
 thesis sentence, see :func:`~services.scorer.core.descriptions.sentence_parts`),
 tokenised as the concatenation of the two parts' tokens (no special tokens).
 
-One call runs two forward passes over the whole request:
+Every prefix is computed once and shared by its L labels, in one of two ways
+(:class:`Strategy`):
 
-1. all F prefixes, left-padded into one batch: the prefix tokens' log-probabilities
-   (the same for every label) and the key/value cache;
-2. all F x L label continuations, right-padded into one batch, attending to the
-   prefix cache repeated L times.
+* ``tree`` (default): one forward pass of F rows, each holding its prefix (left-padded)
+  followed by every label's tokens; a 4-D attention mask lets a label's tokens attend
+  to the prefix's keys/values and to their own earlier tokens only. On SmolLM2-135M
+  (2 CPU cores) 4 frontiers x 6 labels take about half the time of ``kv-cache``: the
+  model is memory-bound, so the number of forward passes dominates.
+* ``kv-cache``: the F prefixes in one batch, then the F x L label continuations on
+  the prefix key/value cache repeated L times.
 
-This equals scoring every full sentence on its own (``tests/unit/scorer`` checks
+Both equal scoring every full sentence on its own (``tests/unit/scorer`` checks
 it against the naive computation), at a fraction of the cost.
 """
 
@@ -19,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
@@ -71,14 +76,23 @@ def _positions(mask: torch.Tensor) -> torch.Tensor:
     return (mask.cumsum(-1) - 1).clamp(min=0)
 
 
-@torch.inference_mode()
+class Strategy(StrEnum):
+    TREE = "tree"
+    """One forward pass: each frontier's row holds its prefix then every label's tokens; a 4-D
+    attention mask lets each label attend to the prefix and to itself only."""
+    KV_CACHE = "kv-cache"
+    """Two passes: the prefixes, then the labels on the prefix key/value cache repeated L times."""
+
+
 def score_continuations(
     model: Any,
     prefix_ids: Sequence[Sequence[int]],
     label_ids: Sequence[Sequence[int]],
+    *,
     pad_id: int = 0,
+    strategy: Strategy = Strategy.TREE,
 ) -> SentenceLogProbs:
-    """Log-probabilities of every ``prefix + label`` token sequence, prefixes computed once.
+    """Log-probabilities of every ``prefix + label`` token sequence, each prefix computed once.
 
     Parameters
     ----------
@@ -86,12 +100,87 @@ def score_continuations(
     prefix_ids : F token lists, each of length >= 1.
     label_ids : L token lists, each of length >= 1.
     pad_id : any valid token id (padded positions are masked out).
+    strategy : how the prefix is shared; both give the same numbers (up to float rounding).
     """
-    n_frontiers, n_labels = len(prefix_ids), len(label_ids)
-    if n_frontiers == 0 or n_labels == 0:
+    if not prefix_ids or not label_ids:
         raise ValueError("need at least one prefix and one label")
     if any(len(p) == 0 for p in prefix_ids) or any(len(c) == 0 for c in label_ids):
         raise ValueError("prefixes and labels must have at least one token")
+    if strategy == Strategy.TREE:
+        return _tree(model, prefix_ids, label_ids, pad_id)
+    return _kv_cache(model, prefix_ids, label_ids, pad_id)
+
+
+def _result(
+    label_logprob: torch.Tensor,
+    prefix_logprob: torch.Tensor,
+    prefix_ids: Sequence[Sequence[int]],
+    label_ids: Sequence[Sequence[int]],
+) -> SentenceLogProbs:
+    return SentenceLogProbs(
+        label_logprob=label_logprob.cpu().numpy().astype(np.float64),
+        prefix_logprob=prefix_logprob.cpu().numpy().astype(np.float64),
+        prefix_tokens=np.array([len(p) for p in prefix_ids], dtype=np.int64),
+        label_tokens=np.array([len(c) for c in label_ids], dtype=np.int64),
+    )
+
+
+def _prefix_logprob(logp: torch.Tensor, ids: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Sum of log P(token | earlier) over each left-padded row's real tokens after its first."""
+    next_tok = torch.gather(logp[:, :-1], 2, ids[:, 1:, None])[..., 0]
+    predicted = mask[:, 1:] * mask[:, :-1]
+    return (next_tok * predicted).sum(-1)
+
+
+@torch.inference_mode()
+def _tree(
+    model: Any, prefix_ids: Sequence[Sequence[int]], label_ids: Sequence[Sequence[int]], pad_id: int
+) -> SentenceLogProbs:
+    device = next(model.parameters()).device
+    dtype = next(model.parameters()).dtype
+    n_frontiers, n_labels = len(prefix_ids), len(label_ids)
+    p_ids, p_mask = _left_pad(prefix_ids, pad_id)
+    width_p = p_ids.shape[1]
+    # Label l's inputs are its tokens but the last; its first token is predicted by the prefix's end.
+    inputs = [list(c[:-1]) for c in label_ids]
+    starts = np.concatenate([[0], np.cumsum([len(s) for s in inputs])]).astype(int)
+    width = width_p + int(starts[-1])
+    seg_ids = torch.tensor([t for s in inputs for t in s], dtype=torch.long)
+    ids = torch.cat([p_ids, seg_ids[None, :].expand(n_frontiers, -1)], dim=1)
+
+    allow = torch.zeros((n_frontiers, width, width), dtype=torch.bool)
+    causal = torch.tril(torch.ones((width_p, width_p), dtype=torch.bool))
+    allow[:, :width_p, :width_p] = causal[None] & p_mask[:, None, :].bool()
+    allow[:, torch.arange(width_p), torch.arange(width_p)] = True  # pads see themselves: no empty rows
+    lengths = p_mask.sum(-1)
+    positions = torch.zeros((n_frontiers, width), dtype=torch.long)
+    positions[:, :width_p] = _positions(p_mask)
+    for j in range(n_labels):
+        a, b = width_p + int(starts[j]), width_p + int(starts[j + 1])
+        if a == b:
+            continue
+        allow[:, a:b, :width_p] = p_mask[:, None, :].bool()
+        allow[:, a:b, a:b] = torch.tril(torch.ones((b - a, b - a), dtype=torch.bool))
+        positions[:, a:b] = lengths[:, None] + torch.arange(b - a)[None, :]
+    mask = torch.zeros((n_frontiers, 1, width, width), dtype=dtype)
+    mask.masked_fill_(~allow[:, None], torch.finfo(dtype).min)
+
+    out = model(input_ids=ids.to(device), attention_mask=mask.to(device), position_ids=positions.to(device))
+    logp = torch.log_softmax(out.logits.double(), dim=-1).cpu()  # (F, W, V)
+    prefix_logprob = _prefix_logprob(logp[:, :width_p], p_ids, p_mask)
+    label_logprob = torch.zeros((n_frontiers, n_labels), dtype=torch.float64)
+    for j, c in enumerate(label_ids):
+        # token k of label j (k >= 1) is predicted at the position of its input k - 1
+        where = [width_p - 1] + [width_p + int(starts[j]) + k for k in range(len(c) - 1)]
+        label_logprob[:, j] = logp[:, where, list(c)].sum(-1)
+    return _result(label_logprob, prefix_logprob, prefix_ids, label_ids)
+
+
+@torch.inference_mode()
+def _kv_cache(
+    model: Any, prefix_ids: Sequence[Sequence[int]], label_ids: Sequence[Sequence[int]], pad_id: int
+) -> SentenceLogProbs:
+    n_frontiers, n_labels = len(prefix_ids), len(label_ids)
     device = next(model.parameters()).device
 
     # Pass 1: the prefixes.
@@ -99,10 +188,7 @@ def score_continuations(
     p_ids, p_mask = p_ids.to(device), p_mask.to(device)
     out = model(input_ids=p_ids, attention_mask=p_mask, position_ids=_positions(p_mask), use_cache=True)
     logp = torch.log_softmax(out.logits.double(), dim=-1)  # (F, P, V)
-    next_tok = torch.gather(logp[:, :-1], 2, p_ids[:, 1:, None])[..., 0]  # (F, P-1)
-    # The first real token of a row is not predicted (nor are pads).
-    predicted = p_mask[:, 1:] * p_mask[:, :-1]
-    prefix_logprob = (next_tok * predicted).sum(-1)  # (F,)
+    prefix_logprob = _prefix_logprob(logp, p_ids, p_mask)  # (F,)
     last_logp = logp[:, -1]  # (F, V): predicts each label's first token
 
     first = torch.tensor([c[0] for c in label_ids], device=device)
@@ -128,19 +214,14 @@ def score_continuations(
         start = p_mask.sum(-1).repeat_interleave(n_labels, 0)[:, None]
         positions = start + torch.arange(rest_width, device=device)[None, :]
         out2 = model(
-            input_ids=ids, attention_mask=mask, position_ids=positions, past_key_values=cache, use_cache=False
+            input_ids=ids, attention_mask=mask, position_ids=positions, cache=cache, use_cache=False
         )
         logp2 = torch.log_softmax(out2.logits.double(), dim=-1)
         tok = torch.gather(logp2, 2, targets.repeat(n_frontiers, 1)[..., None])[..., 0]
         rest = (tok * c_mask.repeat(n_frontiers, 1)).sum(-1).view(n_frontiers, n_labels)
         label_logprob = label_logprob + rest
 
-    return SentenceLogProbs(
-        label_logprob=label_logprob.cpu().numpy().astype(np.float64),
-        prefix_logprob=prefix_logprob.cpu().numpy().astype(np.float64),
-        prefix_tokens=np.array([len(p) for p in prefix_ids], dtype=np.int64),
-        label_tokens=np.array([len(c) for c in label_ids], dtype=np.int64),
-    )
+    return _result(label_logprob, prefix_logprob, prefix_ids, label_ids)
 
 
 @torch.inference_mode()

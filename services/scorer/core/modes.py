@@ -1,0 +1,135 @@
+"""Scoring modes: from descriptions and a label set to a probability of each label per description.
+
+Language-model modes (:class:`LanguageScorer`) score the thesis sentences
+"A room containing o1, ..., and L." in one batch per request (see
+:mod:`~services.scorer.core.scoring`); the embedding mode (:class:`EmbeddingScorer`)
+compares sentence embeddings. A description with no objects gets the uniform
+distribution without running any model (no evidence either way) and is flagged.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from objnav.contracts.scorer import ScoreMode
+from services.scorer.core.descriptions import Description, sentence, sentence_parts
+from services.scorer.core.scoring import Strategy, score_continuations, softmax, tokenize
+
+LM_MODES = (ScoreMode.THESIS, ScoreMode.LABEL, ScoreMode.LABEL_CALIBRATED)
+
+
+@dataclass(frozen=True)
+class Scored:
+    """One description's result: ``probabilities`` (L,) in label order, summing to 1."""
+
+    probabilities: npt.NDArray[np.float64]
+    sentences: tuple[str, ...]
+    empty: bool
+
+
+def sentences_for(description: Description, labels: Sequence[str]) -> tuple[str, ...]:
+    return tuple(sentence(description.names, label) for label in labels)
+
+
+def uniform(description: Description, labels: Sequence[str]) -> Scored:
+    n = len(labels)
+    return Scored(np.full(n, 1.0 / n), sentences_for(description, labels), empty=True)
+
+
+class LanguageScorer:
+    """The ``thesis``, ``label`` and ``label-calibrated`` modes on one causal LM.
+
+    Calls are serialised by a lock: a forward pass already uses every core, and
+    two at once would only slow both down.
+    """
+
+    def __init__(self, model: Any, tokenizer: Any, strategy: Strategy = Strategy.TREE) -> None:
+        self.model = model
+        self.tokenizer = tokenizer
+        self.strategy = strategy
+        self._lock = threading.Lock()
+        pad = getattr(tokenizer, "pad_token_id", None) or getattr(tokenizer, "eos_token_id", None)
+        self._pad_id = int(pad or 0)
+
+    def logits(
+        self, contexts: Sequence[str], labels: Sequence[str], mode: ScoreMode
+    ) -> npt.NDArray[np.float64]:
+        """Per context (F) and label (L) the pre-softmax score of ``mode``, shape (F, L)."""
+        if mode not in LM_MODES:
+            raise ValueError(f"{mode} is not a language-model mode")
+        calibrated = mode == ScoreMode.LABEL_CALIBRATED
+        # The prior is the object-free prefix "A room containing" + " L.", scored in the same batch.
+        rows = [*contexts, sentence_parts([], "")[0]] if calibrated else list(contexts)
+        prefix_ids = [tokenize(self.tokenizer, c) for c in rows]
+        label_ids = [tokenize(self.tokenizer, sentence_parts([], label)[1]) for label in labels]
+        with self._lock:
+            result = score_continuations(
+                self.model, prefix_ids, label_ids, pad_id=self._pad_id, strategy=self.strategy
+            )
+        if mode == ScoreMode.THESIS:
+            return result.sentence_mean_logprob()
+        if mode == ScoreMode.LABEL:
+            return result.label_logprob
+        return result.label_logprob[:-1] - result.label_logprob[-1][None, :]
+
+    def score(
+        self, descriptions: Sequence[Description], labels: Sequence[str], mode: ScoreMode
+    ) -> list[Scored]:
+        out: list[Scored | None] = [None] * len(descriptions)
+        todo = [i for i, d in enumerate(descriptions) if not d.empty]
+        for i, d in enumerate(descriptions):
+            if d.empty:
+                out[i] = uniform(d, labels)
+        if todo:
+            probs = softmax(self.logits([descriptions[i].context for i in todo], labels, mode))
+            for row, i in enumerate(todo):
+                out[i] = Scored(probs[row], sentences_for(descriptions[i], labels), empty=False)
+        return [s for s in out if s is not None]
+
+
+class EmbeddingScorer:
+    """The ``embedding`` mode: softmax over labels of cos(description, "A room containing a L.") / T.
+
+    ``encoder`` is a sentence-transformers model (all-MiniLM-L6-v2 by default).
+    """
+
+    def __init__(self, encoder: Any, temperature: float = 0.05) -> None:
+        if temperature <= 0:
+            raise ValueError("temperature must be > 0")
+        self.encoder = encoder
+        self.temperature = temperature
+        self._lock = threading.Lock()
+
+    @staticmethod
+    def description_text(description: Description) -> str:
+        return sentence_parts(description.names, "")[0].removesuffix(" and").rstrip(",") + "."
+
+    @staticmethod
+    def label_text(label: str) -> str:
+        return f"A room containing {label}."
+
+    def score(self, descriptions: Sequence[Description], labels: Sequence[str]) -> list[Scored]:
+        todo = [d for d in descriptions if not d.empty]
+        probs: npt.NDArray[np.float64] = np.zeros((0, len(labels)))
+        if todo:
+            texts = [self.description_text(d) for d in todo] + [self.label_text(x) for x in labels]
+            with self._lock:
+                emb = np.asarray(self.encoder.encode(texts, normalize_embeddings=True), dtype=np.float64)
+            similarity = emb[: len(todo)] @ emb[len(todo) :].T
+            probs = softmax(similarity / self.temperature)
+        out: list[Scored] = []
+        row = 0
+        for d in descriptions:
+            if d.empty:
+                out.append(uniform(d, labels))
+                continue
+            label_texts = tuple(f"{self.description_text(d)} | {self.label_text(x)}" for x in labels)
+            out.append(Scored(probs[row], label_texts, empty=False))
+            row += 1
+        return out
