@@ -68,7 +68,7 @@ class MapperConfig:
 
     @property
     def vision_range_cells(self) -> int:
-        return int(math.ceil(self.vision_range_m / self.cell_size_m))
+        return math.ceil(self.vision_range_m / self.cell_size_m)
 
     @property
     def context_half_window_cells(self) -> int:

@@ -128,4 +128,3 @@ def depth_to_points(
     return PointsEpisode(
         x_m[keep], y_m[keep], z_m[keep], range_m[keep], cc[keep].astype(np.int32), sampled.shape[1]
     )
-

@@ -1,0 +1,144 @@
+"""Mapper contracts: observations in, layout map, frontiers (with their frames) and objects out.
+
+Routes (all under ``/v1/episodes/{episode_id}``):
+
+- ``POST observations`` :class:`ObservationRequest` -> :class:`ObservationResponse`
+- ``GET frontiers`` -> :class:`FrontiersResponse`
+- ``POST detections`` :class:`DetectionsRequest` -> :class:`DetectionsResponse`
+- ``GET objects[?category=]`` -> :class:`ObjectsResponse`
+- ``GET map`` -> encoded array (3, H, W) uint8 (obstacle, explored, collision), media type
+  :data:`objnav.encoding.ARRAY_MEDIA_TYPE`; the map version is in the ``x-map-version`` header
+- ``GET map.png`` -> a picture for people
+- ``DELETE`` -> forget the episode
+
+Grid cells are ``(row, col)`` of :class:`objnav.geometry.MapGeometry`; points are in the episode
+frame (metres).
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+from pydantic import BaseModel, Field
+
+from objnav.contracts.common import Camera, Detection, Pose
+from objnav.errors import register_codes
+
+MAP_VERSION_HEADER = "x-map-version"
+MAP_CHANNELS_ORDER: tuple[str, ...] = ("obstacle", "explored", "collision")
+"""Channel order of ``GET map`` (same names as :mod:`objnav.layout_map`)."""
+
+
+class MapperError(StrEnum):
+    EPISODE_NOT_FOUND = "EPISODE_NOT_FOUND"
+    """No observation was ever integrated for this episode (or its keys expired)."""
+    BAD_DEPTH = "BAD_DEPTH"
+    """Depth of the wrong dtype or shape (for its camera)."""
+    NO_CAMERA = "NO_CAMERA"
+    """Neither the frame's meta nor the request says which camera took the frame."""
+    POSE_JUMP = "POSE_JUMP"
+    """The pose moved implausibly far since the previous observation (and no teleport was declared)."""
+    POSE_OFF_MAP = "POSE_OFF_MAP"
+    """The pose lies outside the episode map."""
+    FRAME_NOT_INTEGRATED = "FRAME_NOT_INTEGRATED"
+    """Detections for a frame whose pose is unknown (not integrated, no pose in the request or meta)."""
+    BAD_DETECTION = "BAD_DETECTION"
+    """A detection box outside the image or empty."""
+
+
+register_codes(
+    {
+        MapperError.EPISODE_NOT_FOUND: 404,
+        MapperError.BAD_DEPTH: 422,
+        MapperError.NO_CAMERA: 422,
+        MapperError.POSE_JUMP: 422,
+        MapperError.POSE_OFF_MAP: 422,
+        MapperError.FRAME_NOT_INTEGRATED: 409,
+        MapperError.BAD_DETECTION: 422,
+    }
+)
+
+Cell = tuple[int, int]
+
+
+class ObservationRequest(BaseModel):
+    frame_key: str = Field(description="Redis key (or id) of a frame with a `depth` channel.")
+    pose: Pose
+    collided: bool = Field(False, description="The forward move that led here was blocked.")
+    teleport: bool = Field(False, description="Allow any distance from the previous pose.")
+    camera: Camera | None = Field(None, description="Used only when the frame's meta has no camera.")
+
+
+class ObservationResponse(BaseModel):
+    episode_id: str
+    observation_index: int = Field(description="0 for the episode's first observation.")
+    map_version: int
+    agent_cell: Cell
+    mapped_points: int = Field(description="Depth samples that landed on the map.")
+    new_obstacle_cells: int
+    new_explored_cells: int
+    explored_cells: int
+    invalid_depth_px: int = Field(description="NaN, infinite or negative depth pixels (treated as 0).")
+    collision_cells: int = Field(description="Cells marked by this observation's collision.")
+
+
+class Frontier(BaseModel):
+    id: str = Field(description="'r{row}c{col}' of the candidate cell: stable while the chain is.")
+    rank: int = Field(description="0 = best cost-utility.")
+    cell: Cell = Field(description="The candidate (goal) cell: the chain cell nearest its centroid.")
+    x_m: float
+    y_m: float
+    centroid_cell: tuple[float, float] = Field(description="Mean (row, col) of the chain.")
+    size_cells: int
+    distance_m: float = Field(description="FMM path distance from the agent to the candidate cell.")
+    utility: float = Field(description="Cost-utility: size + 8 if distance < 3 m (thesis).")
+    cells: list[Cell] = Field(description="The chain's cells.")
+    observation_keys: list[str] = Field(
+        description="Frame keys of the observations that describe it (<= 8, oldest first)."
+    )
+    observation_indices: list[int]
+
+
+class FrontiersResponse(BaseModel):
+    episode_id: str
+    map_version: int
+    agent_cell: Cell
+    window_origin_cell: Cell = Field(description="Top-left cell of the local window searched.")
+    window_size_cells: int
+    observations: int = Field(description="Observations considered for the contextual representation.")
+    frontiers: list[Frontier]
+
+
+class DetectionsRequest(BaseModel):
+    frame_key: str
+    detections: list[Detection] = Field(max_length=256)
+    pose: Pose | None = Field(None, description="Default: the pose this frame was integrated with.")
+
+
+class DetectionsResponse(BaseModel):
+    episode_id: str
+    frame_key: str
+    cells_added: dict[str, int] = Field(description="New object cells per category.")
+    skipped: list[str] = Field(default_factory=list, description="Why some detections added nothing.")
+
+
+class ObjectInstance(BaseModel):
+    category: str
+    cells: int
+    centroid_cell: tuple[float, float]
+    x_m: float
+    y_m: float
+    nearest_cell: Cell = Field(description="The instance's cell nearest to the agent.")
+    distance_m: float = Field(description="Straight-line distance from the agent to nearest_cell.")
+    max_confidence: float
+    frame_keys: list[str] = Field(description="Frames it was seen in (oldest first).")
+
+
+class ObjectsResponse(BaseModel):
+    episode_id: str
+    agent_cell: Cell
+    instances: dict[str, list[ObjectInstance]] = Field(description="Per category, nearest instance first.")
+
+    def nearest(self, category: str) -> ObjectInstance | None:
+        found = self.instances.get(category) or []
+        return found[0] if found else None

@@ -1,0 +1,173 @@
+"""The contextual frontier representation: which observations describe which frontier.
+
+Each observation keeps its field of view in a compact form: the agent's position
+and heading, the HFOV, and for ``fov_rays`` bearings across the HFOV the distance
+to the first obstacle cell on the map right after the observation was integrated
+(capped at ``fov_max_range_m``). At query time the thesis's triangle (vertex at
+the agent, angle = HFOV, range = 1.2 x the farthest frontier cell) is the set of
+cells inside the triangle and in front of the first obstacle along their bearing.
+
+A frame describes a frontier when its triangle covers more than 50% of the
+frontier's cells inside a window of ``local_w / 6`` around the frontier's
+centroid; at most 8 such frames are kept, sampled evenly in time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from objnav.geometry import MapGeometry
+from services.mapper.core.config import MapperConfig
+from services.mapper.core.frontiers import FrontierChain
+
+BoolGrid = npt.NDArray[np.bool_]
+FloatArray = npt.NDArray[np.float32]
+
+
+@dataclass(frozen=True)
+class View:
+    """One observation's field of view (episode frame)."""
+
+    x_m: float
+    y_m: float
+    heading_rad: float
+    hfov_rad: float
+    rays_m: FloatArray
+    """Shape (R,): free distance along bearings ``linspace(-hfov/2, +hfov/2, R)`` (ccw > 0)."""
+
+
+def ray_bearings_rad(hfov_rad: float, n_rays: int) -> npt.NDArray[np.float64]:
+    return np.linspace(-hfov_rad / 2.0, hfov_rad / 2.0, n_rays)
+
+
+def cast_rays(
+    obstacle: BoolGrid,
+    geo: MapGeometry,
+    x_m: float,
+    y_m: float,
+    heading_rad: float,
+    hfov_rad: float,
+    config: MapperConfig,
+) -> FloatArray:
+    """Distance along each bearing to the first obstacle cell (or the map's edge).
+
+    Samples every half cell; obstacle cells within the agent's radius are ignored
+    (the body stands there, so they are noise).
+    """
+    step_m = geo.cell_size_m / 2.0
+    t_m = np.arange(config.agent_radius_m, config.fov_max_range_m + step_m, step_m)
+    angles = heading_rad + ray_bearings_rad(hfov_rad, config.fov_rays)
+    xs = x_m + np.cos(angles)[:, None] * t_m[None, :]
+    ys = y_m + np.sin(angles)[:, None] * t_m[None, :]
+    rows, cols = geo.cells_of(xs, ys)
+    inside = (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
+    hit = ~inside
+    hit[inside] = obstacle[rows[inside], cols[inside]]
+    first = np.where(hit.any(axis=1), hit.argmax(axis=1), len(t_m))
+    t_ext = np.append(t_m, config.fov_max_range_m)
+    return np.minimum(t_ext[first], config.fov_max_range_m).astype(np.float32)
+
+
+def coverage(
+    views: Sequence[View],
+    rows: npt.NDArray[np.integer],
+    cols: npt.NDArray[np.integer],
+    range_m: npt.NDArray[np.floating],
+    geo: MapGeometry,
+) -> npt.NDArray[np.bool_]:
+    """Which cells each view's masked triangle covers.
+
+    Parameters
+    ----------
+    views : N views (all with the same number of rays)
+    rows, cols : M cells
+    range_m : shape (N,), each triangle's range (its height along the heading)
+
+    Returns
+    -------
+    ndarray of shape (N, M), bool
+    """
+    if not views or len(rows) == 0:
+        return np.zeros((len(views), len(rows)), bool)
+    vx = np.array([v.x_m for v in views])[:, None]
+    vy = np.array([v.y_m for v in views])[:, None]
+    heading = np.array([v.heading_rad for v in views])[:, None]
+    half = np.array([v.hfov_rad / 2.0 for v in views])[:, None]
+    rays = np.stack([v.rays_m for v in views])
+    cx, cy = geo.xy_of(np.asarray(rows, float), np.asarray(cols, float))
+    dx, dy = np.asarray(cx)[None, :] - vx, np.asarray(cy)[None, :] - vy
+    dist = np.hypot(dx, dy)
+    bearing = np.remainder(np.arctan2(dy, dx) - heading + math.pi, 2.0 * math.pi) - math.pi
+    in_angle = np.abs(bearing) <= half
+    in_range = dist * np.cos(bearing) <= np.asarray(range_m, float)[:, None]
+    n_rays = rays.shape[1]
+    ray = np.clip(np.rint((bearing + half) / (2.0 * half) * (n_rays - 1)), 0, n_rays - 1).astype(int)
+    free = dist <= np.take_along_axis(rays, ray, axis=1) + geo.cell_size_m / 2.0
+    at_agent = dist < geo.cell_size_m / 2.0
+    covered: npt.NDArray[np.bool_] = (in_angle & in_range & free) | at_agent
+    return covered
+
+
+def fov_mask(view: View, range_m: float, geo: MapGeometry) -> tuple[BoolGrid, int, int]:
+    """The view's masked triangle rasterised: mask over its bounding box, with the box's top-left."""
+    r_cells = math.ceil(range_m / math.cos(view.hfov_rad / 2.0) / geo.cell_size_m) + 1
+    row0, col0 = geo.cell_of(view.x_m, view.y_m)
+    top, left = max(row0 - r_cells, 0), max(col0 - r_cells, 0)
+    bottom = min(row0 + r_cells + 1, geo.size_cells)
+    right = min(col0 + r_cells + 1, geo.size_cells)
+    rr, cc = np.mgrid[top:bottom, left:right]
+    covered = coverage([view], rr.ravel(), cc.ravel(), np.array([range_m]), geo)[0]
+    return covered.reshape(rr.shape), top, left
+
+
+def triangle_ranges_m(
+    views: Sequence[View], frontiers: Sequence[FrontierChain], geo: MapGeometry, factor: float
+) -> npt.NDArray[np.float64]:
+    """Per view: ``factor`` x the distance to the farthest cell of any frontier."""
+    if not frontiers:
+        return np.zeros(len(views))
+    rows = np.concatenate([f.rows for f in frontiers])
+    cols = np.concatenate([f.cols for f in frontiers])
+    fx, fy = geo.xy_of(rows.astype(float), cols.astype(float))
+    vx = np.array([v.x_m for v in views])[:, None]
+    vy = np.array([v.y_m for v in views])[:, None]
+    farthest: npt.NDArray[np.float64] = np.hypot(
+        np.asarray(fx)[None, :] - vx, np.asarray(fy)[None, :] - vy
+    ).max(axis=1)
+    return factor * farthest
+
+
+def sample_evenly(indices: Sequence[int], at_most: int) -> list[int]:
+    """At most ``at_most`` of ``indices`` (kept in order), spread evenly from first to last."""
+    if len(indices) <= at_most:
+        return list(indices)
+    picks = np.unique(np.rint(np.linspace(0, len(indices) - 1, at_most)).astype(int))
+    return [indices[i] for i in picks]
+
+
+def associate(
+    frontiers: Sequence[FrontierChain], views: Sequence[View], config: MapperConfig
+) -> list[list[int]]:
+    """For each frontier, the indices (into ``views``, oldest first) of the frames that describe it."""
+    geo = config.geometry
+    if not views:
+        return [[] for _ in frontiers]
+    ranges = triangle_ranges_m(views, frontiers, geo, config.fov_range_factor)
+    half_window = config.context_half_window_cells
+    out: list[list[int]] = []
+    for frontier in frontiers:
+        near = (np.abs(frontier.rows - frontier.centroid[0]) <= half_window) & (
+            np.abs(frontier.cols - frontier.centroid[1]) <= half_window
+        )
+        rows, cols = frontier.rows[near], frontier.cols[near]
+        fraction = (
+            coverage(views, rows, cols, ranges, geo).mean(axis=1) if len(rows) else np.zeros(len(views))
+        )
+        attached = np.flatnonzero(fraction > config.context_coverage).tolist()
+        out.append(sample_evenly(attached, config.context_max_frames))
+    return out

@@ -1,0 +1,153 @@
+"""Frontiers of the explored area, as in L3MVN / the thesis (see shared PROTOCOL.md).
+
+On the local window around the agent: ``inRange(explored, 0.1, 1)``, close 5x5,
+the largest external contour drawn 1 cell thick, a 2-cell border cleared, minus
+the obstacles dilated 3x3; 8-connected chains of more than 4 cells; each chain's
+candidate cell gets its FMM path distance from the agent; keep 0.5 m < d < 5 m;
+cost-utility = size + 8 if d < 3 m; the best 4.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+import skfmm
+
+from objnav.layout_map import LayoutMap
+from services.mapper.core.config import MapperConfig
+
+BoolGrid = npt.NDArray[np.bool_]
+_CROSS_3 = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+
+
+@dataclass(frozen=True)
+class FrontierChain:
+    """One kept frontier, in full-map cells."""
+
+    rank: int
+    cell: tuple[int, int]
+    """Candidate cell: the chain cell nearest to the chain's centroid (always on the chain)."""
+    centroid: tuple[float, float]
+    rows: npt.NDArray[np.int64]
+    cols: npt.NDArray[np.int64]
+    distance_m: float
+    utility: float
+
+    @property
+    def size_cells(self) -> int:
+        return len(self.rows)
+
+
+def local_window(size_cells: int, local_size: int, agent_cell: tuple[int, int]) -> tuple[int, int]:
+    """Top-left cell of the ``local_size`` square centred on the agent, kept inside the map."""
+    half = local_size // 2
+    top = min(max(agent_cell[0] - half, 0), size_cells - local_size)
+    left = min(max(agent_cell[1] - half, 0), size_cells - local_size)
+    return top, left
+
+
+def frontier_edges(explored: BoolGrid, obstacle: BoolGrid, config: MapperConfig) -> BoolGrid:
+    """Frontier cells of a window: the explored area's outline, away from obstacles.
+
+    Parameters
+    ----------
+    explored, obstacle : ndarray of shape (L, L), bool (the local window)
+    """
+    free = cv2.inRange(explored.astype(np.uint8), 1, 1)  # inRange(explored, 0.1, 1) of a 0/1 map
+    k = config.frontier_close_kernel_cells
+    free = cv2.morphologyEx(free, cv2.MORPH_CLOSE, np.ones((k, k), np.uint8))
+    contours, _ = cv2.findContours(free, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    edges = np.zeros(explored.shape, np.uint8)
+    if not contours:
+        return edges.astype(bool)
+    largest = max(contours, key=cv2.contourArea)
+    # Drawn as one closed polyline; L3MVN passes the bare point array, which draws only the
+    # approximated contour's vertices - a quirk we do not reproduce.
+    cv2.drawContours(edges, [largest], -1, 1, 1)
+    b = config.frontier_border_cells
+    edges[:b, :] = 0
+    edges[-b:, :] = 0
+    edges[:, :b] = 0
+    edges[:, -b:] = 0
+    k = config.frontier_obstacle_kernel_cells
+    near_obstacle = cv2.dilate(obstacle.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+    return (edges > 0) & ~near_obstacle
+
+
+def path_distance_cells(
+    blocked: BoolGrid, start: tuple[int, int], max_cells: float
+) -> npt.NDArray[np.float64]:
+    """FMM geodesic distance (cells) from ``start`` over ``~blocked``; ``inf`` beyond ``max_cells``.
+
+    Only a square of half-size ``max_cells`` around the start is solved: a path
+    shorter than ``max_cells`` cannot leave it, so distances below the cut-off
+    are exact and the solve is ~5x cheaper than on the whole window.
+    """
+    rows, cols = blocked.shape
+    reach = int(np.ceil(max_cells)) + 2
+    r0, r1 = max(start[0] - reach, 0), min(start[0] + reach + 1, rows)
+    c0, c1 = max(start[1] - reach, 0), min(start[1] + reach + 1, cols)
+    sub_blocked = blocked[r0:r1, c0:c1].copy()
+    sr, sc = start[0] - r0, start[1] - c0
+    sub_blocked[max(sr - 1, 0) : sr + 2, max(sc - 1, 0) : sc + 2] = False  # the agent stands here
+    phi = np.ones(sub_blocked.shape)
+    phi[sr, sc] = -1.0  # the zero level set sits half a cell around the start
+    out = np.full(blocked.shape, np.inf)
+    try:
+        dist = skfmm.distance(np.ma.MaskedArray(phi, sub_blocked), dx=1.0, narrow=max_cells)
+    except ValueError:  # no zero contour reachable (fully blocked)
+        return out
+    solved = np.ma.filled(dist.astype(float), np.inf) + 0.5
+    solved[sr, sc] = 0.0
+    solved[solved > max_cells] = np.inf
+    out[r0:r1, c0:c1] = solved
+    return out
+
+
+def find_frontiers(
+    layout: LayoutMap, agent_cell: tuple[int, int], config: MapperConfig
+) -> list[FrontierChain]:
+    """The best ``frontier_count`` frontiers in the local window around ``agent_cell``."""
+    size = layout.geometry.size_cells
+    local = min(config.local_size_cells, size)
+    top, left = local_window(size, local, agent_cell)
+    window = np.s_[top : top + local, left : left + local]
+    obstacle = layout.obstacle[window] | layout.collision[window]
+    edges = frontier_edges(layout.explored[window], obstacle, config)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(edges.astype(np.uint8), connectivity=8)
+    big = [i for i in range(1, count) if stats[i, cv2.CC_STAT_AREA] > config.frontier_max_dropped_area_cells]
+    if not big:
+        return []
+    cell_m = config.cell_size_m
+    blocked = cv2.dilate(obstacle.astype(np.uint8), _CROSS_3) > 0
+    local_agent = (agent_cell[0] - top, agent_cell[1] - left)
+    distance = path_distance_cells(blocked, local_agent, config.frontier_max_distance_m / cell_m)
+    candidates = []
+    for label in big:
+        x, y, w, h = (int(v) for v in stats[label, :4])
+        rows, cols = np.nonzero(labels[y : y + h, x : x + w] == label)
+        rows, cols = rows + y, cols + x
+        centroid = (float(rows.mean()), float(cols.mean()))
+        nearest = int(np.argmin((rows - centroid[0]) ** 2 + (cols - centroid[1]) ** 2))
+        cell = (int(rows[nearest]), int(cols[nearest]))
+        d_m = float(distance[cell]) * cell_m
+        if not config.frontier_min_distance_m < d_m < config.frontier_max_distance_m:
+            continue
+        utility = len(rows) + (config.frontier_near_bonus if d_m < config.frontier_near_m else 0.0)
+        candidates.append((utility, d_m, cell, centroid, rows, cols))
+    candidates.sort(key=lambda c: (-c[0], c[1]))
+    return [
+        FrontierChain(
+            rank=rank,
+            cell=(cell[0] + top, cell[1] + left),
+            centroid=(centroid[0] + top, centroid[1] + left),
+            rows=rows.astype(np.int64) + top,
+            cols=cols.astype(np.int64) + left,
+            distance_m=d_m,
+            utility=float(utility),
+        )
+        for rank, (utility, d_m, cell, centroid, rows, cols) in enumerate(candidates[: config.frontier_count])
+    ]

@@ -1,0 +1,171 @@
+"""Goal localisation: detection boxes + depth -> object cells per category -> instances."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from objnav.contracts.common import Camera, Detection, Pose
+from objnav.geometry import MapGeometry
+from services.mapper.core.config import MapperConfig
+from services.mapper.core.projection import FloatArray, project_pixels
+
+
+@dataclass
+class ObjectCells:
+    """Cells where one category was seen: flat cell index -> (best confidence, frame index)."""
+
+    confidence: dict[int, float] = field(default_factory=dict)
+    frame: dict[int, int] = field(default_factory=dict)
+
+    def add(self, flat_cells: npt.NDArray[np.int64], confidence: float, frame: int) -> int:
+        """Record cells; returns how many were new."""
+        new = 0
+        for cell in np.unique(flat_cells).tolist():
+            best = self.confidence.get(cell)
+            if best is None:
+                new += 1
+            if best is None or confidence > best:
+                self.confidence[cell] = confidence
+                self.frame[cell] = frame
+        return new
+
+    def to_json(self) -> dict[str, list[float] | list[int]]:
+        cells = sorted(self.confidence)
+        return {
+            "cells": cells,
+            "confidence": [round(self.confidence[c], 4) for c in cells],
+            "frame": [self.frame[c] for c in cells],
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, list[float] | list[int]]) -> ObjectCells:
+        cells = [int(c) for c in data["cells"]]
+        return cls(
+            dict(zip(cells, (float(v) for v in data["confidence"]), strict=True)),
+            dict(zip(cells, (int(v) for v in data["frame"]), strict=True)),
+        )
+
+
+def detection_cells(
+    depth_m: FloatArray, detection: Detection, pose: Pose, camera: Camera, config: MapperConfig
+) -> npt.NDArray[np.int64]:
+    """Flat map indices of the cells the box's object occupies (empty if no usable depth).
+
+    The box's pixels with a reading are subsampled to at most ``object_max_pixels``;
+    those farther than ``object_depth_band_m`` from the box's median depth are
+    background seen past the object's outline and are dropped.
+    """
+    geo = config.geometry
+    height, width = depth_m.shape
+    x1, y1, x2, y2 = detection.box_xyxy_px
+    c0, c1 = max(math.floor(x1), 0), min(math.ceil(x2), width)
+    r0, r1 = max(math.floor(y1), 0), min(math.ceil(y2), height)
+    if c1 <= c0 or r1 <= r0:
+        return np.zeros(0, np.int64)
+    stride = max(1, math.ceil(math.sqrt((r1 - r0) * (c1 - c0) / config.object_max_pixels)))
+    patch = depth_m[r0:r1:stride, c0:c1:stride]
+    rows_px, cols_px = np.mgrid[r0:r1:stride, c0:c1:stride]
+    valid = (patch >= max(camera.min_depth_m, 1e-6)) & (patch < camera.max_depth_m)
+    if not valid.any():
+        return np.zeros(0, np.int64)
+    d = patch[valid]
+    keep = np.abs(d - np.median(d)) <= config.object_depth_band_m
+    x_m, y_m, _ = project_pixels(
+        d[keep],
+        rows_px[valid][keep].astype(np.float32),
+        cols_px[valid][keep].astype(np.float32),
+        pose,
+        camera,
+    )
+    rows, cols = geo.cells_of(x_m, y_m)
+    inside = (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
+    flat: npt.NDArray[np.int64] = rows[inside] * geo.size_cells + cols[inside]
+    return flat
+
+
+@dataclass(frozen=True)
+class Instance:
+    category: str
+    cells: int
+    centroid: tuple[float, float]
+    nearest_cell: tuple[int, int]
+    distance_m: float
+    max_confidence: float
+    frames: list[int]
+
+
+def instances(
+    category: str,
+    seen: ObjectCells,
+    agent_xy_m: tuple[float, float],
+    geo: MapGeometry,
+    link_cells: int = 1,
+) -> list[Instance]:
+    """Connected groups (8-connectivity, gaps of ``link_cells`` bridged) of a category's cells.
+
+    Sorted nearest first (straight-line distance from the agent to the group's nearest cell).
+    """
+    if not seen.confidence:
+        return []
+    flat = np.fromiter(seen.confidence, np.int64)
+    rows, cols = np.divmod(flat, geo.size_cells)
+    top, left = int(rows.min()) - link_cells, int(cols.min()) - link_cells
+    grid = np.zeros(
+        (int(rows.max()) - top + link_cells + 1, int(cols.max()) - left + link_cells + 1), np.uint8
+    )
+    grid[rows - top, cols - left] = 1
+    kernel = np.ones((2 * link_cells + 1, 2 * link_cells + 1), np.uint8)
+    _, labels = cv2.connectedComponents(cv2.dilate(grid, kernel), connectivity=8)
+    cell_label = labels[rows - top, cols - left]
+    conf = np.fromiter(seen.confidence.values(), float, len(flat))
+    frame = np.fromiter(seen.frame.values(), np.int64, len(flat))
+    ax, ay = agent_xy_m
+    out = []
+    for label in np.unique(cell_label).tolist():
+        members = cell_label == label
+        r, c = rows[members], cols[members]
+        x_m, y_m = geo.xy_of(r.astype(float), c.astype(float))
+        dist = np.hypot(np.asarray(x_m) - ax, np.asarray(y_m) - ay)
+        k = int(np.argmin(dist))
+        out.append(
+            Instance(
+                category=category,
+                cells=int(members.sum()),
+                centroid=(float(r.mean()), float(c.mean())),
+                nearest_cell=(int(r[k]), int(c[k])),
+                distance_m=float(dist[k]),
+                max_confidence=float(conf[members].max()),
+                frames=sorted(set(frame[members].tolist())),
+            )
+        )
+    out.sort(key=lambda i: i.distance_m)
+    return out
+
+
+def integrate_detections(
+    objects: dict[str, ObjectCells],
+    depth_m: FloatArray,
+    detections: Sequence[Detection],
+    pose: Pose,
+    camera: Camera,
+    frame: int,
+    config: MapperConfig,
+) -> tuple[dict[str, int], list[str]]:
+    """Add each detection's cells to ``objects``; returns new cells per category and skip reasons."""
+    added: dict[str, int] = {}
+    skipped: list[str] = []
+    for i, det in enumerate(detections):
+        flat = detection_cells(depth_m, det, pose, camera, config)
+        if len(flat) == 0:
+            skipped.append(f"detection {i} ({det.category}): no depth reading inside its box")
+            continue
+        added[det.category] = added.get(det.category, 0) + objects.setdefault(
+            det.category, ObjectCells()
+        ).add(flat, det.confidence, frame)
+    return added, skipped

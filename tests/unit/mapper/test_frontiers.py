@@ -1,0 +1,100 @@
+"""Frontiers of hand-drawn explored areas."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from objnav.layout_map import LayoutMap
+from services.mapper.core.config import MapperConfig
+from services.mapper.core.frontiers import find_frontiers, frontier_edges, path_distance_cells
+
+CONFIG = MapperConfig()
+
+
+def walled_room(top: int, left: int, bottom: int, right: int) -> LayoutMap:
+    """An explored room with walls on its outline (inclusive bounds)."""
+    layout = LayoutMap.empty()
+    layout.explored[top : bottom + 1, left : right + 1] = True
+    layout.obstacle[top, left : right + 1] = True
+    layout.obstacle[bottom, left : right + 1] = True
+    layout.obstacle[top : bottom + 1, left] = True
+    layout.obstacle[top : bottom + 1, right] = True
+    return layout
+
+
+def test_room_with_one_open_doorway_has_one_frontier_at_the_doorway() -> None:
+    layout = walled_room(440, 440, 520, 520)
+    layout.obstacle[470:491, 520] = False  # a 1 m doorway in the east wall
+    frontiers = find_frontiers(layout, (480, 480), CONFIG)
+    assert len(frontiers) == 1
+    door = frontiers[0]
+    assert set(door.cols.tolist()) == {520}
+    assert door.rows.min() >= 470 and door.rows.max() <= 490
+    assert door.cell == (480, 520)
+    assert abs(door.distance_m - 2.0) < 0.1
+    assert door.utility == door.size_cells + 8  # closer than 3 m
+
+
+def test_closed_room_has_no_frontier() -> None:
+    layout = walled_room(440, 440, 520, 520)
+    assert find_frontiers(layout, (480, 480), CONFIG) == []
+
+
+def test_chains_of_four_cells_or_fewer_are_dropped() -> None:
+    layout = walled_room(440, 440, 520, 520)
+    layout.obstacle[478:485, 520] = False  # 7 open cells; the dilated wall ends leave 5
+    assert len(find_frontiers(layout, (480, 480), CONFIG)) == 1
+    layout.obstacle[478:485, 520] = True
+    layout.obstacle[479:485, 520] = False  # 6 open cells -> 4 left: dropped
+    assert find_frontiers(layout, (480, 480), CONFIG) == []
+
+
+def test_frontiers_too_far_are_dropped_and_the_best_four_kept() -> None:
+    layout = walled_room(370, 370, 590, 590)  # 11 m room, agent in the middle
+    layout.obstacle[470:491, 590] = False  # doorway 5.5 m east: too far
+    assert find_frontiers(layout, (480, 480), CONFIG) == []
+    assert len(find_frontiers(layout, (480, 500), CONFIG)) == 1  # 4.5 m: kept
+    # an open region 1-4 m away in each direction: five openings, only four are kept
+    layout = walled_room(440, 440, 520, 520)
+    for rows, cols in [
+        (np.s_[450:460], 520),
+        (np.s_[465:475], 520),
+        (np.s_[485:495], 520),
+        (np.s_[450:470], 440),
+        (np.s_[490:495], 440),
+    ]:
+        layout.obstacle[rows, cols] = False
+    frontiers = find_frontiers(layout, (480, 480), CONFIG)
+    assert len(frontiers) == 4
+    utilities = [f.utility for f in frontiers]
+    assert utilities == sorted(utilities, reverse=True)
+    assert frontiers[0].size_cells == max(f.size_cells for f in frontiers)
+    assert [f.rank for f in frontiers] == [0, 1, 2, 3]
+
+
+def test_frontier_next_to_the_agent_is_dropped() -> None:
+    layout = walled_room(470, 470, 490, 490)
+    layout.obstacle[475:486, 490] = False  # doorway 0.5 m east of the agent at (480, 481)
+    assert find_frontiers(layout, (480, 484), CONFIG) == []  # 0.3 m away: < 0.5 m
+    assert len(find_frontiers(layout, (480, 474), CONFIG)) == 1  # 0.8 m away
+
+
+def test_unexplored_border_is_a_frontier_but_obstacles_are_not() -> None:
+    explored = np.zeros((40, 40), bool)
+    explored[10:30, 10:30] = True
+    obstacle = np.zeros((40, 40), bool)
+    obstacle[10:30, 29] = True  # east side is a wall
+    edges = frontier_edges(explored, obstacle, CONFIG)
+    assert edges[10:30, 10].sum() >= 18  # west outline
+    assert not edges[:, 28:].any()  # the wall and the cells next to it
+
+
+def test_path_distance_goes_around_a_wall() -> None:
+    blocked = np.zeros((50, 50), bool)
+    blocked[5:45, 25] = True  # wall with gaps at both ends
+    dist = path_distance_cells(blocked, (25, 20), max_cells=100)
+    assert abs(dist[25, 15] - 5) < 1.0
+    assert dist[25, 30] > 30  # must go around: ~2 x 20 + 10
+    assert np.isinf(dist[25, 25])
+    near = path_distance_cells(blocked, (25, 20), max_cells=8)
+    assert np.isinf(near[25, 5]) and np.isfinite(near[25, 15])

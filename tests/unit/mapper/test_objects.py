@@ -1,0 +1,80 @@
+"""Goal localisation: boxes on a depth image land on the right cells; instances nearest first."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from objnav.contracts.common import Camera, Detection, Pose
+from objnav.geometry import MapGeometry
+from services.mapper.core.config import MapperConfig
+from services.mapper.core.objects import ObjectCells, detection_cells, instances, integrate_detections
+from tests.unit.mapper.scenes import wall_depth
+
+CAMERA = Camera()
+CONFIG = MapperConfig()
+GEO = MapGeometry()
+
+
+def box(category: str, x1: float, y1: float, x2: float, y2: float, confidence: float = 0.95) -> Detection:
+    return Detection(category=category, confidence=confidence, box_xyxy_px=(x1, y1, x2, y2), source="test")
+
+
+def test_box_on_a_wall_two_metres_east_lands_on_column_520() -> None:
+    depth = wall_depth(CAMERA, 2.0)
+    flat = detection_cells(
+        depth, box("tv", 300, 100, 340, 200), Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG
+    )
+    rows, cols = np.divmod(flat, GEO.size_cells)
+    assert set(cols.tolist()) == {520}
+    assert rows.min() >= 477 and rows.max() <= 483
+
+
+def test_background_behind_a_box_is_not_the_object() -> None:
+    depth = wall_depth(CAMERA, 4.0)
+    depth[150:330, 250:390] = 1.5  # an object 1.5 m ahead, in front of a wall at 4 m
+    detection = box("chair", 240, 140, 400, 340)  # the box is a little larger than the object
+    flat = detection_cells(depth, detection, Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG)
+    _, cols = np.divmod(flat, GEO.size_cells)
+    assert set(cols.tolist()) == {480 + 30}
+
+
+def test_box_without_depth_adds_nothing_and_says_why() -> None:
+    depth = np.zeros((480, 640), np.float32)
+    objects: dict[str, ObjectCells] = {}
+    added, skipped = integrate_detections(
+        objects, depth, [box("bed", 0, 0, 100, 100)], Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, 0, CONFIG
+    )
+    assert added == {} and len(skipped) == 1 and objects == {}
+
+
+def test_two_chairs_are_two_instances_nearest_first() -> None:
+    objects: dict[str, ObjectCells] = {}
+    pose_east = Pose(x_m=0, y_m=0, heading_rad=0)
+    pose_west = Pose(x_m=0, y_m=0, heading_rad=math.pi)
+    integrate_detections(
+        objects,
+        wall_depth(CAMERA, 3.0),
+        [box("chair", 300, 100, 340, 200, 0.9)],
+        pose_east,
+        CAMERA,
+        0,
+        CONFIG,
+    )
+    integrate_detections(
+        objects,
+        wall_depth(CAMERA, 1.5),
+        [box("chair", 300, 100, 340, 200, 0.8)],
+        pose_west,
+        CAMERA,
+        1,
+        CONFIG,
+    )
+    found = instances("chair", objects["chair"], (0.0, 0.0), GEO)
+    assert len(found) == 2
+    assert found[0].nearest_cell[1] == 480 - 30 and abs(found[0].distance_m - 1.5) < 0.06
+    assert found[1].nearest_cell[1] == 480 + 60 and found[1].frames == [0]
+    assert found[0].max_confidence == 0.8
+    again = ObjectCells.from_json(objects["chair"].to_json())
+    assert again.confidence == objects["chair"].confidence and again.frame == objects["chair"].frame
