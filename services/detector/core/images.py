@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import struct
 import warnings
 from dataclasses import dataclass, field
 
@@ -16,6 +17,7 @@ from objnav.errors import ObjnavError
 IMAGE_MEDIA_TYPES: dict[str, str] = {"image/png": "PNG", "image/jpeg": "JPEG", "image/jpg": "JPEG"}
 """Accepted ``Content-Type`` values and the PIL format each announces."""
 
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _EIGHT_BIT_MODES = {"RGB", "RGBA", "RGBX", "L", "LA", "P", "PA", "1", "CMYK", "YCbCr", "LAB", "HSV"}
 
 
@@ -61,6 +63,9 @@ def decode_image(data: bytes, media_type: str, max_pixels: int) -> DecodedImage:
             DetectorError.IMAGE_TOO_LARGE, f"image too large: {exc}", max_pixels=max_pixels
         ) from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
+        header = _png_header_size(data)
+        if header is not None:
+            check_size(header[1], header[0], max_pixels)  # PIL refuses 0 x N PNGs at open
         raise ObjnavError(
             DetectorError.NOT_AN_IMAGE, f"body is not a PNG or JPEG image ({type(exc).__name__})",
             media_type=media_type,
@@ -83,6 +88,14 @@ def decode_image(data: bytes, media_type: str, max_pixels: int) -> DecodedImage:
             format=image.format,
         ) from None
     return DecodedImage(_to_rgb(image, notes), notes)
+
+
+def _png_header_size(data: bytes) -> tuple[int, int] | None:
+    """(width, height) from a PNG's IHDR chunk, or None if the body does not start like a PNG."""
+    if len(data) < 24 or not data.startswith(PNG_SIGNATURE) or data[12:16] != b"IHDR":
+        return None
+    width_px, height_px = struct.unpack(">II", data[16:24])
+    return int(width_px), int(height_px)
 
 
 def _to_rgb(image: Image.Image, notes: list[str]) -> npt.NDArray[np.uint8]:

@@ -142,7 +142,7 @@ class YoloBackend:
         with self._lock:  # an ultralytics predictor is not thread-safe
             results: list[Any] = self._model.predict(
                 bgr, imgsz=self.image_size_px, conf=self.confidence_threshold, iou=self.iou_threshold,
-                device=self.device, verbose=False, half=False,
+                device=self.device, verbose=False,
             )
         return results
 

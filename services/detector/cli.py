@@ -1,0 +1,84 @@
+"""``objnav detector train | eval | export``: weights for the embedded world (lazy imports)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _train(args: argparse.Namespace) -> int:
+    from services.detector.training import train
+
+    result = train(
+        Path(args.data), args.epochs, args.imgsz, Path(args.out), val=Path(args.val) if args.val else None,
+        run_dir=Path(args.run_dir) if args.run_dir else None, batch=args.batch, workers=args.workers,
+        device=args.device, seed=args.seed, amp=args.amp,
+    )
+    print(
+        f"weights: {result.weights}  epochs: {result.epochs_done}  time: {result.seconds:.0f} s  "
+        f"run: {result.run_dir}{'  (resumed)' if result.resumed else ''}"
+    )
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from services.detector.evaluation import evaluate, format_table
+    from services.detector.settings import DetectorSettings
+
+    settings = DetectorSettings()
+    weights = Path(args.weights) if args.weights else settings.weights
+    if not weights.is_file():
+        print(f"weights not found at {weights}", file=sys.stderr)
+        return 2
+    result = evaluate(
+        weights, Path(args.data), args.conf if args.conf is not None else settings.confidence_threshold,
+        args.imgsz or settings.image_size_px, device=args.device, aliases=settings.category_aliases,
+    )
+    print(json.dumps(result.to_dict(), indent=2) if args.json else format_table(result))
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from services.detector.training import export_onnx
+
+    print(export_onnx(Path(args.weights), Path(args.out), args.imgsz))
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    detector = subparsers.add_parser("detector", help="train, evaluate and export detector weights")
+    sub = detector.add_subparsers(dest="detector_command", required=True)
+
+    train = sub.add_parser("train", help="train YOLOv8n (from yolov8n.yaml, offline) on a YOLO dataset")
+    train.add_argument("--data", required=True, help="dataset folder with data.yaml (objnav sim dataset)")
+    train.add_argument("--val", default=None, help="separate validation folder (else data.yaml's val)")
+    train.add_argument("--epochs", type=int, default=40)
+    train.add_argument("--imgsz", type=int, default=320, help="training image size in px")
+    train.add_argument("--out", required=True, help="where to write the best weights (.pt or .onnx)")
+    train.add_argument("--run-dir", default=None, help="checkpoints (default .objnav/detector-train/<out>);"
+                       " rerunning the command resumes from its last.pt")
+    train.add_argument("--batch", type=int, default=16)
+    train.add_argument("--workers", type=int, default=2, help="data loader processes")
+    train.add_argument("--device", default="auto", help="auto (GPU if present), cpu, 0, ...")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--amp", action="store_true",
+                       help="mixed precision on GPU (its check needs a download)")
+    train.set_defaults(handler=_train)
+
+    ev = sub.add_parser("eval", help="mAP per class; recall/precision per goal category")
+    ev.add_argument("--data", required=True, help="labelled folder with data.yaml (validation seeds)")
+    ev.add_argument("--weights", default=None, help="weights file (default: the configured ones)")
+    ev.add_argument("--conf", type=float, default=None,
+                    help="threshold for recall/precision (default: settings)")
+    ev.add_argument("--imgsz", type=int, default=None)
+    ev.add_argument("--device", default="auto")
+    ev.add_argument("--json", action="store_true", help="machine-readable output")
+    ev.set_defaults(handler=_eval)
+
+    ex = sub.add_parser("export", help="export .pt weights to ONNX (dynamic batch)")
+    ex.add_argument("--weights", required=True)
+    ex.add_argument("--out", required=True)
+    ex.add_argument("--imgsz", type=int, default=320)
+    ex.set_defaults(handler=_export)

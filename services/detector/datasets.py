@@ -1,0 +1,115 @@
+"""YOLO-format datasets (``images/``, ``labels/``, ``data.yaml``), as ``objnav sim dataset`` writes them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
+DATA_YAML_NAMES = ("data.yaml", "dataset.yaml", "data.yml")
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """root: the dataset folder; names: class index -> name; train/val: image folders or list files."""
+
+    root: Path
+    names: dict[int, str]
+    train: list[Path]
+    val: list[Path]
+
+
+def _names(raw: Any) -> dict[int, str]:
+    if isinstance(raw, dict):
+        return {int(k): str(v) for k, v in raw.items()}
+    if isinstance(raw, list):
+        return {i: str(v) for i, v in enumerate(raw)}
+    raise ValueError(f"data.yaml 'names' must be a list or mapping, got {type(raw).__name__}")
+
+
+def _paths(root: Path, entry: Any) -> list[Path]:
+    if entry is None:
+        return []
+    entries = entry if isinstance(entry, list) else [entry]
+    return [(root / str(e)).resolve() for e in entries]
+
+
+def load_dataset(folder: Path) -> Dataset:
+    """Read ``folder/data.yaml``; relative paths resolve against ``path:`` or the folder itself.
+
+    A data.yaml without ``val`` validates on its ``train`` images; a folder without a
+    data.yaml cannot be used (it carries the class names).
+    """
+    folder = Path(folder).resolve()
+    yaml_path = next((folder / n for n in DATA_YAML_NAMES if (folder / n).is_file()), None)
+    if yaml_path is None:
+        raise FileNotFoundError(
+            f"no data.yaml in {folder}: expected `objnav sim dataset --out {folder}` output"
+        )
+    data = yaml.safe_load(yaml_path.read_text()) or {}
+    root = Path(data.get("path") or folder)
+    if not root.is_absolute():
+        root = (folder / root).resolve()
+    train = _paths(root, data.get("train"))
+    val = _paths(root, data.get("val") or data.get("validation")) or train
+    if not train:
+        raise ValueError(f"{yaml_path} names no 'train' images")
+    return Dataset(root=root, names=_names(data.get("names")), train=train, val=val)
+
+
+def write_training_yaml(train: Dataset, val: Dataset | None, out: Path) -> Path:
+    """A data.yaml with absolute paths (ultralytics resolves relative ones against its own folder)."""
+    if val is not None and val.names != train.names:
+        raise ValueError(f"class names differ between {train.root} and {val.root}")
+    data = {
+        "path": str(train.root),
+        "train": [str(p) for p in train.train],
+        "val": [str(p) for p in (val.val if val is not None else train.val)],
+        "names": train.names,
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(yaml.safe_dump(data, sort_keys=False))
+    return out
+
+
+def list_images(sources: list[Path]) -> list[Path]:
+    """Images under folders, or listed in ``.txt`` files (one path per line)."""
+    images: list[Path] = []
+    for source in sources:
+        if source.is_dir():
+            images += sorted(p for p in source.rglob("*") if p.suffix.lower() in IMAGE_SUFFIXES)
+        elif source.suffix == ".txt" and source.is_file():
+            for line in source.read_text().splitlines():
+                if line.strip():
+                    path = Path(line.strip())
+                    images.append(path if path.is_absolute() else (source.parent / path).resolve())
+    return images
+
+
+def label_path(image: Path) -> Path:
+    """ultralytics' rule: the last ``images`` folder in the path becomes ``labels``, suffix ``.txt``."""
+    parts = list(image.parts)
+    for i in range(len(parts) - 1, -1, -1):
+        if parts[i] == "images":
+            parts[i] = "labels"
+            break
+    return Path(*parts).with_suffix(".txt")
+
+
+def read_labels(image: Path, width_px: int, height_px: int) -> tuple[np.ndarray, np.ndarray]:
+    """Ground truth of one image: classes (N,) int and boxes (N, 4) x1 y1 x2 y2 in pixels."""
+    path = label_path(image)
+    if not path.is_file():
+        return np.zeros(0, int), np.zeros((0, 4))
+    rows = [line.split() for line in path.read_text().splitlines() if line.strip()]
+    if not rows:
+        return np.zeros(0, int), np.zeros((0, 4))
+    table = np.array([[float(v) for v in row[:5]] for row in rows])
+    cx, cy = table[:, 1] * width_px, table[:, 2] * height_px
+    w, h = table[:, 3] * width_px, table[:, 4] * height_px
+    boxes = np.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], axis=1)
+    return table[:, 0].astype(int), boxes

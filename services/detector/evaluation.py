@@ -1,0 +1,211 @@
+"""Evaluate YOLO weights on a labelled YOLO-format folder.
+
+Two kinds of figures:
+
+* mAP50 and mAP50-95 per class, from ultralytics' validator (all objects, all
+  confidences: the standard COCO-style average precision).
+* Recall and precision per goal category at the deployed confidence threshold,
+  for objects of at least 32 x 32 px of area (COCO's "medium" and "large"):
+  a ground-truth box counts as found when a detection of its category overlaps
+  it with IoU >= 0.5 (greedy, highest confidence first, one detection per box).
+  Smaller ground-truth boxes, and detections matching only them, are ignored;
+  unmatched detections smaller than the size limit are ignored too.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from PIL import Image
+
+from objnav.contracts.common import GOAL_CATEGORIES
+from services.detector.core.backend import FrameData
+from services.detector.core.vocabulary import build_aliases, to_category
+from services.detector.core.yolo import YoloBackend, import_ultralytics, resolve_device
+from services.detector.datasets import list_images, load_dataset, read_labels, write_training_yaml
+
+MIN_OBJECT_SIDE_PX = 32
+MATCH_IOU = 0.5
+BATCH = 8
+
+
+@dataclass
+class CategoryFigures:
+    ap50: float | None = None
+    ap50_95: float | None = None
+    instances: int = 0
+    recall: float | None = None
+    precision: float | None = None
+    objects_ge_32px: int = 0
+    detections_ge_32px: int = 0
+
+
+@dataclass
+class Evaluation:
+    weights: str
+    data: str
+    images: int
+    confidence_threshold: float
+    image_size_px: int
+    classes: dict[str, CategoryFigures] = field(default_factory=dict)
+    goal_mean: dict[str, float | None] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU of boxes a (N, 4) and b (M, 4), x1 y1 x2 y2 -> (N, M)."""
+    if len(a) == 0 or len(b) == 0:
+        return np.zeros((len(a), len(b)))
+    x1 = np.maximum(a[:, None, 0], b[None, :, 0])
+    y1 = np.maximum(a[:, None, 1], b[None, :, 1])
+    x2 = np.minimum(a[:, None, 2], b[None, :, 2])
+    y2 = np.minimum(a[:, None, 3], b[None, :, 3])
+    inter = np.clip(x2 - x1, 0, None) * np.clip(y2 - y1, 0, None)
+    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    return np.asarray(inter / np.maximum(area_a[:, None] + area_b[None, :] - inter, 1e-9))
+
+
+def _big(boxes: np.ndarray, min_side_px: int) -> np.ndarray:
+    if len(boxes) == 0:
+        return np.zeros(0, bool)
+    area = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
+    return np.asarray(area >= min_side_px * min_side_px)
+
+
+def match_counts(
+    gt_boxes: np.ndarray, det_boxes: np.ndarray, det_conf: np.ndarray, min_side_px: int = MIN_OBJECT_SIDE_PX
+) -> tuple[int, int, int]:
+    """(true positives, big ground-truth objects, counted detections) for one category in one image."""
+    big_gt = _big(gt_boxes, min_side_px)
+    order = np.argsort(-det_conf, kind="stable")
+    det_boxes = det_boxes[order]
+    ious = iou_matrix(det_boxes, gt_boxes)
+    taken = np.zeros(len(gt_boxes), bool)
+    tp = counted = 0
+    for i in range(len(det_boxes)):
+        candidates = np.where(~taken & (ious[i] >= MATCH_IOU))[0]
+        if candidates.size:
+            j = candidates[np.argmax(ious[i, candidates])]
+            taken[j] = True
+            if big_gt[j]:
+                tp += 1
+                counted += 1
+            continue  # matched a small object: ignored
+        if _big(det_boxes[i : i + 1], min_side_px)[0]:
+            counted += 1
+    return tp, int(big_gt.sum()), counted
+
+
+def _ratio(num: int, den: int) -> float | None:
+    return round(num / den, 4) if den else None
+
+
+def evaluate(
+    weights: Path, data: Path, confidence_threshold: float, image_size_px: int, device: str = "auto",
+    aliases: dict[str, str] | None = None,
+) -> Evaluation:
+    dataset = load_dataset(data)
+    images = list_images(dataset.val)
+    table = build_aliases(aliases)
+    names = {i: to_category(n, table) or n for i, n in dataset.names.items()}
+    result = Evaluation(
+        weights=str(weights), data=str(data), images=len(images),
+        confidence_threshold=confidence_threshold, image_size_px=image_size_px,
+    )
+    figures = {name: CategoryFigures() for name in names.values()}
+    _average_precision(weights, dataset, image_size_px, device, names, figures)
+    _recall_precision(weights, images, names, confidence_threshold, image_size_px, device, table, figures)
+    result.classes = figures
+    for key in ("ap50", "ap50_95", "recall", "precision"):
+        values = [getattr(figures[c], key) for c in GOAL_CATEGORIES if c in figures]
+        present = [v for v in values if v is not None]
+        result.goal_mean[key] = round(float(np.mean(present)), 4) if present else None
+    return result
+
+
+def _average_precision(
+    weights: Path, dataset: Any, image_size_px: int, device: str, names: dict[int, str],
+    figures: dict[str, CategoryFigures],
+) -> None:
+    ultralytics = import_ultralytics()
+    with tempfile.TemporaryDirectory(prefix="objnav-eval-") as tmp:
+        yaml_path = write_training_yaml(dataset, None, Path(tmp) / "data.yaml")
+        model = ultralytics.YOLO(str(weights), task="detect")
+        metrics = model.val(
+            data=str(yaml_path), split="val", imgsz=image_size_px, batch=BATCH, device=resolve_device(device),
+            plots=False, verbose=False, project=tmp, name="val", workers=0,
+        )
+    box = metrics.box
+    for k, cls in enumerate(box.ap_class_index):
+        name = names[int(cls)]
+        figures[name].ap50 = round(float(box.ap50[k]), 4)
+        figures[name].ap50_95 = round(float(box.ap[k]), 4)
+
+
+def _recall_precision(
+    weights: Path, images: Sequence[Path], names: dict[int, str], confidence_threshold: float,
+    image_size_px: int, device: str, aliases: dict[str, str], figures: dict[str, CategoryFigures],
+) -> None:
+    backend = YoloBackend(weights, aliases, confidence_threshold, image_size_px, device)
+    backend.load()
+    totals = {name: [0, 0, 0] for name in figures}
+    for start in range(0, len(images), BATCH):
+        chunk = images[start : start + BATCH]
+        rgbs = [np.asarray(Image.open(p).convert("RGB")) for p in chunk]
+        detections = backend.detect_batch([FrameData(rgb=rgb) for rgb in rgbs])
+        for path, rgb, dets in zip(chunk, rgbs, detections, strict=True):
+            classes, boxes = read_labels(path, rgb.shape[1], rgb.shape[0])
+            for c in classes:
+                figures[names.get(int(c), str(c))].instances += 1
+            for name in figures:
+                gt = boxes[np.array([names.get(int(c)) == name for c in classes], bool)]
+                mine = [d for d in dets if d.category == name]
+                det_boxes = np.array([d.box_xyxy_px for d in mine]).reshape(-1, 4)
+                det_conf = np.array([d.confidence for d in mine])
+                tp, n_gt, n_det = match_counts(gt, det_boxes, det_conf)
+                totals[name][0] += tp
+                totals[name][1] += n_gt
+                totals[name][2] += n_det
+    for name, (tp, n_gt, n_det) in totals.items():
+        figures[name].recall = _ratio(tp, n_gt)
+        figures[name].precision = _ratio(tp, n_det)
+        figures[name].objects_ge_32px = n_gt
+        figures[name].detections_ge_32px = n_det
+
+
+def format_table(result: Evaluation) -> str:
+    def cell(value: float | None) -> str:
+        if value is None or math.isnan(value):
+            return "   -  "
+        return f"{value:6.3f}"
+
+    lines = [
+        f"weights {result.weights}  data {result.data}  images {result.images}  "
+        f"conf {result.confidence_threshold:g}  imgsz {result.image_size_px}",
+        f"{'class':<16} {'inst':>5} {'mAP50':>6} {'50-95':>6} {'recall':>6} {'prec':>6}"
+        "  (recall/prec: objects >= 32x32 px)",
+    ]
+    goal = [c for c in GOAL_CATEGORIES if c in result.classes]
+    others = sorted(c for c in result.classes if c not in GOAL_CATEGORIES)
+    for name in goal + others:
+        f = result.classes[name]
+        mark = "*" if name in GOAL_CATEGORIES else " "
+        lines.append(
+            f"{mark}{name:<15} {f.instances:>5} {cell(f.ap50)} {cell(f.ap50_95)} "
+            f"{cell(f.recall)} {cell(f.precision)}"
+        )
+    m = result.goal_mean
+    lines.append(
+        f"{'goal mean (*)':<16} {'':>5} {cell(m.get('ap50'))} {cell(m.get('ap50_95'))} "
+        f"{cell(m.get('recall'))} {cell(m.get('precision'))}"
+    )
+    return "\n".join(lines)

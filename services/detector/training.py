@@ -1,0 +1,118 @@
+"""Train YOLOv8n on objnav's rendered frames, offline, resumable; export to ONNX.
+
+Training builds the network from ``yolov8n.yaml`` (ultralytics' model definition,
+random initial weights): nothing is downloaded. A run keeps its checkpoints in
+``run_dir``; running the same command again resumes from ``weights/last.pt``.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from services.detector.core.yolo import import_ultralytics, resolve_device
+from services.detector.datasets import load_dataset, write_training_yaml
+
+log = logging.getLogger("objnav.detector")
+MODEL_DEFINITION = "yolov8n.yaml"
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    weights: Path
+    run_dir: Path
+    epochs_done: int
+    seconds: float
+    resumed: bool
+
+
+def default_run_dir(out: Path) -> Path:
+    return Path(".objnav") / "detector-train" / out.stem
+
+
+def _finished(last: Path) -> bool:
+    """ultralytics marks a completed run's checkpoint with ``epoch = -1`` (optimizer stripped)."""
+    import torch
+
+    checkpoint = torch.load(last, map_location="cpu", weights_only=False)
+    return int(checkpoint.get("epoch", -1)) < 0
+
+
+def epochs_done(run_dir: Path) -> int:
+    results = run_dir / "results.csv"
+    if not results.is_file():
+        return 0
+    return max(0, len([r for r in results.read_text().splitlines() if r.strip()]) - 1)
+
+
+def train(
+    data: Path,
+    epochs: int,
+    image_size_px: int,
+    out: Path,
+    *,
+    val: Path | None = None,
+    run_dir: Path | None = None,
+    batch: int = 16,
+    workers: int = 2,
+    device: str = "auto",
+    seed: int = 0,
+    patience: int = 100,
+    amp: bool = False,
+    extra: dict[str, Any] | None = None,
+) -> TrainResult:
+    """Train (or resume) and copy the best checkpoint to ``out`` (``.pt``, or ``.onnx`` exported).
+
+    ``amp`` stays off by default: ultralytics' AMP check wants to download a model,
+    which fails offline.
+    """
+    ultralytics = import_ultralytics()
+    run_dir = (run_dir or default_run_dir(out)).resolve()
+    last = run_dir / "weights" / "last.pt"
+    started = time.monotonic()
+    resumed = last.is_file()
+    if resumed:
+        if _finished(last):
+            log.info("%s: training already finished; copying its best weights", run_dir)
+        else:
+            log.info("resuming %s after epoch %d", last, epochs_done(run_dir))
+            ultralytics.YOLO(str(last)).train(resume=True, workers=workers)
+    else:
+        yaml_path = write_training_yaml(
+            load_dataset(data), load_dataset(val) if val else None, run_dir.parent / f"{run_dir.name}.yaml"
+        )
+        model = ultralytics.YOLO(MODEL_DEFINITION, task="detect")
+        model.train(
+            data=str(yaml_path), epochs=epochs, imgsz=image_size_px, batch=batch, workers=workers,
+            device=resolve_device(device), project=str(run_dir.parent), name=run_dir.name, exist_ok=True,
+            pretrained=False, plots=False, amp=amp, seed=seed, deterministic=True, patience=patience,
+            cache="ram", verbose=False, **(extra or {}),
+        )
+    best = run_dir / "weights" / "best.pt"
+    if not best.is_file():
+        best = last
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.suffix.lower() == ".onnx":
+        export_onnx(best, out, image_size_px)
+    else:
+        shutil.copyfile(best, out)
+    return TrainResult(out, run_dir, epochs_done(run_dir), time.monotonic() - started, resumed)
+
+
+def export_onnx(weights: Path, out: Path, image_size_px: int) -> Path:
+    """ONNX with a dynamic batch axis, run by onnxruntime; class names travel in its metadata."""
+    ultralytics = import_ultralytics()
+    model = ultralytics.YOLO(str(weights), task="detect")
+    exported = Path(
+        model.export(format="onnx", imgsz=image_size_px, dynamic=True, simplify=False, device="cpu")
+    )
+    out = Path(out)
+    if exported.resolve() != out.resolve():
+        out.parent.mkdir(parents=True, exist_ok=True)
+        shutil.move(str(exported), out)
+    return out

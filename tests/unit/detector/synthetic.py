@@ -1,0 +1,67 @@
+"""A tiny synthetic YOLO dataset and weights trained on it, for tests of the YOLO path.
+
+Each 64 x 64 image holds one solid rectangle on a grey background: red is class
+``chair``, blue is class ``sofa`` (a VOC spelling that the vocabulary maps to
+``couch``). Red and blue swap if a backend feeds RGB where BGR is expected, so
+a model trained on them catches a channel-order bug. Training takes ~20-30 s on
+2 cores; the weights are kept in pytest's cache directory, keyed by the recipe,
+so later sessions reuse them. The tests check behaviour, never the shipped weights.
+"""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+
+import numpy as np
+import yaml
+from PIL import Image
+
+SIDE_PX = 64
+NAMES = ("chair", "sofa")
+COLOURS_RGB = ((220, 30, 30), (30, 30, 220))
+RECIPE = "v1-48img-40ep-64px-warmup0-batch8"
+
+
+def draw(index: int, seed_offset: int = 0) -> tuple[np.ndarray, int, tuple[int, int, int, int]]:
+    """Image ``index``: (rgb (64, 64, 3) uint8, class, box x1 y1 x2 y2 in px)."""
+    rng = random.Random(index + seed_offset)
+    rgb = np.full((SIDE_PX, SIDE_PX, 3), rng.randint(90, 160), np.uint8)
+    cls = index % 2
+    w, h = rng.randint(20, 36), rng.randint(20, 36)
+    x, y = rng.randint(0, SIDE_PX - w), rng.randint(0, SIDE_PX - h)
+    rgb[y : y + h, x : x + w] = COLOURS_RGB[cls]
+    return rgb, cls, (x, y, x + w, y + h)
+
+
+def write_dataset(root: Path, n_train: int = 48, n_val: int = 8) -> Path:
+    """A YOLO-format folder (images/, labels/, data.yaml) like ``objnav sim dataset`` writes."""
+    for split, count, offset in (("train", n_train, 0), ("val", n_val, 1000)):
+        (root / "images" / split).mkdir(parents=True, exist_ok=True)
+        (root / "labels" / split).mkdir(parents=True, exist_ok=True)
+        for i in range(count):
+            rgb, cls, (x1, y1, x2, y2) = draw(i, offset)
+            Image.fromarray(rgb).save(root / "images" / split / f"{i:03d}.png")
+            cx, cy = (x1 + x2) / 2 / SIDE_PX, (y1 + y2) / 2 / SIDE_PX
+            w, h = (x2 - x1) / SIDE_PX, (y2 - y1) / SIDE_PX
+            label = f"{cls} {cx:.6f} {cy:.6f} {w:.6f} {h:.6f}\n"
+            (root / "labels" / split / f"{i:03d}.txt").write_text(label)
+    data = {"path": ".", "train": "images/train", "val": "images/val", "names": dict(enumerate(NAMES))}
+    (root / "data.yaml").write_text(yaml.safe_dump(data))
+    return root
+
+
+def trained_weights(cache_dir: Path, epochs: int = 40) -> Path:
+    """Weights trained on :func:`write_dataset` (reused from ``cache_dir`` when present)."""
+    out = cache_dir / f"{RECIPE}-{epochs}.pt"
+    if out.is_file():
+        return out
+    from services.detector.training import train
+
+    data = write_dataset(cache_dir / "data")
+    train(
+        data, epochs, SIDE_PX, out, run_dir=cache_dir / f"run-{epochs}", batch=8, workers=0, device="cpu",
+        extra={"warmup_epochs": 0, "val": False, "mosaic": 0.0},
+    )
+    return out
+
