@@ -10,6 +10,7 @@ Routes (see docs/scorer.md):
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from enum import StrEnum
 
 from pydantic import BaseModel, Field
@@ -154,3 +155,19 @@ class ScoreFramesResponse(BaseModel):
     labels: list[str]
     detector_model: str | None
     groups: list[GroupScore]
+
+
+@dataclass(frozen=True)
+class UploadedImage:
+    """An image file for ``score_frames`` (PNG, JPEG, BMP, GIF, WebP or TIFF bytes)."""
+
+    name: str
+    data: bytes
+    content_type: str = "application/octet-stream"
+
+
+FrameInput = UploadedImage | str
+"""One frame of a group: an uploaded image, or the Redis key (or id) of a stored frame."""
+
+RESERVED_FORM_FIELDS = ("goal", "mode", "model", "labels")
+"""Multipart fields of ``POST /v1/score/frames`` that are options; every other field is a group."""

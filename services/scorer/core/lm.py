@@ -149,4 +149,3 @@ def load_causal_lm(
 
 def describe_load_failure(name: str, exc: BaseException) -> str:
     return f"language model {name!r} could not be loaded: {type(exc).__name__}: {exc}"
-

@@ -213,9 +213,7 @@ def _kv_cache(
         mask = torch.cat([p_mask.repeat_interleave(n_labels, 0), c_mask.repeat(n_frontiers, 1)], dim=1)
         start = p_mask.sum(-1).repeat_interleave(n_labels, 0)[:, None]
         positions = start + torch.arange(rest_width, device=device)[None, :]
-        out2 = model(
-            input_ids=ids, attention_mask=mask, position_ids=positions, cache=cache, use_cache=False
-        )
+        out2 = model(input_ids=ids, attention_mask=mask, position_ids=positions, cache=cache, use_cache=False)
         logp2 = torch.log_softmax(out2.logits.double(), dim=-1)
         tok = torch.gather(logp2, 2, targets.repeat(n_frontiers, 1)[..., None])[..., 0]
         rest = (tok * c_mask.repeat(n_frontiers, 1)).sum(-1).view(n_frontiers, n_labels)
