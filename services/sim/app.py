@@ -1,16 +1,157 @@
-"""HTTP edge of the sim service: validate, call the core, store, respond."""
+"""HTTP edge of the simulator: validate, call the world, store state and frames in Redis, respond.
+
+Episode state lives in Redis (``objnav:episode:{id}:sim``, a versioned hash with one JSON
+field ``state``), so any replica serves any episode and a failed request changes nothing:
+the new state is written last, by compare-and-set, after the frame is stored.
+"""
 
 from __future__ import annotations
 
-from fastapi import FastAPI
+import json
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Annotated, Any
 
+from fastapi import APIRouter, Depends, FastAPI, Request
+from fastapi.responses import Response
+
+from objnav import keys
+from objnav.contracts.common import ErrorResponse
+from objnav.contracts.sim import (
+    ActionRequest,
+    CreateEpisodeRequest,
+    EpisodeMetrics,
+    EpisodeStep,
+    SceneInfo,
+    SimError,
+)
+from objnav.errors import ConflictError, ObjnavError
 from objnav.service.app import create_service_app
+from objnav.service.deps import JsonBody, StoreDep
+from objnav.store import Store
+from services.sim.core.episode import EpisodeState
+from services.sim.core.topdown import encode_png
 from services.sim.settings import SimSettings
+from services.sim.world import World, frame_id
+
+STATE_PART = "sim"
+STATE_FIELD = "state"
+ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorResponse} for code in (404, 409, 422, 503)}
+
+
+def get_world(request: Request) -> World:
+    world: World = request.app.state.world
+    return world
+
+
+WorldDep = Annotated[World, Depends(get_world)]
+router = APIRouter(prefix="/v1", tags=["sim"], responses=ERRORS)
+
+
+def load_state(store: Store, episode_id: str) -> tuple[int, EpisodeState]:
+    current = store.get_versioned(keys.episode(episode_id, STATE_PART))
+    if current.version == 0 or STATE_FIELD not in current.fields:
+        raise ObjnavError(
+            SimError.UNKNOWN_EPISODE,
+            f"episode {episode_id!r} not found (unknown or expired)",
+            episode_id=episode_id,
+        )
+    return current.version, EpisodeState.from_json(json.loads(current.fields[STATE_FIELD]))
+
+
+def _save_state(store: Store, state: EpisodeState, expected_version: int) -> None:
+    key = keys.episode(state.episode_id, STATE_PART)
+    store.put_versioned(key, expected_version, {STATE_FIELD: json.dumps(state.to_json()).encode()})
+
+
+def _store_frame(world: World, store: Store, state: EpisodeState) -> str:
+    obs = world.observe(state)
+    arrays = {"rgb": obs.rgb, "depth": obs.depth_m, "semantic": obs.semantic}
+    return store.put_frame(frame_id(state.episode_id, state.step), arrays, world.frame_meta(state, obs))
+
+
+@router.post("/episodes", response_model=EpisodeStep, status_code=201, dependencies=[JsonBody])
+def create_episode(body: CreateEpisodeRequest, world: WorldDep, store: StoreDep) -> EpisodeStep:
+    """Start an episode at the deterministic start of (scene, goal, episode_index); renders step 0."""
+    episode_id = keys.check_id(body.episode_id or f"ep-{uuid.uuid4().hex[:16]}", "episode id")
+    if store.get_versioned(keys.episode(episode_id, STATE_PART)).version != 0:
+        raise ObjnavError(SimError.EPISODE_EXISTS, f"episode {episode_id!r} exists", episode_id=episode_id)
+    state = world.new_episode(episode_id, body.scene, body.goal, body.episode_index)
+    frame_key = _store_frame(world, store, state)
+    try:
+        _save_state(store, state, 0)
+    except ConflictError:
+        raise ObjnavError(
+            SimError.EPISODE_EXISTS, f"episode {episode_id!r} exists", episode_id=episode_id
+        ) from None
+    return world.step_response(state, frame_key, None, False)
+
+
+@router.get("/episodes/{episode_id}", response_model=EpisodeStep)
+def get_episode(episode_id: str, world: WorldDep, store: StoreDep) -> EpisodeStep:
+    """The episode's current step (pose, done, key of the latest frame)."""
+    _, state = load_state(store, episode_id)
+    return world.step_response(state, keys.frame(frame_id(episode_id, state.step)), None, False)
+
+
+@router.post("/episodes/{episode_id}/actions", response_model=EpisodeStep, dependencies=[JsonBody])
+def act(episode_id: str, body: ActionRequest, world: WorldDep, store: StoreDep) -> EpisodeStep:
+    """Take one action, render, store the frame, then commit the new state (compare-and-set)."""
+    version, state = load_state(store, episode_id)
+    new_state, collided = world.advance(state, body.action)
+    frame_key = _store_frame(world, store, new_state)
+    try:
+        _save_state(store, new_state, version)
+    except ConflictError:
+        raise ConflictError(
+            f"episode {episode_id!r} was advanced by a concurrent request; retry", episode_id=episode_id
+        ) from None
+    return world.step_response(new_state, frame_key, body.action, collided)
+
+
+@router.get("/episodes/{episode_id}/metrics", response_model=EpisodeMetrics)
+def metrics(episode_id: str, world: WorldDep, store: StoreDep) -> EpisodeMetrics:
+    """SR/SPL/DTG terms of the episode so far (final once done)."""
+    return world.metrics(load_state(store, episode_id)[1])
+
+
+@router.get(
+    "/episodes/{episode_id}/topdown.png",
+    response_class=Response,
+    responses={200: {"content": {"image/png": {}}}},
+)
+def topdown(episode_id: str, world: WorldDep, store: StoreDep) -> Response:
+    """Rooms, objects (goal in red), the goal's view points, the path, the agent."""
+    return Response(encode_png(world.topdown(load_state(store, episode_id)[1])), media_type="image/png")
+
+
+@router.get("/scenes/{scene}", response_model=SceneInfo)
+def scene_info(scene: str, world: WorldDep) -> SceneInfo:
+    """Rooms, objects and reachable goal categories of a scene (world frame)."""
+    return world.scene_info(scene)
 
 
 def create_app(settings: SimSettings) -> FastAPI:
+    @contextmanager
+    def resources(app: FastAPI) -> Iterator[None]:
+        app.state.world = World(settings)
+        try:
+            yield
+        finally:
+            app.state.world.close()
+
+    def info(app: FastAPI) -> dict[str, Any]:
+        world: World | None = getattr(app.state, "world", None)
+        return world.info() if world else {}
+
     return create_service_app(
         settings,
         title="objnav sim",
-        description="The sim service of objnav.",
+        description=(
+            "Procedural houses rendered with pybullet: Habitat's ObjectNav sensors, actions and metrics."
+        ),
+        routers=[router],
+        resources=resources,
+        info=info,
     )

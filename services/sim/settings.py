@@ -1,14 +1,32 @@
-"""Settings of the sim service (env prefix ``OBJNAV_SIM_``)."""
+"""Settings of the simulator service (env prefix ``OBJNAV_SIM_``)."""
 
 from __future__ import annotations
 
-from typing import ClassVar
+from pathlib import Path
+from typing import ClassVar, Literal
 
+from pydantic import Field
 from pydantic_settings import SettingsConfigDict
 
+from objnav.contracts.common import MAX_EPISODE_STEPS
 from objnav.settings import ServiceName, ServiceSettings
 
 
 class SimSettings(ServiceSettings):
     service: ClassVar[ServiceName] = ServiceName.SIM
     model_config = SettingsConfigDict(env_prefix="OBJNAV_SIM_", extra="ignore")
+
+    renderer: Literal["auto", "egl", "tiny"] = Field(
+        "auto", description="auto: EGL where its plugin loads, else the software renderer."
+    )
+    isolate_renderer: Literal["auto", "always", "never"] = Field(
+        "auto", description="Render in a child process with a time limit (auto: for the software renderer)."
+    )
+    render_timeout_s: float = Field(10.0, gt=0, le=600, description="Longest a frame may take (isolated).")
+    scene_cache_size: int = Field(4, ge=1, le=64, description="Scenes kept loaded per process.")
+    scene_dir: Path = Field(
+        Path("scenes"), description="Where `file:<name>` scenes live (<name>.glb|.obj + .json)."
+    )
+    max_episode_steps: int = Field(MAX_EPISODE_STEPS, ge=1, le=100_000)
+    min_start_distance_m: float = Field(3.0, ge=0.0)
+    max_start_distance_m: float = Field(30.0, gt=0.0)

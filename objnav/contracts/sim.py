@@ -1,0 +1,126 @@
+"""Simulator contracts: episodes, actions, metrics and scene information.
+
+Frames go into Redis (``objnav:frame:{episode_id}-s{step:04d}``) with channels
+``rgb`` (480x640x3 uint8), ``depth`` (480x640 float32 metres, planar, 0 = no reading)
+and ``semantic`` (480x640 int32 instance ids, 0 = none), and a ``meta`` JSON holding
+``episode_id``, ``step``, ``pose`` (:class:`~objnav.contracts.common.Pose`, episode
+frame), ``camera`` (:class:`~objnav.contracts.common.Camera`), ``instance_categories``
+(``{"<instance id>": "<category>"}`` for the ids visible in the frame) and ``source``
+(``"sim:<scene>"``).
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+from pydantic import BaseModel, Field
+
+from objnav.contracts.common import Action, Camera, Pose
+from objnav.errors import register_codes
+
+MAX_EPISODE_INDEX = 1_000_000
+SCENE_ID_PATTERN = r"^(procgen:[0-9]{1,10}|file:[A-Za-z0-9][A-Za-z0-9._-]{0,120})$"
+
+
+class SimError(StrEnum):
+    UNKNOWN_SCENE = "UNKNOWN_SCENE"
+    UNKNOWN_EPISODE = "UNKNOWN_EPISODE"
+    EPISODE_DONE = "EPISODE_DONE"
+    GOAL_NOT_IN_SCENE = "GOAL_NOT_IN_SCENE"
+    UNKNOWN_GOAL = "UNKNOWN_GOAL"
+    NO_VALID_START = "NO_VALID_START"
+    SCENE_FILE_INVALID = "SCENE_FILE_INVALID"
+    RENDER_TIMEOUT = "RENDER_TIMEOUT"
+    RENDERER_UNAVAILABLE = "RENDERER_UNAVAILABLE"
+    EPISODE_EXISTS = "EPISODE_EXISTS"
+
+
+register_codes(
+    {
+        SimError.UNKNOWN_SCENE: 404,
+        SimError.UNKNOWN_EPISODE: 404,
+        SimError.EPISODE_DONE: 409,
+        SimError.GOAL_NOT_IN_SCENE: 422,
+        SimError.UNKNOWN_GOAL: 422,
+        SimError.NO_VALID_START: 422,
+        SimError.SCENE_FILE_INVALID: 422,
+        SimError.RENDER_TIMEOUT: 503,
+        SimError.RENDERER_UNAVAILABLE: 503,
+        SimError.EPISODE_EXISTS: 409,
+    }
+)
+
+
+class CreateEpisodeRequest(BaseModel):
+    scene: str = Field(pattern=SCENE_ID_PATTERN, description="'procgen:<seed>' or 'file:<name>'.")
+    goal: str = Field(description="Goal category, one of GOAL_CATEGORIES (or any category the scene holds).")
+    episode_index: int = Field(
+        0, ge=0, lt=MAX_EPISODE_INDEX, description="Picks the start, deterministically."
+    )
+    episode_id: str | None = Field(None, description="Optional id to use (default: generated).")
+
+
+class ActionRequest(BaseModel):
+    action: Action
+
+
+class EpisodeStep(BaseModel):
+    """The answer to creating an episode (step 0) and to every action."""
+
+    episode_id: str
+    scene: str
+    goal: str
+    step: int = Field(description="Actions taken so far; the frame shows the state after them.")
+    action: Action | None = Field(None, description="The action just taken (None at creation).")
+    pose: Pose = Field(description="Episode frame: start = origin, x along the start heading.")
+    collided: bool = False
+    done: bool = False
+    frame_key: str
+    camera: Camera
+
+
+class EpisodeMetrics(BaseModel):
+    """Habitat's ObjectNav metrics of one episode (final once ``done``)."""
+
+    episode_id: str
+    scene: str
+    goal: str
+    episode_index: int
+    steps: int
+    done: bool
+    stopped: bool
+    success: bool = Field(description="Stopped with distance_to_goal_m < 0.1.")
+    spl: float = Field(description="success * shortest / max(path, shortest).")
+    distance_to_goal_m: float = Field(description="Geodesic distance to the nearest view point.")
+    geodesic_start_m: float = Field(description="Shortest path from the start to the nearest view point.")
+    path_length_m: float
+    collisions: int
+
+
+class RoomInfo(BaseModel):
+    index: int
+    kind: str
+    area_m2: float
+    polygon_xy_m: list[tuple[float, float]]
+
+
+class ObjectInfo(BaseModel):
+    instance_id: int
+    category: str
+    room_index: int | None
+    center_xyz_m: tuple[float, float, float]
+    size_m: tuple[float, float, float]
+    yaw_rad: float
+
+
+class SceneInfo(BaseModel):
+    """World-frame facts of a scene (for people and evaluation scripts, not for the policy)."""
+
+    scene: str
+    kind: str = Field(description="'procgen' or 'file'.")
+    rooms: list[RoomInfo]
+    objects: list[ObjectInfo]
+    categories: dict[str, int]
+    goal_categories: list[str] = Field(description="Goal categories with at least one reachable instance.")
+    navigable_area_m2: float
+    bounds_xy_m: tuple[float, float, float, float]

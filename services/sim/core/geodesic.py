@@ -1,0 +1,86 @@
+"""Geodesic distances on the navigable grid (scikit-fmm) and Habitat's view points."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+import skfmm
+from scipy import ndimage
+
+from services.sim.core.navgrid import GridFrame, NavGrid
+from services.sim.core.scene import SceneObject
+
+VIEW_POINT_RADIUS_M = 1.0
+FloatGrid = npt.NDArray[np.float64]
+
+
+def footprint_mask(frame: GridFrame, obj: SceneObject) -> npt.NDArray[np.bool_]:
+    canvas = np.zeros(frame.shape, np.uint8)
+    px = frame.pixels_of(obj.box.corners_xy()) - 0.5
+    cv2.fillPoly(canvas, [np.round(px * 16).astype(np.int32)], 1, shift=4)
+    if not canvas.any():  # smaller than a cell: mark the cell of its centre
+        row, col = frame.cell_of(*obj.box.center_xy)
+        if frame.contains(row, col):
+            canvas[row, col] = 1
+    return canvas.astype(bool)
+
+
+def view_points(
+    nav: NavGrid, objects: list[SceneObject], radius_m: float = VIEW_POINT_RADIUS_M
+) -> npt.NDArray[np.bool_]:
+    """Navigable cells within ``radius_m`` of any of the objects' footprints."""
+    near = np.zeros(nav.frame.shape, bool)
+    for obj in objects:
+        outside = ~footprint_mask(nav.frame, obj)
+        dist_m = ndimage.distance_transform_edt(outside) * nav.frame.cell_size_m
+        near |= dist_m <= radius_m
+    return near & nav.navigable
+
+
+def geodesic_field(
+    navigable: npt.NDArray[np.bool_], targets: npt.NDArray[np.bool_], cell_size_m: float
+) -> FloatGrid:
+    """Geodesic distance (metres) from every navigable cell to the nearest target cell.
+
+    Parameters
+    ----------
+    navigable : ndarray of shape (H, W), bool
+    targets : ndarray of shape (H, W), bool; only navigable targets count
+    cell_size_m : float
+
+    Returns
+    -------
+    ndarray of shape (H, W), float64: 0 on targets, ``inf`` where unreachable.
+    """
+    targets = targets & navigable
+    out = np.full(navigable.shape, np.inf)
+    if not targets.any():
+        return out
+    phi = np.ma.MaskedArray(np.where(targets, 0.0, 1.0), mask=~navigable)
+    dist = skfmm.distance(phi, dx=cell_size_m)
+    reached = ~np.ma.getmaskarray(dist)
+    out[reached] = np.asarray(dist)[reached]
+    # scikit-fmm also fills navigable islands that never touch a target: keep them unreachable
+    labels, _ = ndimage.label(navigable)
+    seeds = np.unique(labels[targets])
+    out[~np.isin(labels, seeds)] = np.inf
+    return out
+
+
+def distance_at(field: FloatGrid, frame: GridFrame, x_m: float, y_m: float) -> float:
+    """Geodesic distance at a continuous position: 0 inside a target cell, else the best
+    neighbour's value plus the straight step to that neighbour's centre."""
+    row, col = frame.cell_of(x_m, y_m)
+    if frame.contains(row, col) and field[row, col] == 0.0:
+        return 0.0
+    best = math.inf
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            r, c = row + dr, col + dc
+            if frame.contains(r, c) and math.isfinite(field[r, c]):
+                cx, cy = frame.xy_of(r, c)
+                best = min(best, float(field[r, c]) + math.hypot(x_m - cx, y_m - cy))
+    return best

@@ -1,0 +1,285 @@
+"""The simulator in-process: scenes (built and cached per process from their id), episodes,
+frames and metrics. No HTTP and no Redis here: the app and the in-process client both
+drive this class, the app keeping episode state in Redis, the local client in memory.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import tempfile
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from objnav.contracts.common import AGENT_HEIGHT_M, AGENT_RADIUS_M, GOAL_CATEGORIES, Action, Camera
+from objnav.contracts.sim import EpisodeMetrics, EpisodeStep, ObjectInfo, RoomInfo, SceneInfo, SimError
+from objnav.errors import ObjnavError
+from services.sim.core import episode as ep
+from services.sim.core.agent import AgentState, episode_pose
+from services.sim.core.assets import export_assets
+from services.sim.core.geodesic import FloatGrid, geodesic_field, view_points
+from services.sim.core.meshes import BUILDERS
+from services.sim.core.navgrid import NavGrid, build_navgrid
+from services.sim.core.procgen import generate_house, parse_seed
+from services.sim.core.render import Backend, Observation, PybulletRenderer, egl_plugin_path
+from services.sim.core.render_worker import IsolatedRenderer
+from services.sim.core.scene import FILE_PREFIX, PROCGEN_PREFIX, Scene
+from services.sim.core.topdown import draw_topdown
+from services.sim.settings import SimSettings
+
+log = logging.getLogger("objnav.sim")
+
+
+class Renderer(Protocol):
+    def render(self, state: AgentState) -> Observation: ...
+    def close(self) -> None: ...
+
+
+def probe_backend(requested: str) -> Backend:
+    """The backend this process can use: EGL if requested or auto and its plugin loads."""
+    if requested == "tiny":
+        return Backend.TINY
+    import pybullet as p
+
+    path = egl_plugin_path()
+    client = p.connect(p.DIRECT)
+    try:
+        ok = path is not None and p.loadPlugin(path, "_eglRendererPlugin", physicsClientId=client) >= 0
+    finally:
+        p.disconnect(client)
+    if ok:
+        return Backend.EGL
+    if requested == "egl":
+        raise ObjnavError(
+            SimError.RENDERER_UNAVAILABLE, "OBJNAV_SIM_RENDERER=egl but the EGL plugin did not load"
+        )
+    log.warning("EGL renderer plugin unavailable; using pybullet's software renderer")
+    return Backend.TINY
+
+
+def load_scene(scene_id: str, scene_dir: Path) -> Scene:
+    if scene_id.startswith(PROCGEN_PREFIX):
+        try:
+            return generate_house(parse_seed(scene_id))
+        except ValueError as exc:
+            raise ObjnavError(SimError.UNKNOWN_SCENE, str(exc), scene=scene_id) from None
+    if scene_id.startswith(FILE_PREFIX):
+        from services.sim.core.meshfile import load_scene_file
+
+        return load_scene_file(scene_id, scene_dir)
+    raise ObjnavError(
+        SimError.UNKNOWN_SCENE,
+        f"unknown scene {scene_id!r}: use procgen:<seed> or file:<name>",
+        scene=scene_id,
+    )
+
+
+@dataclass
+class LoadedScene:
+    scene: Scene
+    nav: NavGrid
+    renderer: Renderer
+    asset_dir: Path
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    _fields: dict[str, tuple[npt.NDArray[np.bool_], FloatGrid]] = field(default_factory=dict)
+
+    def goal(self, goal: str) -> tuple[npt.NDArray[np.bool_], FloatGrid]:
+        """The goal's view points and geodesic field (cached); typed 422s for bad goals."""
+        if goal not in self._fields:
+            instances = self.scene.instances_of(goal)
+            if not instances:
+                known = goal in GOAL_CATEGORIES or goal in BUILDERS
+                raise ObjnavError(
+                    SimError.GOAL_NOT_IN_SCENE if known else SimError.UNKNOWN_GOAL,
+                    f"{self.scene.scene_id} holds no {goal!r}"
+                    if known
+                    else f"unknown goal category {goal!r}",
+                    scene=self.scene.scene_id,
+                    goal=goal,
+                    categories=sorted(self.scene.categories()),
+                )
+            points = view_points(self.nav, instances)
+            self._fields[goal] = (
+                points,
+                geodesic_field(self.nav.navigable, points, self.nav.frame.cell_size_m),
+            )
+        return self._fields[goal]
+
+    def render(self, state: AgentState) -> Observation:
+        with self.lock:
+            return self.renderer.render(state)
+
+    def close(self) -> None:
+        self.renderer.close()
+        shutil.rmtree(self.asset_dir, ignore_errors=True)
+
+
+class World:
+    def __init__(self, settings: SimSettings, camera: Camera | None = None) -> None:
+        self.settings = settings
+        self.camera = camera or Camera()
+        self.backend = probe_backend(settings.renderer)
+        iso = settings.isolate_renderer
+        self.isolated = iso == "always" or (iso == "auto" and self.backend == Backend.TINY)
+        self._scenes: OrderedDict[str, LoadedScene] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def info(self) -> dict[str, Any]:
+        return {
+            "renderer": self.backend.value,
+            "isolated_renderer": self.isolated,
+            "render_timeout_s": self.settings.render_timeout_s,
+            "scenes_loaded": list(self._scenes),
+        }
+
+    # -- scenes ---------------------------------------------------------------
+    def scene(self, scene_id: str) -> LoadedScene:
+        with self._lock:
+            if scene_id in self._scenes:
+                self._scenes.move_to_end(scene_id)
+                return self._scenes[scene_id]
+        loaded = self._load(scene_id)
+        with self._lock:
+            if scene_id in self._scenes:  # another thread loaded it meanwhile
+                loaded.close()
+                return self._scenes[scene_id]
+            self._scenes[scene_id] = loaded
+            while len(self._scenes) > self.settings.scene_cache_size:
+                _, old = self._scenes.popitem(last=False)
+                old.close()
+            return loaded
+
+    def _load(self, scene_id: str) -> LoadedScene:
+        scene = load_scene(scene_id, self.settings.scene_dir)
+        nav = build_navgrid(scene, AGENT_RADIUS_M, AGENT_HEIGHT_M)
+        asset_dir = Path(tempfile.mkdtemp(prefix="objnav-sim-"))
+        assets = export_assets(scene, asset_dir)
+        renderer: Renderer
+        if self.isolated:
+            renderer = IsolatedRenderer(assets, self.camera, self.backend, self.settings.render_timeout_s)
+        else:
+            renderer = PybulletRenderer(assets, self.camera, self.backend)
+        return LoadedScene(scene, nav, renderer, asset_dir)
+
+    def scene_info(self, scene_id: str) -> SceneInfo:
+        loaded = self.scene(scene_id)
+        scene = loaded.scene
+        goals = []
+        for goal in GOAL_CATEGORIES:
+            if scene.instances_of(goal) and np.isfinite(loaded.goal(goal)[1]).any():
+                goals.append(goal)
+        return SceneInfo(
+            scene=scene_id,
+            kind=scene_id.split(":", 1)[0],
+            rooms=[
+                RoomInfo(
+                    index=r.index, kind=r.kind, area_m2=round(r.area_m2, 3), polygon_xy_m=list(r.polygon_xy)
+                )
+                for r in scene.rooms
+            ],
+            objects=[
+                ObjectInfo(
+                    instance_id=o.instance_id,
+                    category=o.category,
+                    room_index=o.room_index,
+                    center_xyz_m=(*o.box.center_xy, o.box.base_z_m + o.box.size_m[2] / 2),
+                    size_m=o.box.size_m,
+                    yaw_rad=o.box.yaw_rad,
+                )
+                for o in scene.objects
+            ],
+            categories=scene.categories(),
+            goal_categories=goals,
+            navigable_area_m2=round(loaded.nav.navigable_area_m2(), 3),
+            bounds_xy_m=scene.bounds_xy(),
+        )
+
+    # -- episodes -------------------------------------------------------------
+    def new_episode(self, episode_id: str, scene_id: str, goal: str, index: int) -> ep.EpisodeState:
+        loaded = self.scene(scene_id)
+        _, field_m = loaded.goal(goal)
+        s = self.settings
+        start = ep.sample_start(
+            loaded.nav, field_m, scene_id, goal, index, s.min_start_distance_m, s.max_start_distance_m
+        )
+        shortest = ep.distance_at(field_m, loaded.nav.frame, start.x_m, start.y_m)
+        return ep.EpisodeState(
+            episode_id, scene_id, goal, index, start, start, shortest, path_xy=((start.x_m, start.y_m),)
+        )
+
+    def advance(self, state: ep.EpisodeState, action: Action) -> tuple[ep.EpisodeState, bool]:
+        return ep.advance(state, action, self.scene(state.scene_id).nav, self.settings.max_episode_steps)
+
+    def observe(self, state: ep.EpisodeState) -> Observation:
+        return self.scene(state.scene_id).render(state.agent)
+
+    def step_response(
+        self, state: ep.EpisodeState, frame_key: str, action: Action | None, collided: bool
+    ) -> EpisodeStep:
+        return EpisodeStep(
+            episode_id=state.episode_id,
+            scene=state.scene_id,
+            goal=state.goal,
+            step=state.step,
+            action=action,
+            pose=episode_pose(state.start, state.agent),
+            collided=collided,
+            done=state.done,
+            frame_key=frame_key,
+            camera=self.camera,
+        )
+
+    def frame_meta(self, state: ep.EpisodeState, obs: Observation) -> dict[str, Any]:
+        scene = self.scene(state.scene_id).scene
+        by_id = {o.instance_id: o.category for o in scene.objects}
+        visible = [int(i) for i in np.unique(obs.semantic) if i != 0]
+        return {
+            "episode_id": state.episode_id,
+            "step": state.step,
+            "pose": episode_pose(state.start, state.agent).model_dump(),
+            "camera": self.camera.model_dump(),
+            "instance_categories": {str(i): by_id[i] for i in visible if i in by_id},
+            "source": f"sim:{state.scene_id}",
+        }
+
+    def metrics(self, state: ep.EpisodeState) -> EpisodeMetrics:
+        loaded = self.scene(state.scene_id)
+        m = ep.metrics(state, loaded.goal(state.goal)[1], loaded.nav)
+        return EpisodeMetrics(
+            episode_id=state.episode_id,
+            scene=state.scene_id,
+            goal=state.goal,
+            episode_index=state.episode_index,
+            steps=state.step,
+            done=state.done,
+            stopped=state.stopped,
+            success=m.success,
+            spl=m.spl,
+            distance_to_goal_m=m.distance_to_goal_m,
+            geodesic_start_m=state.geodesic_start_m,
+            path_length_m=state.path_length_m,
+            collisions=state.collisions,
+        )
+
+    def topdown(self, state: ep.EpisodeState) -> npt.NDArray[np.uint8]:
+        loaded = self.scene(state.scene_id)
+        points, _ = loaded.goal(state.goal)
+        return draw_topdown(
+            loaded.scene, loaded.nav, state.goal, points, list(state.path_xy), state.agent.yaw_rad
+        )
+
+    def close(self) -> None:
+        with self._lock:
+            for loaded in self._scenes.values():
+                loaded.close()
+            self._scenes.clear()
+
+
+def frame_id(episode_id: str, step: int) -> str:
+    return f"{episode_id}-s{step:04d}"
