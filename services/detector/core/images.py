@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-from PIL import Image, UnidentifiedImageError
+from PIL import Image, ImageFile, JpegImagePlugin, PngImagePlugin
 
 from objnav.contracts.detector import DetectorError
 from objnav.errors import ObjnavError
@@ -18,6 +18,7 @@ IMAGE_MEDIA_TYPES: dict[str, str] = {"image/png": "PNG", "image/jpeg": "JPEG", "
 """Accepted ``Content-Type`` values and the PIL format each announces."""
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+JPEG_SIGNATURE = b"\xff\xd8\xff"
 _EIGHT_BIT_MODES = {"RGB", "RGBA", "RGBX", "L", "LA", "P", "PA", "1", "CMYK", "YCbCr", "LAB", "HSV"}
 
 
@@ -54,27 +55,29 @@ def decode_image(data: bytes, media_type: str, max_pixels: int) -> DecodedImage:
     if not data:
         raise ObjnavError(DetectorError.EMPTY_IMAGE, "empty request body: send a PNG or JPEG image")
     notes: list[str] = []
+    # The format plugins are called directly, not Image.open: ultralytics patches Image.open to
+    # pip-install a HEIF plugin whenever a body is not recognised, and only PNG/JPEG are wanted.
+    if data.startswith(PNG_SIGNATURE):
+        plugin: type[ImageFile.ImageFile] = PngImagePlugin.PngImageFile
+    elif data.startswith(JPEG_SIGNATURE):
+        plugin = JpegImagePlugin.JpegImageFile
+    else:
+        raise ObjnavError(
+            DetectorError.NOT_AN_IMAGE, "body is neither a PNG nor a JPEG image (unknown signature)",
+            media_type=media_type,
+        )
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", Image.DecompressionBombWarning)
-            image = Image.open(io.BytesIO(data))
-    except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
-        raise ObjnavError(
-            DetectorError.IMAGE_TOO_LARGE, f"image too large: {exc}", max_pixels=max_pixels
-        ) from None
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
+            image = plugin(io.BytesIO(data))
+    except (OSError, SyntaxError, ValueError, struct.error, EOFError) as exc:
         header = _png_header_size(data)
         if header is not None:
             check_size(header[1], header[0], max_pixels)  # PIL refuses 0 x N PNGs at open
         raise ObjnavError(
-            DetectorError.NOT_AN_IMAGE, f"body is not a PNG or JPEG image ({type(exc).__name__})",
-            media_type=media_type,
+            DetectorError.CORRUPT_IMAGE, f"{plugin.format} header is corrupt or truncated: {exc}",
+            format=plugin.format,
         ) from None
-    if image.format not in {"PNG", "JPEG"}:
-        raise ObjnavError(
-            DetectorError.NOT_AN_IMAGE, f"body is a {image.format} image; send PNG or JPEG",
-            format=image.format,
-        )
     declared = IMAGE_MEDIA_TYPES.get(media_type)
     if declared is not None and declared != image.format:
         notes.append(f"body is {image.format} although Content-Type said {media_type}")
@@ -82,7 +85,7 @@ def decode_image(data: bytes, media_type: str, max_pixels: int) -> DecodedImage:
     check_size(height_px, width_px, max_pixels)
     try:
         image.load()
-    except (OSError, SyntaxError, ValueError, Image.DecompressionBombError) as exc:
+    except (OSError, SyntaxError, ValueError, EOFError, struct.error) as exc:
         raise ObjnavError(
             DetectorError.CORRUPT_IMAGE, f"{image.format} image is corrupt or truncated: {exc}",
             format=image.format,

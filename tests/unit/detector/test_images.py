@@ -123,3 +123,12 @@ def test_zero_size_png_is_an_empty_image(width_px: int, height_px: int) -> None:
 
 def test_gigantic_png_header_is_too_large_without_decoding() -> None:
     assert code_of(png_with_header(100_000, 100_000)) == DetectorError.IMAGE_TOO_LARGE
+
+
+def test_unknown_bodies_are_refused_even_after_ultralytics_patched_pil() -> None:
+    # ultralytics replaces Image.open with one that pip-installs a HEIF plugin on unknown input.
+    from services.detector.core.yolo import import_ultralytics
+
+    import_ultralytics()
+    assert code_of(b"GIF89a....") == DetectorError.NOT_AN_IMAGE
+    assert code_of(b"\x89PNG\r\n\x1a\n" + b"\x00" * 8) == DetectorError.CORRUPT_IMAGE

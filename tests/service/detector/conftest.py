@@ -1,0 +1,13 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from tests.unit.detector.synthetic import trained_weights
+
+
+@pytest.fixture(scope="session")
+def tiny_weights(request: pytest.FixtureRequest) -> Path:
+    """YOLOv8n trained on the synthetic rectangles (cached across sessions by recipe)."""
+    return trained_weights(Path(request.config.cache.mkdir("objnav-detector-tiny")))
