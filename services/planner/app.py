@@ -1,16 +1,200 @@
-"""HTTP edge of the planner service: validate, call the core, store, respond."""
+"""HTTP edge of the planner service: validate, call the core, store, respond.
+
+The map is read from Redis (the mapper's versioned hash) or sent inline; the
+per-episode stuck state is JSON at ``keys.episode(episode_id, "planner")``. Distance
+fields are cached in process only, so any replica can serve any step.
+"""
 
 from __future__ import annotations
 
-from fastapi import FastAPI
+from typing import Any
 
+from fastapi import APIRouter, FastAPI, Request, Response
+from fastapi.concurrency import run_in_threadpool
+from pydantic import ValidationError
+from starlette.datastructures import UploadFile
+
+from objnav import keys
+from objnav.contracts.planner import (
+    PLANNER_STATE_PART,
+    InlinePlanRequest,
+    PlannerError,
+    PlanRequest,
+    PlanResponse,
+)
+from objnav.encoding import decode_array
+from objnav.errors import CommonError, KeyNotFoundError, ObjnavError
+from objnav.layout_map import MAP_PART, LayoutMap
 from objnav.service.app import create_service_app
+from objnav.service.deps import JsonBody, StoreDep, media_type_of
+from objnav.store import Store
+from services.planner.core.cache import FieldCache
+from services.planner.core.planner import Planner
+from services.planner.core.stuck import EpisodeState
+from services.planner.planning import debug_picture, layout_of_array, plan_for_episode
 from services.planner.settings import PlannerSettings
+
+MULTIPART = "multipart/form-data"
+
+
+class RedisStates:
+    """Stuck state as JSON in Redis (TTL: the store's episode TTL)."""
+
+    def __init__(self, store: Store) -> None:
+        self.store = store
+
+    def load(self, episode_id: str) -> EpisodeState:
+        try:
+            value = self.store.get_json(keys.episode(episode_id, PLANNER_STATE_PART))
+        except KeyNotFoundError:
+            return EpisodeState()
+        try:
+            return EpisodeState.from_json(value)
+        except (TypeError, ValueError):  # written by an incompatible version: start afresh
+            return EpisodeState()
+
+    def save(self, episode_id: str, state: EpisodeState) -> None:
+        self.store.put_json(keys.episode(episode_id, PLANNER_STATE_PART), state.to_json())
+
+    def drop(self, episode_id: str) -> None:
+        self.store.delete(keys.episode(episode_id, PLANNER_STATE_PART))
+
+
+def load_map(store: Store, episode_id: str) -> tuple[LayoutMap, int]:
+    """The episode's layout map and its version; MAP_NOT_FOUND if the mapper wrote none."""
+    versioned = store.get_versioned(keys.episode(episode_id, MAP_PART))
+    if versioned.version == 0 or not versioned.fields:
+        raise ObjnavError(
+            PlannerError.MAP_NOT_FOUND,
+            f"no map for episode {episode_id!r} (the mapper writes it at its first observation)",
+            episode_id=episode_id,
+        )
+    try:
+        return LayoutMap.from_fields(versioned.fields), versioned.version
+    except (KeyError, ValueError, TypeError) as exc:
+        raise ObjnavError(
+            PlannerError.INVALID_MAP, f"the stored map of {episode_id!r} is unreadable: {exc!r}"
+        ) from None
+
+
+def _planner(request: Request) -> Planner:
+    planner: Planner = request.app.state.planner
+    return planner
+
+
+router = APIRouter(prefix="/v1/plan", tags=["plan"])
+
+
+@router.post("", response_model=PlanResponse, dependencies=[JsonBody])
+def plan(body: PlanRequest, request: Request, store: StoreDep) -> PlanResponse:
+    """Next action for the episode's map in Redis."""
+    keys.check_id(body.episode_id, "episode id")
+    layout, version = load_map(store, body.episode_id)
+    return plan_for_episode(
+        _planner(request), layout, version, body.pose, body.goal, body.options, body.collided,
+        body.episode_id, RedisStates(store),
+    )
+
+
+@router.post(
+    "/inline",
+    response_model=PlanResponse,
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {
+                MULTIPART: {
+                    "schema": {
+                        "type": "object",
+                        "required": ["request", "map"],
+                        "properties": {
+                            "request": {"type": "string", "description": "InlinePlanRequest as JSON"},
+                            "map": {
+                                "type": "string",
+                                "format": "binary",
+                                "description": "(3, N, N) bool array (objnav.encoding): obstacle, "
+                                "explored, collision",
+                            },
+                        },
+                    }
+                }
+            },
+        }
+    },
+)
+async def plan_inline(request: Request, store: StoreDep) -> PlanResponse:
+    """Next action for a map sent with the request (multipart: ``request`` JSON + ``map`` array)."""
+    if media_type_of(request) != MULTIPART:
+        raise ObjnavError(
+            CommonError.UNSUPPORTED_MEDIA_TYPE,
+            f"Content-Type must be {MULTIPART} with parts 'request' and 'map', "
+            f"got {media_type_of(request) or 'none'}",
+        )
+    body, blob = await _read_parts(request)
+    try:
+        parsed = InlinePlanRequest.model_validate_json(body)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first["loc"])
+        raise ObjnavError(
+            CommonError.VALIDATION_ERROR, f"invalid request part: {where}: {first['msg']}"
+        ) from None
+    if parsed.episode_id is not None:
+        keys.check_id(parsed.episode_id, "episode id")
+    layout = layout_of_array(decode_array(blob, name="map"), parsed.cell_size_m)
+    return await run_in_threadpool(
+        plan_for_episode, _planner(request), layout, None, parsed.pose, parsed.goal, parsed.options,
+        parsed.collided, parsed.episode_id, RedisStates(store),
+    )
+
+
+async def _read_parts(request: Request) -> tuple[bytes, bytes]:
+    try:
+        form = await request.form(max_part_size=64 * 1024 * 1024)
+    except Exception as exc:  # the multipart parser raises several types on a broken body
+        raise ObjnavError(CommonError.VALIDATION_ERROR, f"unreadable multipart body: {exc}") from None
+    parts: dict[str, bytes] = {}
+    for name in ("request", "map"):
+        value: Any = form.get(name)
+        if value is None:
+            raise ObjnavError(CommonError.VALIDATION_ERROR, f"multipart part {name!r} is missing")
+        parts[name] = await value.read() if isinstance(value, UploadFile) else str(value).encode()
+    await form.close()
+    return parts["request"], parts["map"]
+
+
+@router.get(
+    "/{episode_id}/debug.png", response_class=Response, responses={200: {"content": {"image/png": {}}}}
+)
+def debug_png(episode_id: str, request: Request, store: StoreDep) -> Response:
+    """The episode's last plan redrawn from the stored map: field, obstacles, path, goal, agent."""
+    keys.check_id(episode_id, "episode id")
+    states = RedisStates(store)
+    state = states.load(episode_id)
+    if not state.last_request:
+        raise ObjnavError(PlannerError.PLAN_NOT_FOUND, f"no plan was made for episode {episode_id!r} yet")
+    layout, version = load_map(store, episode_id)
+    png = debug_picture(_planner(request), layout, version, state)
+    return Response(png, media_type="image/png")
+
+
+@router.delete("/{episode_id}", status_code=204, response_class=Response)
+def reset(episode_id: str, request: Request, store: StoreDep) -> Response:
+    """Forget the episode's stuck state (collision cells, replans) and its cached field."""
+    keys.check_id(episode_id, "episode id")
+    RedisStates(store).drop(episode_id)
+    if _planner(request).cache is not None:
+        _planner(request).cache.drop(episode_id)  # type: ignore[union-attr]
+    return Response(status_code=204)
 
 
 def create_app(settings: PlannerSettings) -> FastAPI:
-    return create_service_app(
+    app = create_service_app(
         settings,
         title="objnav planner",
-        description="The planner service of objnav.",
+        description="FMM local policy: from the layout map, the pose and a long-term goal to the action.",
+        routers=[router],
+        info=lambda app: {"cached_fields": len(app.state.planner.cache or ())},
     )
+    app.state.planner = Planner(FieldCache(settings.cache_entries) if settings.cache_entries else None)
+    return app

@@ -39,6 +39,7 @@ class FieldEntry:
     """Euclidean distance (cells) to the goal region's seeds: the shortcut test's lower bound."""
     map_version: int | None
     collision_count: int
+    """``EpisodeState.collisions_marked`` when computed."""
     whole_map_fallback: bool = False
 
 

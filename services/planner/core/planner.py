@@ -197,7 +197,7 @@ class Planner:
         cache_key: str | None,
     ) -> Plan:
         size = grids.geometry.size_cells
-        field_key = f"{goal_key}:{options.goal_dilation_cells}"
+        field_key = f"{goal_key}:{options.goal_dilation_cells}:{options.obstacle_dilation_cells}"
         entry = self.cache.get(cache_key) if (self.cache and cache_key and options.use_cache) else None
         if entry is not None and entry.goal_key != field_key:
             entry = None
@@ -299,7 +299,7 @@ class Planner:
             # A substituted goal is not the goal: its field is never reused for a later step.
             new_entry = FieldEntry(
                 field_key if substitute is None else f"{field_key}:substitute", window, trav, fld,
-                goal_distance, grids.version, len(state.collision_cells),
+                goal_distance, grids.version, state.collisions_marked,
                 whole_map_fallback=whole and options.window_margin_cells > 0,
             )
         if substitute:
@@ -343,7 +343,7 @@ class Planner:
         if not np.isfinite(entry.field[start]) or not entry.traversable[start]:
             return False
         same_map = version is not None and version == entry.map_version
-        if same_map and len(state.collision_cells) == entry.collision_count:
+        if same_map and state.collisions_marked == entry.collision_count:
             return True
         path = path_waypoints(entry.field, start, options.step_cells, 10_000)
         return field_still_valid(entry, trav, path, options.step_cells)

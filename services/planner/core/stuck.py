@@ -33,6 +33,8 @@ class EpisodeState:
     last_action: str | None = None
     band_width_cells: int = 1
     collision_cells: list[tuple[int, int]] = field(default_factory=list)
+    collisions_marked: int = 0
+    """Cells ever marked (the list drops the oldest): tells cached fields the cells changed."""
     failed_moves: int = 0
     best_remaining_m: float | None = None
     plans_without_progress: int = 0
@@ -103,5 +105,6 @@ def mark_collision(state: EpisodeState, pose: Pose, geometry: MapGeometry) -> li
                 known.add(cell)
                 new.append(cell)
     state.collision_cells.extend(new)
+    state.collisions_marked += len(new)
     del state.collision_cells[:-MAX_COLLISION_CELLS]
     return new
