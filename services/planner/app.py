@@ -15,6 +15,7 @@ from pydantic import ValidationError
 from starlette.datastructures import UploadFile
 
 from objnav import keys
+from objnav.contracts.common import ErrorResponse
 from objnav.contracts.planner import (
     PLANNER_STATE_PART,
     InlinePlanRequest,
@@ -35,6 +36,9 @@ from services.planner.planning import debug_picture, layout_of_array, plan_for_e
 from services.planner.settings import PlannerSettings
 
 MULTIPART = "multipart/form-data"
+ERRORS: dict[int | str, dict[str, object]] = {
+    code: {"model": ErrorResponse} for code in (400, 404, 413, 415, 422, 503)
+}
 
 
 class RedisStates:
@@ -85,7 +89,7 @@ def _planner(request: Request) -> Planner:
 router = APIRouter(prefix="/v1/plan", tags=["plan"])
 
 
-@router.post("", response_model=PlanResponse, dependencies=[JsonBody])
+@router.post("", response_model=PlanResponse, responses=ERRORS, dependencies=[JsonBody])
 def plan(body: PlanRequest, request: Request, store: StoreDep) -> PlanResponse:
     """Next action for the episode's map in Redis."""
     keys.check_id(body.episode_id, "episode id")
@@ -99,6 +103,7 @@ def plan(body: PlanRequest, request: Request, store: StoreDep) -> PlanResponse:
 @router.post(
     "/inline",
     response_model=PlanResponse,
+    responses=ERRORS,
     openapi_extra={
         "requestBody": {
             "required": True,
@@ -164,7 +169,9 @@ async def _read_parts(request: Request) -> tuple[bytes, bytes]:
 
 
 @router.get(
-    "/{episode_id}/debug.png", response_class=Response, responses={200: {"content": {"image/png": {}}}}
+    "/{episode_id}/debug.png",
+    response_class=Response,
+    responses={200: {"content": {"image/png": {}}}, **ERRORS},
 )
 def debug_png(episode_id: str, request: Request, store: StoreDep) -> Response:
     """The episode's last plan redrawn from the stored map: field, obstacles, path, goal, agent."""
@@ -178,7 +185,7 @@ def debug_png(episode_id: str, request: Request, store: StoreDep) -> Response:
     return Response(png, media_type="image/png")
 
 
-@router.delete("/{episode_id}", status_code=204, response_class=Response)
+@router.delete("/{episode_id}", status_code=204, response_class=Response, responses=ERRORS)
 def reset(episode_id: str, request: Request, store: StoreDep) -> Response:
     """Forget the episode's stuck state (collision cells, replans) and its cached field."""
     keys.check_id(episode_id, "episode id")

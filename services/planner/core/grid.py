@@ -70,4 +70,7 @@ def distance_to_mask_cells(mask: BoolGrid) -> npt.NDArray[np.float32]:
     if not mask.any():
         return np.full(mask.shape, np.inf, np.float32)
     src = np.where(mask, 0, 255).astype(np.uint8)
-    return cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    out: npt.NDArray[np.float32] = np.asarray(
+        cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE), np.float32
+    )
+    return out

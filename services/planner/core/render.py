@@ -34,14 +34,14 @@ def render_plan(plan: Plan, obstacle: BoolGrid, collision: BoolGrid, heading_rad
     top = float(field[finite].max()) if finite.any() else 1.0
     shade = np.zeros(field.shape, np.uint8)
     shade[finite] = (50 + 205 * field[finite] / max(top, 1.0)).astype(np.uint8)
-    image: npt.NDArray[np.uint8] = cv2.applyColorMap(shade, cv2.COLORMAP_VIRIDIS)
+    image: npt.NDArray[np.uint8] = np.asarray(cv2.applyColorMap(shade, cv2.COLORMAP_VIRIDIS), np.uint8)
     image[~finite] = (200, 200, 200)
     image[~plan.traversable] = BLOCKED
     image[obstacle[r0:r1, c0:c1]] = OBSTACLE
     image[collision[r0:r1, c0:c1]] = COLLISION
     image[finite & (field == 0)] = GOAL
     scale = max(1, MAX_SIDE_PX // max(image.shape[:2]))
-    image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    image = np.asarray(cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST), np.uint8)
 
     def px(cell: tuple[int, int]) -> tuple[int, int]:
         return int((cell[1] - c0 + 0.5) * scale), int((cell[0] - r0 + 0.5) * scale)
