@@ -16,7 +16,7 @@ LOW_SCORE = 0.1
 
 @dataclass(frozen=True)
 class ScoredFrontier:
-    frontier_id: int
+    frontier_id: str
     utility: float
     score: float | None
     """The goal's probability from the scorer; None when the frontier was not scored."""
@@ -24,7 +24,7 @@ class ScoredFrontier:
 
 @dataclass(frozen=True)
 class Selection:
-    frontier_id: int
+    frontier_id: str
     rule: str
     """Which branch chose it: 'score>high', 'first score>low', 'utility'."""
 

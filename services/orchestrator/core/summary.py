@@ -76,7 +76,9 @@ def format_table(summary: Mapping[str, Mapping[str, Cell]], title: str = "") -> 
         for cat in categories:
             c = cells.get(cat)
             row.append(
-                "-" if c is None else f"{_fmt(c.success_rate, 2)} / {_fmt(c.spl, 2)} / {_fmt(c.dtg_m, 2)} ({c.episodes})"
+                "-"
+                if c is None
+                else f"{_fmt(c.success_rate, 2)} / {_fmt(c.spl, 2)} / {_fmt(c.dtg_m, 2)} ({c.episodes})"
             )
         lines.append(f"| {label} | " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"

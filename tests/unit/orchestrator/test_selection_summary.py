@@ -11,20 +11,20 @@ from services.orchestrator.core.summary import format_table, summarise
 
 
 def test_best_score_above_high_wins_even_with_low_utility() -> None:
-    frontiers = [ScoredFrontier(1, 30, 0.2), ScoredFrontier(2, 5, 0.6), ScoredFrontier(3, 20, 0.1)]
-    assert select_frontier(frontiers).frontier_id == 2
+    frontiers = [ScoredFrontier("f1", 30, 0.2), ScoredFrontier("f2", 5, 0.6), ScoredFrontier("f3", 20, 0.1)]
+    assert select_frontier(frontiers).frontier_id == "f2"
 
 
 def test_otherwise_first_in_utility_order_above_low() -> None:
-    frontiers = [ScoredFrontier(1, 10, 0.15), ScoredFrontier(2, 40, 0.05), ScoredFrontier(3, 20, 0.25)]
+    frontiers = [ScoredFrontier("f1", 10, 0.15), ScoredFrontier("f2", 40, 0.05), ScoredFrontier("f3", 20, 0.25)]
     chosen = select_frontier(frontiers)
-    assert (chosen.frontier_id, chosen.rule) == (3, "first score>low")
+    assert (chosen.frontier_id, chosen.rule) == ("f3", "first score>low")
 
 
 def test_otherwise_the_cost_utility_best() -> None:
-    frontiers = [ScoredFrontier(1, 10, 0.05), ScoredFrontier(2, 40, 0.08), ScoredFrontier(3, 20, None)]
+    frontiers = [ScoredFrontier("f1", 10, 0.05), ScoredFrontier("f2", 40, 0.08), ScoredFrontier("f3", 20, None)]
     chosen = select_frontier(frontiers)
-    assert (chosen.frontier_id, chosen.rule) == (2, "utility")
+    assert (chosen.frontier_id, chosen.rule) == ("f2", "utility")
 
 
 def test_no_frontier_is_an_error() -> None:

@@ -1,0 +1,124 @@
+"""Orchestrator contracts: episode specs and results, runs, live episode state."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Any
+
+from pydantic import BaseModel, Field
+
+from objnav.errors import register_codes
+
+
+class Policy(StrEnum):
+    LLM_FRONTIER = "llm-frontier"
+    """The thesis: frontiers described by their field-of-view observations, scored by the LM."""
+    NEAREST_FRONTIER = "nearest-frontier"
+    """Frontier-based baseline: the cost-utility best frontier, no language."""
+    RANDOM_MAP_SAMPLE = "random-map-sample"
+    """A random long-term goal on the map, resampled when reached or unreachable."""
+    RANDOM_WALK = "random-walk"
+    """Random actions."""
+    RANDOM_RGB = "random-rgb"
+    """Ablation: each frontier described by randomly chosen observations of the episode."""
+    ITEM_LLM = "item-llm"
+    """L3MVN-style: each frontier described by the objects localised on the map near it."""
+
+
+class DetectorKind(StrEnum):
+    YOLO = "yolo"
+    GROUND_TRUTH = "ground-truth"
+
+
+class OrchestratorError(StrEnum):
+    UNKNOWN_SCENE = "UNKNOWN_SCENE"
+    UNKNOWN_GOAL = "UNKNOWN_GOAL"
+    UNKNOWN_POLICY = "UNKNOWN_POLICY"
+    BAD_RANGE = "BAD_RANGE"
+    RUN_NOT_FOUND = "RUN_NOT_FOUND"
+    EPISODE_NOT_FOUND = "EPISODE_NOT_FOUND"
+
+
+register_codes(
+    {
+        OrchestratorError.UNKNOWN_SCENE: 422,
+        OrchestratorError.UNKNOWN_GOAL: 422,
+        OrchestratorError.UNKNOWN_POLICY: 422,
+        OrchestratorError.BAD_RANGE: 422,
+        OrchestratorError.RUN_NOT_FOUND: 404,
+        OrchestratorError.EPISODE_NOT_FOUND: 404,
+    }
+)
+
+
+class EpisodeSpec(BaseModel):
+    scene: str
+    goal: str
+    episode_index: int = Field(0, ge=0)
+    policy: Policy = Policy.LLM_FRONTIER
+    detector: DetectorKind = DetectorKind.YOLO
+    seed: int = Field(0, description="Seed of the policy's own randomness.")
+    max_steps: int = Field(500, ge=1, le=5000)
+
+    @property
+    def episode_key(self) -> str:
+        return f"{self.scene}/{self.goal}/{self.episode_index}/{self.policy.value}/{self.detector.value}"
+
+
+class EpisodeResult(BaseModel):
+    """One record per finished episode (``result.json``, a line of ``results.jsonl``)."""
+
+    episode_key: str
+    episode_id: str
+    scene: str
+    goal: str
+    episode_index: int
+    policy: Policy
+    detector: DetectorKind
+    success: bool
+    spl: float
+    dtg_m: float
+    steps: int
+    path_length_m: float
+    geodesic_start_m: float
+    collisions: int = 0
+    goal_seen_at_step: int | None = None
+    decisions: int = 0
+    failure_reason: str | None = Field(
+        None, description="A system failure (service down after retries): not a navigation failure."
+    )
+    wall_time_s: float
+    step_time_ms_median: float
+    timings_ms: dict[str, float] = Field(
+        default_factory=dict, description="Median time per call, per service."
+    )
+    protocol: str = "objnav-procgen"
+
+
+class RunRequest(BaseModel):
+    scenes: str = Field(description="'procgen:A-B' (inclusive) or a comma list of scene ids.")
+    goals: str = Field("all", description="'all' or a comma list of goal categories.")
+    episodes_per_goal: int = Field(1, ge=1, le=1000)
+    policies: list[Policy] = Field(default_factory=lambda: [Policy.LLM_FRONTIER], min_length=1)
+    detector: DetectorKind = DetectorKind.YOLO
+    max_steps: int = Field(500, ge=1, le=5000)
+    run_id: str | None = Field(None, description="Default: derived from the request (re-running resumes).")
+
+
+class RunStatus(BaseModel):
+    run_id: str
+    total: int
+    finished: int
+    remaining_in_queue: int
+    summary: dict[str, dict[str, Any]]
+    table_md: str
+
+
+class LiveEpisode(BaseModel):
+    episode_id: str
+    spec: EpisodeSpec
+    step: int
+    pose: dict[str, float]
+    current_goal: dict[str, Any] | None
+    distance_travelled_m: float
+    done: bool

@@ -1,0 +1,60 @@
+"""What the episode loop needs of each service: the methods both client kinds provide.
+
+The HTTP clients (``objnav.clients.*``) and the in-process clients
+(``services.<svc>.local``) both satisfy these protocols, so the loop runs unchanged
+against real servers, in-process apps, or the cores directly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+from objnav.contracts.common import Action
+from objnav.contracts.detector import DetectResponse
+from objnav.contracts.mapper import (
+    DetectionsRequest,
+    DetectionsResponse,
+    FrontiersResponse,
+    ObjectsResponse,
+    ObservationRequest,
+    ObservationResponse,
+)
+from objnav.contracts.planner import PlanRequest, PlanResponse
+from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
+from objnav.contracts.sim import CreateEpisodeRequest, EpisodeMetrics, EpisodeStep
+
+
+class SimPort(Protocol):
+    def create_episode(self, request: CreateEpisodeRequest) -> EpisodeStep: ...
+    def act(self, episode_id: str, action: Action) -> EpisodeStep: ...
+    def metrics(self, episode_id: str) -> EpisodeMetrics: ...
+    def topdown_png(self, episode_id: str) -> bytes: ...
+
+
+class MapperPort(Protocol):
+    def integrate(self, episode_id: str, request: ObservationRequest) -> ObservationResponse: ...
+    def frontiers(self, episode_id: str) -> FrontiersResponse: ...
+    def add_detections(self, episode_id: str, request: DetectionsRequest) -> DetectionsResponse: ...
+    def objects(self, episode_id: str) -> ObjectsResponse: ...
+
+
+class DetectorPort(Protocol):
+    def detect(self, frame_key: str) -> DetectResponse: ...
+
+
+class ScorerPort(Protocol):
+    def score_descriptions(self, request: ScoreDescriptionsRequest) -> ScoreResponse: ...
+
+
+class PlannerPort(Protocol):
+    def plan(self, request: PlanRequest) -> PlanResponse: ...
+
+
+@dataclass
+class Ports:
+    sim: SimPort
+    mapper: MapperPort
+    detector: DetectorPort
+    scorer: ScorerPort
+    planner: PlannerPort
