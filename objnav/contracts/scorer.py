@@ -159,7 +159,7 @@ class ScoreFramesResponse(BaseModel):
 
 @dataclass(frozen=True)
 class UploadedImage:
-    """An image file for ``score_frames`` (PNG, JPEG, BMP, GIF, WebP or TIFF bytes)."""
+    """An image file for ``score_frames`` (PNG or JPEG bytes)."""
 
     name: str
     data: bytes

@@ -29,12 +29,8 @@ from services.scorer.engine import FrontierInput, ScorerEngine
 IMAGE_MAGIC: tuple[tuple[bytes, str], ...] = (
     (b"\x89PNG\r\n\x1a\n", "image/png"),
     (b"\xff\xd8\xff", "image/jpeg"),
-    (b"BM", "image/bmp"),
-    (b"GIF87a", "image/gif"),
-    (b"GIF89a", "image/gif"),
-    (b"II*\x00", "image/tiff"),
-    (b"MM\x00*", "image/tiff"),
 )
+"""What the detector decodes: PNG and JPEG."""
 
 
 class Detector(Protocol):
@@ -45,8 +41,6 @@ class Detector(Protocol):
 
 def sniff_image(data: bytes) -> str | None:
     """The image media type from the first bytes, or None when it is not a known image format."""
-    if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
-        return "image/webp"
     return next((kind for magic, kind in IMAGE_MAGIC if data.startswith(magic)), None)
 
 
@@ -63,7 +57,7 @@ def check_upload(engine: ScorerEngine, image: UploadedImage) -> str:
     if kind is None:
         raise ObjnavError(
             ScorerError.NOT_AN_IMAGE,
-            f"{image.name}: not an image (PNG, JPEG, BMP, GIF, WebP or TIFF)",
+            f"{image.name}: not a PNG or JPEG image",
             file=image.name,
         )
     return kind
