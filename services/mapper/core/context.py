@@ -26,6 +26,11 @@ from services.mapper.core.config import MapperConfig
 from services.mapper.core.frontiers import FrontierChain
 
 BoolGrid = npt.NDArray[np.bool_]
+_MAX_RAY_OFFSET = 6
+"""Rays looked at on each side of a cell's centre ray (3 degrees at 0.5 degree spacing)."""
+_TOLERANCE_CELLS = 2.0
+"""Angular tolerance of the shadow test, in cells at the cell's distance: one for the cell's own
+extent and one for the blocking cell's (a wall end lies anywhere inside its cell)."""
 FloatArray = npt.NDArray[np.float32]
 
 
@@ -105,12 +110,38 @@ def coverage(
     bearing = np.remainder(np.arctan2(dy, dx) - heading + math.pi, 2.0 * math.pi) - math.pi
     in_angle = np.abs(bearing) <= half
     in_range = dist * np.cos(bearing) <= np.asarray(range_m, float)[:, None]
-    n_rays = rays.shape[1]
-    ray = np.clip(np.rint((bearing + half) / (2.0 * half) * (n_rays - 1)), 0, n_rays - 1).astype(int)
-    free = dist <= np.take_along_axis(rays, ray, axis=1) + geo.cell_size_m / 2.0
+    free = dist <= _free_range(rays, bearing, half, dist, geo.cell_size_m) + geo.cell_size_m / 2.0
     at_agent = dist < geo.cell_size_m / 2.0
     covered: npt.NDArray[np.bool_] = (in_angle & in_range & free) | at_agent
     return covered
+
+
+def _free_range(
+    rays: npt.NDArray[np.float32],
+    bearing: npt.NDArray[np.float64],
+    half: npt.NDArray[np.float64],
+    dist: npt.NDArray[np.float64],
+    cell_m: float,
+) -> npt.NDArray[np.float64]:
+    """Farthest free distance over the rays that pass through a cell (not only its centre's ray).
+
+    Frontier cells lie on shadow lines by construction: the explored area ends where a
+    wall's end hides the floor. A cell counts as seen when any ray crossing it (within
+    ``_TOLERANCE_CELLS`` of its centre) reaches it, so a grazing ray stopped by the
+    jamb's cell does not hide the frontier the depth image did see.
+    """
+    n_rays = rays.shape[1]
+    spacing = 2.0 * half / max(n_rays - 1, 1)
+    position = (bearing + half) / spacing
+    centre = np.rint(position).astype(int)
+    reach = np.arctan2(_TOLERANCE_CELLS * cell_m, np.maximum(dist, cell_m)) / spacing
+    best = np.zeros(dist.shape)
+    for offset in range(-_MAX_RAY_OFFSET, _MAX_RAY_OFFSET + 1):
+        index = centre + offset
+        usable = (np.abs(index - position) <= reach + 0.5) & (index >= 0) & (index < n_rays)
+        ranges = np.take_along_axis(rays, np.clip(index, 0, n_rays - 1), axis=1)
+        best = np.where(usable, np.maximum(best, ranges), best)
+    return best
 
 
 def fov_mask(view: View, range_m: float, geo: MapGeometry) -> tuple[BoolGrid, int, int]:

@@ -74,10 +74,14 @@ def view_blocked_right_of(bearing_deg: float) -> View:
 def test_a_frame_attaches_when_it_covers_more_than_half_of_the_frontier() -> None:
     frontier = frontier_line()
     full = view_blocked_right_of(-90.0)  # nothing blocked: 20 of 20 cells
-    eleven = view_blocked_right_of(-0.25)  # rows 470..480 visible: 11 of 20
-    ten = view_blocked_right_of(0.5)  # rows 470..479 visible: 10 of 20, not more than half
+    most = view_blocked_right_of(-3.0)  # y < -0.16 m hidden: rows 470..483 seen, 14 of 20
+    few = view_blocked_right_of(3.0)  # y < +0.16 m hidden: rows 470..476 seen, 7 of 20
     west = View(0.0, 0.0, math.pi, HFOV, np.full(CONFIG.fov_rays, 12.0, np.float32))
-    attached = associate([frontier], [full, eleven, ten, west], CONFIG)
+    fractions = coverage([full, most, few, west], frontier.rows, frontier.cols, np.full(4, 4.0), GEO).mean(
+        axis=1
+    )
+    assert fractions[0] == 1.0 and 0.6 <= fractions[1] <= 0.8 and 0.3 <= fractions[2] <= 0.45
+    attached = associate([frontier], [full, most, few, west], CONFIG)
     assert attached == [[0, 1]]
 
 

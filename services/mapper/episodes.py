@@ -1,0 +1,251 @@
+"""Where an episode's mapping state lives: Redis (the service) or memory (the in-process client).
+
+Redis layout, per episode (all with the episode TTL):
+
+====================================================  ===============  ==============================
+key                                                   type             holds
+====================================================  ===============  ==============================
+``keys.episode(id, "map")``                           versioned hash   :class:`~objnav.layout_map.LayoutMap`
+                                                                       fields (``obstacle``, ``explored``,
+                                                                       ``collision``, ``meta``) + ``version``
+``keys.episode(id, "observations")``                  list             one JSON record per observation
+                                                                       (frame key, pose, camera, FOV rays)
+``keys.episode(id, "objects")``                       versioned hash   ``frames`` (JSON list of frame keys)
+                                                                       and one JSON field per category
+====================================================  ===============  ==============================
+
+The map and its observation list change together in one Lua script: the same
+compare-and-set on ``version`` as :meth:`objnav.store.Store.put_versioned`,
+plus the ``RPUSH`` of the observation record, so a lost race or a failure
+leaves both untouched and the list index always equals the map's count.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Protocol, TypeVar
+
+import redis
+
+from objnav import keys
+from objnav.encoding import encode_array
+from objnav.errors import ConflictError, StoreUnavailableError
+from objnav.layout_map import CHANNELS, MAP_PART, META_FIELD, LayoutMap
+from objnav.store import Store, Versioned
+from services.mapper.core.episode import ObservationRecord
+from services.mapper.core.objects import ObjectCells
+
+OBSERVATIONS_PART = "observations"
+OBJECTS_PART = "objects"
+OBJECT_FRAMES_FIELD = "frames"
+T = TypeVar("T")
+
+ObjectsUpdate = Callable[[dict[str, ObjectCells], list[str]], tuple[T, set[str]]]
+"""Mutates (objects, frame_keys) in place; returns its result and the categories it changed."""
+
+_COMMIT_SCRIPT = """
+local current = redis.call('HGET', KEYS[1], 'version')
+if (current or '0') ~= ARGV[1] then return -1 end
+local new = tonumber(ARGV[1]) + 1
+for i = 4, #ARGV, 2 do redis.call('HSET', KEYS[1], ARGV[i], ARGV[i + 1]) end
+redis.call('HSET', KEYS[1], 'version', tostring(new))
+redis.call('RPUSH', KEYS[2], ARGV[3])
+redis.call('EXPIRE', KEYS[1], ARGV[2])
+redis.call('EXPIRE', KEYS[2], ARGV[2])
+return new
+"""
+
+
+class Episodes(Protocol):
+    def load_map(self, episode_id: str) -> tuple[int, LayoutMap | None]: ...
+
+    def commit_observation(
+        self,
+        episode_id: str,
+        expected_version: int,
+        layout: LayoutMap,
+        channels: tuple[str, ...],
+        record: ObservationRecord,
+    ) -> int: ...
+
+    def observations(self, episode_id: str) -> list[ObservationRecord]: ...
+
+    def update_objects(self, episode_id: str, update: ObjectsUpdate[T]) -> T: ...
+
+    def load_objects(self, episode_id: str) -> tuple[dict[str, ObjectCells], list[str]]: ...
+
+    def delete(self, episode_id: str) -> bool: ...
+
+
+def map_fields(layout: LayoutMap, channels: tuple[str, ...]) -> dict[str, bytes]:
+    """The stored form of ``channels`` and the meta (see :meth:`LayoutMap.to_fields`)."""
+    fields = {name: encode_array(getattr(layout, name)) for name in channels}
+    meta = {
+        **layout.meta,
+        "size_cells": layout.geometry.size_cells,
+        "cell_size_m": layout.geometry.cell_size_m,
+    }
+    fields[META_FIELD] = json.dumps(meta).encode()
+    return fields
+
+
+def _objects_of(fields: dict[str, bytes]) -> tuple[dict[str, ObjectCells], list[str]]:
+    frames = [str(k) for k in json.loads(fields.get(OBJECT_FRAMES_FIELD, b"[]"))]
+    objects = {
+        name: ObjectCells.from_json(json.loads(blob))
+        for name, blob in fields.items()
+        if name != OBJECT_FRAMES_FIELD
+    }
+    return objects, frames
+
+
+@contextmanager
+def _redis_errors() -> Iterator[None]:
+    try:
+        yield
+    except (redis.ConnectionError, redis.TimeoutError) as exc:
+        raise StoreUnavailableError(str(exc) or type(exc).__name__) from None
+    except redis.ResponseError as exc:
+        raise StoreUnavailableError(f"Redis refused the command: {exc}") from None
+
+
+class RedisEpisodes:
+    """Episode state in Redis, shared by every mapper replica."""
+
+    def __init__(self, store: Store, attempts: int = 8) -> None:
+        self.store = store
+        self.attempts = attempts
+        self._commit = store.redis.register_script(_COMMIT_SCRIPT)
+
+    @staticmethod
+    def keys_of(episode_id: str) -> tuple[str, str, str]:
+        return (
+            keys.episode(episode_id, MAP_PART),
+            keys.episode(episode_id, OBSERVATIONS_PART),
+            keys.episode(episode_id, OBJECTS_PART),
+        )
+
+    def load_map(self, episode_id: str) -> tuple[int, LayoutMap | None]:
+        current = self.store.get_versioned(keys.episode(episode_id, MAP_PART))
+        if current.version == 0:
+            return 0, None
+        return current.version, LayoutMap.from_fields(current.fields)
+
+    def commit_observation(
+        self,
+        episode_id: str,
+        expected_version: int,
+        layout: LayoutMap,
+        channels: tuple[str, ...],
+        record: ObservationRecord,
+    ) -> int:
+        map_key, obs_key, _ = self.keys_of(episode_id)
+        args: list[bytes | str] = [str(expected_version), str(self.store.ttl_s), json.dumps(record.to_json())]
+        for name, value in map_fields(layout, channels).items():
+            args += [name, value]
+        with _redis_errors():
+            new_version = int(self._commit(keys=[map_key, obs_key], args=args))
+        if new_version < 0:
+            raise ConflictError(f"{map_key} changed concurrently", key=map_key, expected=expected_version)
+        return new_version
+
+    def observations(self, episode_id: str) -> list[ObservationRecord]:
+        with _redis_errors():
+            raw = self.store.redis.lrange(keys.episode(episode_id, OBSERVATIONS_PART), 0, -1)
+        return [ObservationRecord.from_json(json.loads(item)) for item in raw]  # type: ignore[union-attr]
+
+    def update_objects(self, episode_id: str, update: ObjectsUpdate[T]) -> T:
+        results: list[T] = []
+
+        def apply(current: Versioned) -> dict[str, bytes]:
+            objects, frames = _objects_of(current.fields)
+            result, changed = update(objects, frames)
+            results.append(result)
+            fields = {name: json.dumps(objects[name].to_json()).encode() for name in changed}
+            fields[OBJECT_FRAMES_FIELD] = json.dumps(frames).encode()
+            return fields
+
+        self.store.update_versioned(keys.episode(episode_id, OBJECTS_PART), apply, attempts=self.attempts)
+        return results[-1]
+
+    def load_objects(self, episode_id: str) -> tuple[dict[str, ObjectCells], list[str]]:
+        return _objects_of(self.store.get_versioned(keys.episode(episode_id, OBJECTS_PART)).fields)
+
+    def delete(self, episode_id: str) -> bool:
+        existed = self.store.exists(keys.episode(episode_id, MAP_PART))
+        self.store.delete(*self.keys_of(episode_id))
+        return existed
+
+
+@dataclass
+class _MemoryEpisode:
+    version: int
+    layout: LayoutMap
+    records: list[ObservationRecord] = field(default_factory=list)
+    objects: dict[str, ObjectCells] = field(default_factory=dict)
+    object_frames: list[str] = field(default_factory=list)
+
+
+class MemoryEpisodes:
+    """Episode state in this process (no encoding): the in-process client's and the benchmark's baseline.
+
+    ``load_map`` hands out the live map; the cores validate before they change it,
+    so a rejected observation leaves it as it was.
+    """
+
+    def __init__(self) -> None:
+        self._episodes: dict[str, _MemoryEpisode] = {}
+        self._lock = threading.RLock()
+
+    def load_map(self, episode_id: str) -> tuple[int, LayoutMap | None]:
+        keys.check_id(episode_id, "episode id")
+        with self._lock:
+            episode = self._episodes.get(episode_id)
+            return (episode.version, episode.layout) if episode else (0, None)
+
+    def commit_observation(
+        self,
+        episode_id: str,
+        expected_version: int,
+        layout: LayoutMap,
+        channels: tuple[str, ...],
+        record: ObservationRecord,
+    ) -> int:
+        with self._lock:
+            episode = self._episodes.get(episode_id)
+            version = episode.version if episode else 0
+            if version != expected_version:
+                raise ConflictError(f"episode {episode_id} changed concurrently", expected=expected_version)
+            if episode is None:
+                episode = self._episodes[episode_id] = _MemoryEpisode(0, layout)
+            episode.layout = layout
+            episode.version = version + 1
+            episode.records.append(record)
+            return episode.version
+
+    def observations(self, episode_id: str) -> list[ObservationRecord]:
+        with self._lock:
+            episode = self._episodes.get(episode_id)
+            return list(episode.records) if episode else []
+
+    def update_objects(self, episode_id: str, update: ObjectsUpdate[T]) -> T:
+        with self._lock:
+            episode = self._episodes[episode_id]
+            result, _ = update(episode.objects, episode.object_frames)
+            return result
+
+    def load_objects(self, episode_id: str) -> tuple[dict[str, ObjectCells], list[str]]:
+        with self._lock:
+            episode = self._episodes.get(episode_id)
+            return (episode.objects, episode.object_frames) if episode else ({}, [])
+
+    def delete(self, episode_id: str) -> bool:
+        with self._lock:
+            return self._episodes.pop(episode_id, None) is not None
+
+
+ALL_CHANNELS = CHANNELS
