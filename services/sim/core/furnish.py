@@ -17,7 +17,7 @@ import numpy as np
 from shapely.geometry import Polygon
 from shapely.geometry import box as shapely_box
 
-from services.sim.core.layout import DOOR_HEIGHT_M, Layout, Rect, Room, RoomKind
+from services.sim.core.layout import DOOR_HEIGHT_M, Door, Layout, Rect, Room, RoomKind
 from services.sim.core.scene import OrientedBox
 
 Range = tuple[float, float]
@@ -73,6 +73,7 @@ SQUARE = {"potted plant", "vase", "clock"}
 MOUNT_BASE_Z_M = {"clock": (1.6, 1.85), "tv": (1.0, 1.2)}
 WALKWAY_M = 0.6
 DOOR_CLEARANCE_M = 1.0
+DOOR_SIDE_CLEARANCE_M = 0.15
 K = RoomKind
 RULES: dict[RoomKind, tuple[Rule, ...]] = {
     K.LIVING_ROOM: (
@@ -179,11 +180,15 @@ class RoomFurnisher:
         self.inner_poly = shapely_box(self.inner.x0, self.inner.y0, self.inner.x1, self.inner.y1)
         self.door_zones = [self._door_zone(layout, d) for d in layout.doors if room.index in (d.a, d.b)]
 
-    def _door_zone(self, layout: Layout, door: object) -> Polygon:
-        cut = door.cut(layout.wall_thickness_m)  # type: ignore[attr-defined]
-        grow = DOOR_CLEARANCE_M
-        zone = shapely_box(cut.x0, cut.y0, cut.x1, cut.y1)
-        return zone.buffer(grow, join_style="mitre").intersection(self.inner_poly.buffer(0.01))
+    def _door_zone(self, layout: Layout, door: Door) -> Polygon:
+        """The floor in front of a doorway on both sides: kept free of furniture."""
+        x, y = door.center_xy
+        half = door.width_m / 2 + DOOR_SIDE_CLEARANCE_M
+        if door.vertical:
+            zone = shapely_box(x - DOOR_CLEARANCE_M, y - half, x + DOOR_CLEARANCE_M, y + half)
+        else:
+            zone = shapely_box(x - half, y - DOOR_CLEARANCE_M, x + half, y + DOOR_CLEARANCE_M)
+        return zone.intersection(self.inner_poly.buffer(0.01))
 
     def fits(self, box: OrientedBox, walkway_m: float = 0.0, parent: Placed | None = None) -> bool:
         foot = _footprint(box)
