@@ -46,13 +46,16 @@ def grids_of(layout: LayoutMap, version: int | None) -> MapGrids:
 
 
 def layout_of_array(array: npt.NDArray[np.generic], cell_size_m: float) -> LayoutMap:
-    """An inline map: ``(3, N, N)`` bool, channels :data:`INLINE_MAP_CHANNELS`."""
+    """An inline map: ``(3, N, N)`` bool (or uint8 0/1, as the mapper's map route answers),
+    channels :data:`INLINE_MAP_CHANNELS`."""
     n = MIN_MAP_CELLS if array.ndim < 2 else array.shape[-1]
-    if array.dtype != np.bool_:
+    if array.dtype not in (np.bool_, np.uint8):
         raise ObjnavError(
-            PlannerError.INVALID_MAP, f"the map must have dtype bool, got {array.dtype.name}",
+            PlannerError.INVALID_MAP, f"the map must have dtype bool (or uint8 0/1), got {array.dtype.name}",
             dtype=array.dtype.name,
         )
+    if array.dtype == np.uint8 and array.size and int(array.max()) > 1:
+        raise ObjnavError(PlannerError.INVALID_MAP, "a uint8 map must hold only 0 and 1")
     if array.ndim != 3 or array.shape[0] != len(INLINE_MAP_CHANNELS) or array.shape[1] != array.shape[2]:
         raise ObjnavError(
             PlannerError.INVALID_MAP,

@@ -15,6 +15,7 @@ One call of :meth:`Planner.plan`:
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass, field
 
 import cv2
@@ -37,6 +38,13 @@ from services.planner.core.grid import (
 )
 from services.planner.core.policy import action_toward, path_waypoints, short_term_goal
 from services.planner.core.stuck import EpisodeState, forward_failed, mark_collision
+
+PROGRESS_M = 0.05
+"""Getting this much closer to the goal than ever before counts as progress."""
+REBASE_M = 1.0
+"""The remaining distance growing by more than this means the map changed: progress restarts."""
+ESCAPE_CELLS = 20
+"""From inside an obstacle, step to a free cell up to this far (1 m) that can reach the goal."""
 
 
 @dataclass
@@ -170,7 +178,7 @@ class Planner:
         if plan.status != PlanStatus.MOVING:
             return
         if plan.remaining_m is not None:
-            state.record_progress(plan.remaining_m, min_gain_m=0.05)
+            state.record_progress(plan.remaining_m, min_gain_m=PROGRESS_M, rebase_m=REBASE_M)
         why = None
         if state.failed_moves > options.max_replans:
             why = (
@@ -282,6 +290,17 @@ class Planner:
                     f"{goal_distance[cell] * grids.geometry.cell_size_m:.2f} m from the goal region"
                 )
             fld = distance_field(trav, seeds)
+            if not np.isfinite(fld[start]) and start != agent_w:
+                # The nearest free cell is cut off (a pocket behind the noise): try the nearest
+                # free cell that does reach the goal.
+                near = nearest_cell(np.isfinite(fld), agent_w)
+                if near is not None and math.dist(near, agent_w) <= ESCAPE_CELLS:
+                    start = near
+                    notes[-1] = (
+                        f"agent in obstacle: used nearest free cell that reaches the goal "
+                        f"{[start[0] + r0, start[1] + c0]} "
+                        f"({math.dist(near, agent_w) * grids.geometry.cell_size_m:.2f} m away)"
+                    )
             if not np.isfinite(fld[start]):
                 if not whole:
                     return None

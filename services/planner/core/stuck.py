@@ -61,8 +61,14 @@ class EpisodeState:
         self.plans_without_progress = 0
         return True
 
-    def record_progress(self, remaining_m: float, min_gain_m: float) -> None:
-        if self.best_remaining_m is None or remaining_m < self.best_remaining_m - min_gain_m:
+    def record_progress(self, remaining_m: float, min_gain_m: float, rebase_m: float) -> None:
+        """Count plans that bring the agent no closer than its best so far.
+
+        A jump of more than ``rebase_m`` above the best means the map changed (a wall
+        found on the way): the count starts again from the new, longer distance.
+        """
+        best = self.best_remaining_m
+        if best is None or remaining_m < best - min_gain_m or remaining_m > best + rebase_m:
             self.best_remaining_m = remaining_m
             self.plans_without_progress = 0
         else:

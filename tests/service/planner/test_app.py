@@ -141,6 +141,13 @@ def test_inline_map_plans_without_redis_map_and_keeps_state_under_its_episode(
     assert stateless.action == Action.MOVE_FORWARD
 
 
+def test_inline_map_as_uint8_zeros_and_ones_as_the_mapper_serves_it(client: TestClient) -> None:
+    layout = corridor_map()
+    array = np.stack([layout.obstacle, layout.explored, layout.collision]).astype(np.uint8)
+    answer = _inline(client, encode_array(array))
+    assert answer["http_status"] == 200 and answer["action"] == "move_forward", answer
+
+
 @pytest.mark.parametrize(
     ("change", "status", "code"),
     [
@@ -206,13 +213,14 @@ def _inline(client: TestClient, map_blob: bytes | None, body: object = None) -> 
     response = client.post(
         "/v1/plan/inline", data={"request": request_json}, files=files or {"x": ("x", b"")}
     )
-    return {"status": response.status_code, **response.json()}
+    return {**response.json(), "http_status": response.status_code}
 
 
 @pytest.mark.parametrize(
     ("array_or_blob", "status", "code"),
     [
-        (np.zeros((3, 160, 160), np.uint8), 422, PlannerError.INVALID_MAP),
+        (np.zeros((3, 160, 160), np.float32), 422, PlannerError.INVALID_MAP),
+        (np.full((3, 160, 160), 2, np.uint8), 422, PlannerError.INVALID_MAP),
         (np.zeros((2, 160, 160), bool), 422, PlannerError.INVALID_MAP),
         (np.zeros((3, 160, 120), bool), 422, PlannerError.INVALID_MAP),
         (np.zeros((3, 8, 8), bool), 422, PlannerError.INVALID_MAP),
@@ -225,12 +233,12 @@ def test_bad_inline_maps_are_typed_4xx_and_leave_state_unchanged(
 ) -> None:
     blob = encode_array(array_or_blob) if isinstance(array_or_blob, np.ndarray) else array_or_blob
     answer = _inline(client, blob)  # type: ignore[arg-type]
-    assert answer["status"] == status and answer["error"]["code"] == code, answer
+    assert answer["http_status"] == status and answer["error"]["code"] == code, answer
     assert state_bytes(store) is None
 
 
 def test_bad_inline_request_part_is_a_validation_error(client: TestClient) -> None:
     blob = encode_array(np.zeros((3, 160, 160), bool))
     answer = _inline(client, blob, {"pose": {"x_m": 0.0}})
-    assert answer["status"] == 422 and answer["error"]["code"] == "VALIDATION_ERROR"
+    assert answer["http_status"] == 422 and answer["error"]["code"] == "VALIDATION_ERROR"
     assert "invalid request part" in answer["error"]["message"]

@@ -336,3 +336,40 @@ def test_traversable_is_obstacles_dilated_by_a_disk() -> None:
     collision = np.zeros_like(obstacle)
     collision[0, 0] = True
     assert not traversable_mask(obstacle, collision, 3)[0, 0]
+
+
+def test_agent_in_a_wall_next_to_a_closed_pocket_steps_out_to_the_side_that_reaches_the_goal() -> None:
+    obstacle = np.zeros((SIZE, SIZE), bool)
+    top, left, side = CENTRE - 7, CENTRE - 14, 15  # a closed box whose right wall is 2 cells thick
+    obstacle[top : top + side, left : left + side] = True
+    obstacle[top + 2 : top + side - 2, left + 2 : left + side - 2] = False
+    agent_col = left + side - 2  # the wall's inner layer: the pocket inside is nearer than the outside
+    pose = Pose(x_m=(agent_col - CENTRE) * GEO.cell_size_m, y_m=0.0, heading_rad=0.0)
+    plan = Planner().plan(
+        grids_of(obstacle), pose, GoalKind.OBJECT, np.array([[CENTRE, CENTRE + 40]]), PlanOptions()
+    )
+    assert plan.status == PlanStatus.MOVING and plan.action == Action.MOVE_FORWARD
+    assert plan.start_cell[1] > left + side, "planned from outside the box"
+    assert any("reaches the goal" in note for note in plan.notes)
+
+
+def test_progress_count_restarts_when_the_map_makes_the_goal_farther() -> None:
+    state = EpisodeState()
+    for remaining in (5.0, 4.9, 4.99, 4.98):
+        state.record_progress(remaining, min_gain_m=0.05, rebase_m=1.0)
+    assert state.best_remaining_m == 4.9 and state.plans_without_progress == 2
+    state.record_progress(9.0, min_gain_m=0.05, rebase_m=1.0)  # a wall found on the way
+    assert state.best_remaining_m == 9.0 and state.plans_without_progress == 0
+
+
+def test_no_progress_for_too_long_makes_the_goal_unreachable() -> None:
+    obstacle = corridor()
+    planner, state = Planner(), EpisodeState()
+    pose = Pose(x_m=0.0, y_m=0.0, heading_rad=math.pi)  # facing away; its turns never take effect
+    options = PlanOptions(max_steps_without_progress=10)
+    goal = np.array([[CENTRE, CENTRE + 40]])
+    plans = [planner.plan(grids_of(obstacle), pose, GoalKind.OBJECT, goal, options, state) for _ in range(12)]
+    assert all(p.action in (Action.TURN_LEFT, Action.TURN_RIGHT) for p in plans[:10])
+    assert [p.status for p in plans[:10]] == [PlanStatus.MOVING] * 10
+    assert plans[-1].status == PlanStatus.UNREACHABLE and plans[-1].action is None
+    assert state.failed_moves == 0 and any("no progress" in n for n in plans[-1].notes)
