@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from objnav.contracts.common import Action, Detection, Pose
-from objnav.contracts.mapper import DetectionsRequest, ObjectsResponse, ObservationRequest
+from objnav.contracts.mapper import ObjectsResponse
 from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec, Policy
 from objnav.contracts.planner import Goal, GoalKind, PlanRequest, PlanResponse, PlanStatus
 from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
@@ -58,7 +58,7 @@ class Trajectory:
 
 
 @dataclass
-class _State:
+class LoopState:
     spec: EpisodeSpec
     episode_id: str
     step: EpisodeStep
@@ -73,7 +73,7 @@ class _State:
     distance_m: float = 0.0
 
 
-StepHook = Callable[[_State, Trajectory], None]
+StepHook = Callable[[LoopState, Trajectory], None]
 
 
 class EpisodeRunner:
@@ -98,7 +98,7 @@ class EpisodeRunner:
         trajectory = Trajectory()
         request = CreateEpisodeRequest(scene=spec.scene, goal=spec.goal, episode_index=spec.episode_index)
         first = self.ports.sim.create_episode(request)  # no retry: a bad scene or goal is the caller's
-        state = _State(spec, first.episode_id, first, np.random.default_rng(spec.seed))
+        state = LoopState(spec, first.episode_id, first, np.random.default_rng(spec.seed))
         step_times_ms: list[float] = []
         failure: str | None = None
         try:
@@ -124,14 +124,13 @@ class EpisodeRunner:
         return self._result(state, trajectory, failure, started, step_times_ms), trajectory
 
     # -- one step ------------------------------------------------------------------
-    def _observe(self, state: _State, trajectory: Trajectory, teleport: bool) -> None:
+    def _observe(self, state: LoopState, trajectory: Trajectory, teleport: bool) -> None:
         step = state.step
+        integrate = self.ports.mapper.integrate
         self.caller(
             "mapper",
-            self.ports.mapper.integrate,
-            state.episode_id,
-            ObservationRequest(
-                frame_key=step.frame_key, pose=step.pose, collided=step.collided, teleport=teleport
+            lambda: integrate(
+                state.episode_id, step.frame_key, step.pose, collided=step.collided, teleport=teleport
             ),
         )
         detected = self.caller("detector", self.ports.detector.detect, step.frame_key)
@@ -142,7 +141,8 @@ class EpisodeRunner:
                 "mapper",
                 self.ports.mapper.add_detections,
                 state.episode_id,
-                DetectionsRequest(frame_key=step.frame_key, detections=detected.detections),
+                step.frame_key,
+                detected.detections,
             )
             trajectory.detections[step.frame_key] = [d.model_dump() for d in detected.detections]
         if any(d.category == state.spec.goal for d in detected.detections) or state.goal_is_object:
@@ -151,7 +151,7 @@ class EpisodeRunner:
         trajectory.collided.append(step.collided)
         trajectory.frame_keys.append(step.frame_key)
 
-    def _decide(self, state: _State, trajectory: Trajectory) -> Action:
+    def _decide(self, state: LoopState, trajectory: Trajectory) -> Action:
         instance = state.objects.nearest(state.spec.goal) if state.objects else None
         if instance is not None:
             if state.goal_seen_at is None:
@@ -179,7 +179,7 @@ class EpisodeRunner:
         trajectory.goals.append(None)
         return FALLBACK_ACTION
 
-    def _plan(self, state: _State, collided: bool) -> PlanResponse:
+    def _plan(self, state: LoopState, collided: bool) -> PlanResponse:
         # The collision is reported once per step, not once per replan within the step.
         assert state.goal is not None
         request = PlanRequest(
@@ -188,7 +188,7 @@ class EpisodeRunner:
         plan: PlanResponse = self.caller("planner", self.ports.planner.plan, request)
         return plan
 
-    def _choose(self, state: _State, trajectory: Trajectory) -> None:
+    def _choose(self, state: LoopState, trajectory: Trajectory) -> None:
         state.steps_on_goal = 0
         policy = state.spec.policy
         ctx = self._context(state)
@@ -209,7 +209,7 @@ class EpisodeRunner:
         state.goal = choice.goal
         trajectory.decisions.append({"step": state.step.step, **choice.record})
 
-    def _context(self, state: _State) -> PolicyContext:
+    def _context(self, state: LoopState) -> PolicyContext:
         def score(request: ScoreDescriptionsRequest) -> ScoreResponse:
             response: ScoreResponse = self.caller("scorer", self.ports.scorer.score_descriptions, request)
             return response
@@ -235,7 +235,12 @@ class EpisodeRunner:
 
     # -- the record ------------------------------------------------------------------
     def _result(
-        self, state: _State, trajectory: Trajectory, failure: str | None, started: float, step_ms: list[float]
+        self,
+        state: LoopState,
+        trajectory: Trajectory,
+        failure: str | None,
+        started: float,
+        step_ms: list[float],
     ) -> EpisodeResult:
         spec = state.spec
         try:

@@ -7,17 +7,16 @@ against real servers, in-process apps, or the cores directly.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
-from objnav.contracts.common import Action
+from objnav.contracts.common import Action, Detection, Pose
 from objnav.contracts.detector import DetectResponse
 from objnav.contracts.mapper import (
-    DetectionsRequest,
     DetectionsResponse,
     FrontiersResponse,
     ObjectsResponse,
-    ObservationRequest,
     ObservationResponse,
 )
 from objnav.contracts.planner import PlanRequest, PlanResponse
@@ -33,9 +32,13 @@ class SimPort(Protocol):
 
 
 class MapperPort(Protocol):
-    def integrate(self, episode_id: str, request: ObservationRequest) -> ObservationResponse: ...
+    def integrate(
+        self, episode_id: str, frame_key: str, pose: Pose, *, collided: bool = False, teleport: bool = False
+    ) -> ObservationResponse: ...
     def frontiers(self, episode_id: str) -> FrontiersResponse: ...
-    def add_detections(self, episode_id: str, request: DetectionsRequest) -> DetectionsResponse: ...
+    def add_detections(
+        self, episode_id: str, frame_key: str, detections: Sequence[Detection]
+    ) -> DetectionsResponse: ...
     def objects(self, episode_id: str) -> ObjectsResponse: ...
 
 

@@ -1,0 +1,136 @@
+"""Evaluation runs: expand a request into episode specs, queue them, collect results.
+
+A run's id is derived from what it evaluates, so re-running the same ``objnav eval``
+command continues the same run: finished episodes are kept, unfinished ones redone.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from objnav.contracts.common import GOAL_CATEGORIES
+from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec, OrchestratorError, RunRequest
+from objnav.contracts.sim import SCENE_ID_PATTERN
+from objnav.errors import ObjnavError
+from services.orchestrator.core.summary import Cell, format_table, summarise
+
+MAX_SCENES = 10_000
+_RANGE = re.compile(r"^procgen:(\d+)-(\d+)$")
+
+
+def parse_scenes(text: str) -> list[str]:
+    """'procgen:A-B' (inclusive) or a comma-separated list of scene ids."""
+    match = _RANGE.fullmatch(text.strip())
+    if match:
+        first, last = int(match[1]), int(match[2])
+        if last < first or last - first + 1 > MAX_SCENES:
+            raise ObjnavError(
+                OrchestratorError.BAD_RANGE, f"bad scene range {text!r} (A <= B, at most {MAX_SCENES})"
+            )
+        return [f"procgen:{seed}" for seed in range(first, last + 1)]
+    scenes = [s.strip() for s in text.split(",") if s.strip()]
+    for scene in scenes:
+        if not re.fullmatch(SCENE_ID_PATTERN, scene):
+            raise ObjnavError(
+                OrchestratorError.UNKNOWN_SCENE,
+                f"unknown scene {scene!r}: use procgen:<seed>, procgen:A-B or file:<name>",
+            )
+    if not scenes:
+        raise ObjnavError(OrchestratorError.UNKNOWN_SCENE, "no scene given")
+    return scenes
+
+
+def parse_goals(text: str) -> list[str]:
+    if text.strip() == "all":
+        return list(GOAL_CATEGORIES)
+    goals = [g.strip() for g in text.split(",") if g.strip()]
+    unknown = [g for g in goals if g not in GOAL_CATEGORIES]
+    if unknown or not goals:
+        raise ObjnavError(
+            OrchestratorError.UNKNOWN_GOAL,
+            f"unknown goal(s) {unknown or text!r}; goals are: {', '.join(GOAL_CATEGORIES)} or 'all'",
+        )
+    return goals
+
+
+def expand(
+    request: RunRequest, goals_in_scene: Callable[[str], Sequence[str]]
+) -> tuple[list[EpisodeSpec], int]:
+    """All specs of a run; a goal absent from a scene is skipped (second value: how many)."""
+    goals = parse_goals(request.goals)
+    specs: list[EpisodeSpec] = []
+    skipped = 0
+    for scene in parse_scenes(request.scenes):
+        present = set(goals_in_scene(scene))
+        for goal in goals:
+            if goal not in present:
+                skipped += len(request.policies) * request.episodes_per_goal
+                continue
+            for index in range(request.episodes_per_goal):
+                for policy in request.policies:
+                    specs.append(
+                        EpisodeSpec(
+                            scene=scene,
+                            goal=goal,
+                            episode_index=index,
+                            policy=policy,
+                            detector=request.detector,
+                            seed=index,
+                            max_steps=request.max_steps,
+                        )
+                    )
+    return specs, skipped
+
+
+def run_id_of(request: RunRequest) -> str:
+    if request.run_id:
+        return request.run_id
+    canonical = request.model_dump(mode="json", exclude={"run_id"})
+    digest = hashlib.sha256(json.dumps(canonical, sort_keys=True).encode()).hexdigest()[:12]
+    return f"run-{digest}"
+
+
+def summary_json(summary: dict[str, dict[str, Cell]]) -> dict[str, dict[str, Any]]:
+    return {label: {cat: vars(cell) for cat, cell in cells.items()} for label, cells in summary.items()}
+
+
+def write_run_outputs(out_dir: Path, results: Sequence[EpisodeResult], title: str) -> dict[str, Any]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ordered = sorted(results, key=lambda r: r.episode_key)
+    with (out_dir / "results.jsonl").open("w") as handle:
+        for result in ordered:
+            handle.write(result.model_dump_json() + "\n")
+    records = [r.model_dump(mode="json") for r in ordered]
+    summary = summarise(records)
+    as_json = summary_json(summary)
+    (out_dir / "summary.json").write_text(json.dumps(as_json, indent=2))
+    (out_dir / "table.md").write_text(format_table(summary, title))
+    plot_summary(summary, out_dir / "sr_spl.png")
+    return as_json
+
+
+def plot_summary(summary: dict[str, dict[str, Cell]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = list(summary)
+    sr = [summary[label]["all"].success_rate for label in labels]
+    spl = [summary[label]["all"].spl for label in labels]
+    fig, ax = plt.subplots(figsize=(max(4.0, 1.4 * len(labels) + 2), 3.2))
+    xs = range(len(labels))
+    ax.bar([x - 0.2 for x in xs], sr, width=0.4, label="SR")
+    ax.bar([x + 0.2 for x in xs], spl, width=0.4, label="SPL")
+    ax.set_xticks(list(xs), labels, rotation=20, ha="right")
+    ax.set_ylim(0, 1)
+    ax.legend()
+    ax.set_title("Success rate and SPL per policy")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,109 @@
+"""Build the loop's ports: HTTP clients to running services, or every core in process.
+
+``http_ports`` talks to the services named in the orchestrator's settings (one
+``httpx.Client`` per service, with the configured timeout). ``local_ports`` builds the
+in-process clients around one shared :class:`~objnav.memory_store.MemoryStore` (no HTTP,
+no Redis): the baseline of the service-path benchmark and a fast path for tests.
+
+The ground-truth detector needs only the frame's semantic mask and meta, so with
+``--detector ground-truth`` it runs in the orchestrator's process over the shared store,
+whichever mode the rest runs in.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+import httpx
+
+from objnav.clients.detector import DetectorClient
+from objnav.clients.mapper import MapperClient
+from objnav.clients.planner import PlannerClient
+from objnav.clients.scorer import ScorerClient
+from objnav.contracts.orchestrator import DetectorKind
+from objnav.memory_store import MemoryStore
+from objnav.store import Store, connect
+from services.orchestrator.ports import DetectorPort, Ports
+from services.orchestrator.settings import OrchestratorSettings
+
+
+@dataclass
+class Wired:
+    ports: Ports
+    store: Store | MemoryStore
+    """Where frames and maps live (for pictures and live state)."""
+    mode: str
+
+
+def _ground_truth_detector(frames: Any) -> DetectorPort:
+    from services.detector.local import LocalDetectorClient
+    from services.detector.settings import BackendKind, DetectorSettings
+
+    settings = DetectorSettings(backend=BackendKind.GROUND_TRUTH)
+    return LocalDetectorClient.from_settings(settings, frames)
+
+
+@contextmanager
+def http_ports(settings: OrchestratorSettings, detector: DetectorKind) -> Iterator[Wired]:
+    from objnav.clients.sim import SimClient
+
+    with ExitStack() as stack:
+        timeout = httpx.Timeout(settings.request_timeout_s, connect=min(5.0, settings.request_timeout_s))
+
+        def http(url: str) -> httpx.Client:
+            return stack.enter_context(httpx.Client(base_url=url, timeout=timeout))
+
+        redis = connect(settings.redis_url, settings.redis_timeout_s)
+        stack.callback(redis.close)
+        store = Store(redis, settings.episode_ttl_s)
+        detector_port: DetectorPort = (
+            _ground_truth_detector(store)
+            if detector == DetectorKind.GROUND_TRUTH
+            else DetectorClient(http(settings.detector_url))
+        )
+        ports = Ports(
+            sim=SimClient(http(settings.sim_url)),
+            mapper=MapperClient(http(settings.mapper_url)),
+            detector=detector_port,
+            scorer=ScorerClient(http(settings.scorer_url)),
+            planner=PlannerClient(http(settings.planner_url)),
+        )
+        yield Wired(ports, store, "http")
+
+
+@contextmanager
+def local_ports(detector: DetectorKind) -> Iterator[Wired]:
+    """Every core in this process, sharing one in-memory store. Loads the models (seconds)."""
+    from services.detector.local import LocalDetectorClient
+    from services.detector.settings import DetectorSettings
+    from services.mapper.local import LocalMapper
+    from services.planner.local import LocalPlannerClient
+    from services.scorer.local import LocalScorer
+    from services.scorer.settings import ScorerSettings
+    from services.sim.local import LocalSim
+    from services.sim.settings import SimSettings
+
+    store = MemoryStore()
+    sim = LocalSim(SimSettings(), store)
+    mapper = LocalMapper(store)
+    detector_port: DetectorPort = (
+        _ground_truth_detector(store)
+        if detector == DetectorKind.GROUND_TRUTH
+        else LocalDetectorClient.from_settings(DetectorSettings(), store)
+    )
+    ports = Ports(
+        sim=sim,
+        mapper=mapper,
+        detector=detector_port,
+        scorer=LocalScorer(ScorerSettings()),
+        planner=LocalPlannerClient(map_source=lambda episode_id: (mapper.layout_map(episode_id), None)),
+    )
+    try:
+        yield Wired(ports, store, "in-process")
+    finally:
+        close = getattr(sim, "close", None)
+        if close is not None:
+            close()
