@@ -154,7 +154,7 @@ def dataset(args: argparse.Namespace) -> int:
     summary = {
         "frames": frames,
         "val_seeds": sorted(val_seeds),
-        "boxes": dict(zip(CLASS_NAMES, counts.tolist())),
+        "boxes": dict(zip(CLASS_NAMES, counts.tolist(), strict=True)),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(json.dumps(summary))

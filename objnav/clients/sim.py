@@ -1,0 +1,36 @@
+"""HTTP client of the simulator service; :class:`services.sim.local.LocalSimClient` mirrors it."""
+
+from __future__ import annotations
+
+from objnav.clients.base import ServiceClient
+from objnav.contracts.common import Action
+from objnav.contracts.sim import ActionRequest, CreateEpisodeRequest, EpisodeMetrics, EpisodeStep, SceneInfo
+
+
+class SimClient(ServiceClient):
+    service = "sim"
+
+    def create_episode(
+        self, scene: str, goal: str, episode_index: int = 0, episode_id: str | None = None
+    ) -> EpisodeStep:
+        body = CreateEpisodeRequest(
+            scene=scene, goal=goal, episode_index=episode_index, episode_id=episode_id
+        )
+        return self.post_model("/v1/episodes", body, EpisodeStep)
+
+    def act(self, episode_id: str, action: Action) -> EpisodeStep:
+        return self.post_model(
+            f"/v1/episodes/{episode_id}/actions", ActionRequest(action=action), EpisodeStep
+        )
+
+    def episode(self, episode_id: str) -> EpisodeStep:
+        return self.get_model(f"/v1/episodes/{episode_id}", EpisodeStep)
+
+    def metrics(self, episode_id: str) -> EpisodeMetrics:
+        return self.get_model(f"/v1/episodes/{episode_id}/metrics", EpisodeMetrics)
+
+    def topdown_png(self, episode_id: str) -> bytes:
+        return self.request("GET", f"/v1/episodes/{episode_id}/topdown.png").content
+
+    def scene(self, scene: str) -> SceneInfo:
+        return self.get_model(f"/v1/scenes/{scene}", SceneInfo)

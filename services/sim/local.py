@@ -1,0 +1,113 @@
+"""The simulator in-process: the same methods and return types as :class:`objnav.clients.sim.SimClient`.
+
+Episode state stays in memory. Frames go to a :class:`~objnav.store.Store` when one is
+given (the same keys and meta the service writes, so the rest of the loop reads them
+unchanged); without one they stay in memory (:meth:`LocalSimClient.frame`).
+"""
+
+from __future__ import annotations
+
+import threading
+import uuid
+from collections import OrderedDict
+from typing import Any
+
+from objnav import keys
+from objnav.contracts.common import Action
+from objnav.contracts.sim import CreateEpisodeRequest, EpisodeMetrics, EpisodeStep, SceneInfo, SimError
+from objnav.errors import ConflictError, KeyNotFoundError, ObjnavError
+from objnav.store import Store
+from services.sim.core.episode import EpisodeState
+from services.sim.core.render import Observation
+from services.sim.core.topdown import encode_png
+from services.sim.settings import SimSettings
+from services.sim.world import World, frame_id
+
+MAX_MEMORY_FRAMES = 32
+"""Frames kept without a store (about 3.7 MB each at 640x480)."""
+
+
+class LocalSimClient:
+    service = "sim"
+
+    def __init__(
+        self, settings: SimSettings | None = None, store: Store | None = None, world: World | None = None
+    ) -> None:
+        self.world = world or World(settings or SimSettings())
+        self.store = store
+        self._states: dict[str, EpisodeState] = {}
+        self._frames: OrderedDict[str, tuple[Observation, dict[str, Any]]] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def _state(self, episode_id: str) -> EpisodeState:
+        state = self._states.get(episode_id)
+        if state is None:
+            raise ObjnavError(
+                SimError.UNKNOWN_EPISODE, f"episode {episode_id!r} not found", episode_id=episode_id
+            )
+        return state
+
+    def _frame(self, state: EpisodeState) -> str:
+        obs = self.world.observe(state)
+        meta = self.world.frame_meta(state, obs)
+        fid = frame_id(state.episode_id, state.step)
+        if self.store is not None:
+            arrays = {"rgb": obs.rgb, "depth": obs.depth_m, "semantic": obs.semantic}
+            return self.store.put_frame(fid, arrays, meta)
+        key = keys.frame(fid)
+        with self._lock:
+            self._frames[key] = (obs, meta)
+            while len(self._frames) > MAX_MEMORY_FRAMES:
+                self._frames.popitem(last=False)
+        return key
+
+    def create_episode(
+        self, scene: str, goal: str, episode_index: int = 0, episode_id: str | None = None
+    ) -> EpisodeStep:
+        request = CreateEpisodeRequest(
+            scene=scene, goal=goal, episode_index=episode_index, episode_id=episode_id
+        )
+        eid = keys.check_id(request.episode_id or f"ep-{uuid.uuid4().hex[:16]}", "episode id")
+        with self._lock:
+            if eid in self._states:
+                raise ObjnavError(SimError.EPISODE_EXISTS, f"episode {eid!r} exists", episode_id=eid)
+        state = self.world.new_episode(eid, request.scene, request.goal, request.episode_index)
+        frame_key = self._frame(state)
+        with self._lock:
+            self._states[eid] = state
+        return self.world.step_response(state, frame_key, None, False)
+
+    def act(self, episode_id: str, action: Action) -> EpisodeStep:
+        state = self._state(episode_id)
+        new_state, collided = self.world.advance(state, Action(action))
+        frame_key = self._frame(new_state)
+        with self._lock:
+            if self._states.get(episode_id) is not state:
+                raise ConflictError(
+                    f"episode {episode_id!r} was advanced concurrently", episode_id=episode_id
+                )
+            self._states[episode_id] = new_state
+        return self.world.step_response(new_state, frame_key, action, collided)
+
+    def episode(self, episode_id: str) -> EpisodeStep:
+        state = self._state(episode_id)
+        return self.world.step_response(state, keys.frame(frame_id(episode_id, state.step)), None, False)
+
+    def metrics(self, episode_id: str) -> EpisodeMetrics:
+        return self.world.metrics(self._state(episode_id))
+
+    def topdown_png(self, episode_id: str) -> bytes:
+        return encode_png(self.world.topdown(self._state(episode_id)))
+
+    def scene(self, scene: str) -> SceneInfo:
+        return self.world.scene_info(scene)
+
+    def frame(self, frame_key: str) -> tuple[Observation, dict[str, Any]]:
+        """An in-memory frame (only without a store)."""
+        try:
+            return self._frames[keys.frame(keys.frame_id_of(frame_key))]
+        except KeyError:
+            raise KeyNotFoundError(frame_key, "frame") from None
+
+    def close(self) -> None:
+        self.world.close()
