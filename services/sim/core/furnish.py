@@ -18,6 +18,7 @@ from shapely.geometry import Polygon
 from shapely.geometry import box as shapely_box
 
 from services.sim.core.layout import DOOR_HEIGHT_M, Door, Layout, Rect, Room, RoomKind
+from services.sim.core.passage import ensure_passable
 from services.sim.core.scene import OrientedBox
 
 Range = tuple[float, float]
@@ -344,4 +345,5 @@ def furnish(layout: Layout, rng: np.random.Generator) -> list[Placed]:
             ):
                 continue
             furnisher.apply(rule)
+        ensure_passable(layout, room, taken)
     return taken

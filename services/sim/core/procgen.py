@@ -93,12 +93,18 @@ def _object_parts(item: Placed, rng: np.random.Generator) -> tuple[Part, ...]:
     return tuple(world)
 
 
-def generate_house(seed: int) -> Scene:
-    """The house of ``procgen:<seed>``: same seed, same house, on any machine."""
+def plan_house(seed: int) -> tuple[Layout, list[Placed], np.random.Generator]:
+    """Floor plan and furniture of ``procgen:<seed>`` without meshes (cheap), and the generator
+    state that :func:`generate_house` goes on with."""
     rng = np.random.default_rng([seed, 0x0B1A])
     layout = generate_layout(rng)
+    return layout, furnish(layout, rng), rng
+
+
+def generate_house(seed: int) -> Scene:
+    """The house of ``procgen:<seed>``: same seed, same house, on any machine."""
+    layout, placed, rng = plan_house(seed)
     structure, polys = _structure(layout, rng)
-    placed = furnish(layout, rng)
     objects = [
         SceneObject(i + 1, item.category, item.box, _object_parts(item, rng), item.room_index)
         for i, item in enumerate(placed)
