@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import threading
+from collections import OrderedDict
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -113,6 +114,17 @@ def _redis_errors() -> Iterator[None]:
         raise StoreUnavailableError(f"Redis refused the command: {exc}") from None
 
 
+RECORD_CACHE_EPISODES = 64
+"""Episodes whose parsed observation records a replica keeps (about 200 KB each at 500 steps)."""
+
+
+@dataclass(frozen=True)
+class _Parsed:
+    first: bytes | None
+    last: bytes | None
+    records: list[ObservationRecord]
+
+
 class RedisEpisodes:
     """Episode state in Redis, shared by every mapper replica."""
 
@@ -120,6 +132,8 @@ class RedisEpisodes:
         self.store = store
         self.attempts = attempts
         self._commit = store.redis.register_script(_COMMIT_SCRIPT)
+        self._records: OrderedDict[str, _Parsed] = OrderedDict()
+        self._cache_lock = threading.Lock()
 
     @staticmethod
     def keys_of(episode_id: str) -> tuple[str, str, str]:
@@ -154,9 +168,45 @@ class RedisEpisodes:
         return new_version
 
     def observations(self, episode_id: str) -> list[ObservationRecord]:
+        """All observation records, oldest first.
+
+        The list only grows, so records parsed before are kept in a small per-process
+        cache and only the new tail is fetched. The cache is trusted only if the stored
+        first and last-cached records are still byte-identical (a deleted and restarted
+        episode is re-read), so any replica still answers from Redis's truth.
+        """
+        key = keys.episode(episode_id, OBSERVATIONS_PART)
+        cached = self._records.get(key)
+        start = len(cached.records) if cached else 0
         with _redis_errors():
-            raw = self.store.redis.lrange(keys.episode(episode_id, OBSERVATIONS_PART), 0, -1)
-        return [ObservationRecord.from_json(json.loads(item)) for item in raw]  # type: ignore[union-attr]
+            pipe = self.store.redis.pipeline(transaction=True)
+            pipe.lindex(key, 0)
+            pipe.lindex(key, max(start - 1, 0))
+            pipe.lrange(key, start, -1)
+            first, last, tail = pipe.execute()
+        if cached is None or (first, last) != (cached.first, cached.last):
+            if start:
+                return self._reload(key)
+            cached = _Parsed(first, first, [])
+        records = cached.records + [ObservationRecord.from_json(json.loads(item)) for item in tail]
+        self._remember(key, _Parsed(first, tail[-1] if tail else cached.last, records))
+        return records
+
+    def _reload(self, key: str) -> list[ObservationRecord]:
+        self._records.pop(key, None)
+        with _redis_errors():
+            raw = self.store.redis.lrange(key, 0, -1)
+        records = [ObservationRecord.from_json(json.loads(item)) for item in raw]
+        if raw:
+            self._remember(key, _Parsed(raw[0], raw[-1], records))
+        return records
+
+    def _remember(self, key: str, parsed: _Parsed) -> None:
+        with self._cache_lock:
+            self._records[key] = parsed
+            self._records.move_to_end(key)
+            while len(self._records) > RECORD_CACHE_EPISODES:
+                self._records.popitem(last=False)
 
     def update_objects(self, episode_id: str, update: ObjectsUpdate[T]) -> T:
         results: list[T] = []

@@ -108,16 +108,20 @@ def coverage(
     dx, dy = np.asarray(cx)[None, :] - vx, np.asarray(cy)[None, :] - vy
     dist = np.hypot(dx, dy)
     bearing = np.remainder(np.arctan2(dy, dx) - heading + math.pi, 2.0 * math.pi) - math.pi
-    in_angle = np.abs(bearing) <= half
-    in_range = dist * np.cos(bearing) <= np.asarray(range_m, float)[:, None]
-    free = dist <= _free_range(rays, bearing, half, dist, geo.cell_size_m) + geo.cell_size_m / 2.0
-    at_agent = dist < geo.cell_size_m / 2.0
-    covered: npt.NDArray[np.bool_] = (in_angle & in_range & free) | at_agent
+    candidate = (np.abs(bearing) <= half) & (dist * np.cos(bearing) <= np.asarray(range_m, float)[:, None])
+    covered: npt.NDArray[np.bool_] = dist < geo.cell_size_m / 2.0  # the vertex
+    view_i, cell_i = np.nonzero(candidate)  # sparse: most views face away from most cells
+    if len(view_i):
+        free_m = _free_range(
+            rays, view_i, bearing[view_i, cell_i], half[view_i, 0], dist[view_i, cell_i], geo.cell_size_m
+        )
+        covered[view_i, cell_i] |= dist[view_i, cell_i] <= free_m + geo.cell_size_m / 2.0
     return covered
 
 
 def _free_range(
     rays: npt.NDArray[np.float32],
+    view_i: npt.NDArray[np.intp],
     bearing: npt.NDArray[np.float64],
     half: npt.NDArray[np.float64],
     dist: npt.NDArray[np.float64],
@@ -125,21 +129,24 @@ def _free_range(
 ) -> npt.NDArray[np.float64]:
     """Farthest free distance over the rays that pass through a cell (not only its centre's ray).
 
+    One entry per (view, cell) pair: ``rays`` (N, R) holds every view's rays, ``view_i``
+    (K,) the pair's view, the other arguments shape (K,).
+
     Frontier cells lie on shadow lines by construction: the explored area ends where a
     wall's end hides the floor. A cell counts as seen when any ray crossing it (within
     ``_TOLERANCE_CELLS`` of its centre) reaches it, so a grazing ray stopped by the
-    jamb's cell does not hide the frontier the depth image did see.
+    jamb's cell does not hide the frontier the depth image saw.
     """
     n_rays = rays.shape[1]
     spacing = 2.0 * half / max(n_rays - 1, 1)
     position = (bearing + half) / spacing
     centre = np.rint(position).astype(int)
     reach = np.arctan2(_TOLERANCE_CELLS * cell_m, np.maximum(dist, cell_m)) / spacing
-    best = np.zeros(dist.shape)
+    best = np.zeros(len(view_i))
     for offset in range(-_MAX_RAY_OFFSET, _MAX_RAY_OFFSET + 1):
         index = centre + offset
         usable = (np.abs(index - position) <= reach + 0.5) & (index >= 0) & (index < n_rays)
-        ranges = np.take_along_axis(rays, np.clip(index, 0, n_rays - 1), axis=1)
+        ranges = rays[view_i, np.clip(index, 0, n_rays - 1)]
         best = np.where(usable, np.maximum(best, ranges), best)
     return best
 

@@ -72,8 +72,9 @@ class ObservationRecord:
         return cls(
             index=int(data["index"]),
             frame_key=str(data["frame_key"]),
-            pose=Pose.model_validate(data["pose"]),
-            camera=Camera.model_validate(data["camera"]),
+            # written by to_json from validated models: construct without re-validating (200 per query)
+            pose=Pose.model_construct(**data["pose"]),
+            camera=Camera.model_construct(**data["camera"]),
             collided=bool(data["collided"]),
             teleport=bool(data["teleport"]),
             rays_m=rays,

@@ -193,3 +193,24 @@ def test_unknown_episode_is_a_typed_404(client: TestClient, route: str) -> None:
     response = client.get(f"/v1/episodes/nobody/{route}")
     assert response.status_code == 404
     assert response.json()["error"]["code"] == "EPISODE_NOT_FOUND"
+
+
+def test_a_deleted_and_restarted_episode_uses_only_its_new_observations(
+    client: TestClient, put_frame: PutFrame
+) -> None:
+    first = turn_in_place(client, put_frame, "again", DOOR_ROOM)
+    assert client.get("/v1/episodes/again/frontiers").json()["observations"] == 12
+    assert client.delete("/v1/episodes/again").status_code == 204
+    assert client.get("/v1/episodes/again/frontiers").status_code == 404
+    second = turn_in_place(client, put_frame, "again2", DOOR_ROOM)  # same scene, other frame keys
+    del second
+    keys_again = []
+    for k in range(3):  # restart "again" with 3 new frames facing the door
+        pose = Pose(x_m=0.0, y_m=0.0, heading_rad=(k - 1) * math.pi / 6)
+        key = put_frame(f"again-new{k}", room_depth(CAMERA, 0.0, 0.0, pose.heading_rad, DOOR_ROOM), pose)
+        integrate(client, "again", key, pose)
+        keys_again.append(key)
+    body = client.get("/v1/episodes/again/frontiers").json()
+    assert body["observations"] == 3
+    attached = {k for f in body["frontiers"] for k in f["observation_keys"]}
+    assert attached and attached <= set(keys_again) and not attached & set(first)
