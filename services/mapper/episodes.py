@@ -195,7 +195,7 @@ class RedisEpisodes:
     def _reload(self, key: str) -> list[ObservationRecord]:
         self._records.pop(key, None)
         with _redis_errors():
-            raw = self.store.redis.lrange(key, 0, -1)
+            raw: list[bytes] = self.store.redis.lrange(key, 0, -1)  # type: ignore[assignment]
         records = [ObservationRecord.from_json(json.loads(item)) for item in raw]
         if raw:
             self._remember(key, _Parsed(raw[0], raw[-1], records))

@@ -46,6 +46,16 @@ class View:
     """Shape (R,): free distance along bearings ``linspace(-hfov/2, +hfov/2, R)`` (ccw > 0)."""
 
 
+def cells_xy_m(
+    geo: MapGeometry, rows: npt.NDArray[np.integer], cols: npt.NDArray[np.integer]
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Episode-frame centres of many cells (the array form of ``MapGeometry.xy_of``)."""
+    row0, col0 = geo.origin_cell
+    x_m = (np.asarray(cols, np.float64) - col0) * geo.cell_size_m
+    y_m = (row0 - np.asarray(rows, np.float64)) * geo.cell_size_m
+    return x_m, y_m
+
+
 def ray_bearings_rad(hfov_rad: float, n_rays: int) -> npt.NDArray[np.float64]:
     return np.linspace(-hfov_rad / 2.0, hfov_rad / 2.0, n_rays)
 
@@ -75,7 +85,8 @@ def cast_rays(
     hit[inside] = obstacle[rows[inside], cols[inside]]
     first = np.where(hit.any(axis=1), hit.argmax(axis=1), len(t_m))
     t_ext = np.append(t_m, config.fov_max_range_m)
-    return np.minimum(t_ext[first], config.fov_max_range_m).astype(np.float32)
+    rays_m: FloatArray = np.minimum(t_ext[first], config.fov_max_range_m).astype(np.float32)
+    return rays_m
 
 
 def coverage(
@@ -104,8 +115,8 @@ def coverage(
     heading = np.array([v.heading_rad for v in views])[:, None]
     half = np.array([v.hfov_rad / 2.0 for v in views])[:, None]
     rays = np.stack([v.rays_m for v in views])
-    cx, cy = geo.xy_of(np.asarray(rows, float), np.asarray(cols, float))
-    dx, dy = np.asarray(cx)[None, :] - vx, np.asarray(cy)[None, :] - vy
+    cx, cy = cells_xy_m(geo, rows, cols)
+    dx, dy = cx[None, :] - vx, cy[None, :] - vy
     dist = np.hypot(dx, dy)
     bearing = np.remainder(np.arctan2(dy, dx) - heading + math.pi, 2.0 * math.pi) - math.pi
     candidate = (np.abs(bearing) <= half) & (dist * np.cos(bearing) <= np.asarray(range_m, float)[:, None])
@@ -171,7 +182,7 @@ def triangle_ranges_m(
         return np.zeros(len(views))
     rows = np.concatenate([f.rows for f in frontiers])
     cols = np.concatenate([f.cols for f in frontiers])
-    fx, fy = geo.xy_of(rows.astype(float), cols.astype(float))
+    fx, fy = cells_xy_m(geo, rows, cols)
     vx = np.array([v.x_m for v in views])[:, None]
     vy = np.array([v.y_m for v in views])[:, None]
     farthest: npt.NDArray[np.float64] = np.hypot(

@@ -13,6 +13,7 @@ import numpy.typing as npt
 from objnav.contracts.common import Camera, Detection, Pose
 from objnav.geometry import MapGeometry
 from services.mapper.core.config import MapperConfig
+from services.mapper.core.context import cells_xy_m
 from services.mapper.core.projection import FloatArray, project_pixels
 
 
@@ -130,8 +131,8 @@ def instances(
     for label in np.unique(cell_label).tolist():
         members = cell_label == label
         r, c = rows[members], cols[members]
-        x_m, y_m = geo.xy_of(r.astype(float), c.astype(float))
-        dist = np.hypot(np.asarray(x_m) - ax, np.asarray(y_m) - ay)
+        x_m, y_m = cells_xy_m(geo, r, c)
+        dist = np.hypot(x_m - ax, y_m - ay)
         k = int(np.argmin(dist))
         out.append(
             Instance(

@@ -50,7 +50,8 @@ def render_map(
         canvas = np.zeros((geo.size_cells, geo.size_cells), bool)
         canvas[m_top : m_top + mask.shape[0], m_left : m_left + mask.shape[1]] = mask
         covered = canvas[box]
-        image[covered] = (image[covered] * (1 - FOV_ALPHA) + FOV_BGR * FOV_ALPHA).astype(np.uint8)
+        blended = image[covered] * (1 - FOV_ALPHA) + FOV_BGR * FOV_ALPHA
+        image[covered] = blended.astype(np.uint8)
     image[layout.obstacle[box]] = OBSTACLE_BGR
     image[layout.collision[box]] = COLLISION_BGR
     if object_cells is not None and len(object_cells):
@@ -63,7 +64,7 @@ def render_map(
         inside = (rows >= 0) & (rows < size) & (cols >= 0) & (cols < size)
         image[rows[inside], cols[inside]] = colour
     if scale > 1:
-        image = cv2.resize(image, (size * scale, size * scale), interpolation=cv2.INTER_NEAREST)
+        image = np.repeat(np.repeat(image, scale, axis=0), scale, axis=1)
     if pose is not None:
         row, col = geo.cell_of(pose.x_m, pose.y_m)
         centre = (int((col - left + 0.5) * scale), int((row - top + 0.5) * scale))
