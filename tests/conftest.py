@@ -7,8 +7,12 @@ from collections.abc import Iterator
 import pytest
 import redis
 
+from objnav.native import preload_before_egl
 from objnav.store import Store, connect
 from objnav.testing import RedisServer
+
+# Tests of the sim (EGL) and of torch models share this process: triton must load first.
+preload_before_egl()
 
 
 @pytest.fixture(scope="session")

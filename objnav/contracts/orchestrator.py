@@ -31,7 +31,7 @@ class DetectorKind(StrEnum):
 
 
 class OrchestratorError(StrEnum):
-    UNKNOWN_SCENE = "UNKNOWN_SCENE"
+    INVALID_SCENE = "INVALID_SCENE"
     UNKNOWN_GOAL = "UNKNOWN_GOAL"
     UNKNOWN_POLICY = "UNKNOWN_POLICY"
     BAD_RANGE = "BAD_RANGE"
@@ -41,7 +41,7 @@ class OrchestratorError(StrEnum):
 
 register_codes(
     {
-        OrchestratorError.UNKNOWN_SCENE: 422,
+        OrchestratorError.INVALID_SCENE: 422,
         OrchestratorError.UNKNOWN_GOAL: 422,
         OrchestratorError.UNKNOWN_POLICY: 422,
         OrchestratorError.BAD_RANGE: 422,

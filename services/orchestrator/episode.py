@@ -21,7 +21,7 @@ from objnav.contracts.mapper import ObjectsResponse
 from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec, Policy
 from objnav.contracts.planner import Goal, GoalKind, PlanRequest, PlanResponse, PlanStatus
 from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
-from objnav.contracts.sim import CreateEpisodeRequest, EpisodeStep
+from objnav.contracts.sim import EpisodeStep
 from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
 from services.orchestrator.policies import PolicyContext, choose_frontier, random_action, random_point_goal
@@ -96,8 +96,8 @@ class EpisodeRunner:
         started = time.perf_counter()
         self.caller.timings_ms.clear()
         trajectory = Trajectory()
-        request = CreateEpisodeRequest(scene=spec.scene, goal=spec.goal, episode_index=spec.episode_index)
-        first = self.ports.sim.create_episode(request)  # no retry: a bad scene or goal is the caller's
+        # No retry here: a bad scene or goal is the caller's error, raised before any step.
+        first = self.ports.sim.create_episode(spec.scene, spec.goal, spec.episode_index)
         state = LoopState(spec, first.episode_id, first, np.random.default_rng(spec.seed))
         step_times_ms: list[float] = []
         failure: str | None = None

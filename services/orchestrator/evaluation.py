@@ -37,11 +37,11 @@ def parse_scenes(text: str) -> list[str]:
     for scene in scenes:
         if not re.fullmatch(SCENE_ID_PATTERN, scene):
             raise ObjnavError(
-                OrchestratorError.UNKNOWN_SCENE,
+                OrchestratorError.INVALID_SCENE,
                 f"unknown scene {scene!r}: use procgen:<seed>, procgen:A-B or file:<name>",
             )
     if not scenes:
-        raise ObjnavError(OrchestratorError.UNKNOWN_SCENE, "no scene given")
+        raise ObjnavError(OrchestratorError.INVALID_SCENE, "no scene given")
     return scenes
 
 

@@ -13,8 +13,9 @@ from objnav import keys
 from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec
 from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
+from objnav.layout_map import LayoutMap
 from services.orchestrator.episode import EpisodeRunner, LoopState, Trajectory
-from services.orchestrator.pictures import Animation, read_layout, summary_picture
+from services.orchestrator.pictures import Animation, summary_picture
 from services.orchestrator.wiring import Wired
 
 log = logging.getLogger("objnav.orchestrator")
@@ -61,7 +62,7 @@ def run_episode(
             animation.add(
                 rgb,
                 trajectory.detections.get(state.step.frame_key, []),
-                read_layout(wired.store, state.episode_id),
+                _layout(wired, state.episode_id),
                 path_cells,
                 caption,
             )
@@ -75,6 +76,14 @@ def run_episode(
     if out_dir is not None:
         write_outputs(wired, out_dir, result, trajectory, path_cells, animation)
     return result
+
+
+def _layout(wired: Wired, episode_id: str) -> LayoutMap | None:
+    try:
+        return wired.ports.mapper.layout_map(episode_id)
+    except ObjnavError as exc:
+        log.warning("no map for the pictures: %s", exc.message)
+        return None
 
 
 def write_outputs(
@@ -93,7 +102,7 @@ def write_outputs(
     except ObjnavError as exc:
         log.warning("no top-down picture from the sim: %s", exc.message)
         house = None
-    layout = read_layout(wired.store, result.episode_id)
+    layout = _layout(wired, result.episode_id)
     picture = summary_picture(house, layout, path_cells, trajectory.decisions, MapGeometry())
     (out_dir / "topdown.png").write_bytes(picture)
     if animation is not None:

@@ -9,16 +9,15 @@ from __future__ import annotations
 import io
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 from PIL import Image
 
-from objnav import keys
 from objnav.geometry import MapGeometry
-from objnav.layout_map import MAP_PART, LayoutMap
+from objnav.layout_map import LayoutMap
 
 RGB_SIZE_PX = (256, 192)
 MAP_VIEW_CELLS = 240
@@ -37,11 +36,6 @@ COLOURS = {
 Image8 = npt.NDArray[np.uint8]
 
 
-class FrameReader(Protocol):
-    def get_frame(self, frame_key: str, channels: Sequence[str], specs: Any = None) -> dict[str, Any]: ...
-    def get_versioned(self, key: str) -> Any: ...
-
-
 def map_image(layout: LayoutMap) -> Image8:
     """The layout map as RGB (H, W, 3): obstacles, explored floor, collision cells."""
     image = np.empty((*layout.obstacle.shape, 3), np.uint8)
@@ -58,11 +52,6 @@ def _draw_path(image: Image8, cells: Sequence[tuple[int, int]], offset: tuple[in
         cv2.polylines(image, [points], False, COLOURS["path"], 1, cv2.LINE_AA)
     if len(points):
         cv2.circle(image, tuple(int(v) for v in points[-1]), 3, COLOURS["agent"], -1)
-
-
-def read_layout(store: FrameReader, episode_id: str) -> LayoutMap | None:
-    versioned = store.get_versioned(keys.episode(episode_id, MAP_PART))
-    return LayoutMap.from_fields(versioned.fields) if versioned.version else None
 
 
 def summary_picture(

@@ -25,6 +25,7 @@ from objnav.clients.planner import PlannerClient
 from objnav.clients.scorer import ScorerClient
 from objnav.contracts.orchestrator import DetectorKind
 from objnav.memory_store import MemoryStore
+from objnav.native import preload_before_egl
 from objnav.store import Store, connect
 from services.orchestrator.ports import DetectorPort, Ports
 from services.orchestrator.settings import OrchestratorSettings
@@ -83,11 +84,12 @@ def local_ports(detector: DetectorKind) -> Iterator[Wired]:
     from services.planner.local import LocalPlannerClient
     from services.scorer.local import LocalScorer
     from services.scorer.settings import ScorerSettings
-    from services.sim.local import LocalSim
+    from services.sim.local import LocalSimClient
     from services.sim.settings import SimSettings
 
+    preload_before_egl()  # the sim's EGL renderer and torch share this process
     store = MemoryStore()
-    sim = LocalSim(SimSettings(), store)
+    sim = LocalSimClient(SimSettings(), store)  # type: ignore[arg-type]
     mapper = LocalMapper(store)
     detector_port: DetectorPort = (
         _ground_truth_detector(store)

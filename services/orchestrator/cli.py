@@ -1,0 +1,122 @@
+"""``objnav run`` (one episode), ``objnav eval`` (a run of many), ``objnav worker`` (a run's worker).
+
+By default the orchestrator talks to the running services (``objnav up``) at the URLs of
+its settings (``OBJNAV_ORCHESTRATOR_*_URL``); ``--in-process`` runs every core in this
+process instead (no HTTP, no Redis for the episode; ``eval`` still queues through Redis).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from objnav.contracts.orchestrator import DetectorKind, Policy
+
+DEFAULT_SCENE = "procgen:100000"
+"""The first validation house: the README's main job runs there."""
+
+
+def _add_common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--detector", choices=[d.value for d in DetectorKind], default=DetectorKind.YOLO.value
+    )
+    parser.add_argument("--max-steps", type=int, default=500, help="episode limit (protocol: 500)")
+    parser.add_argument(
+        "--in-process", action="store_true", help="run every core in this process instead of the services"
+    )
+
+
+def register(subparsers: Any) -> None:
+    run = subparsers.add_parser("run", help="run one episode and write its results and pictures")
+    run.add_argument("--scene", default=DEFAULT_SCENE, help="procgen:<seed> or file:<name>")
+    run.add_argument(
+        "--goal", default="bed", help="goal category (chair, couch, potted plant, bed, toilet, tv)"
+    )
+    run.add_argument("--episode", type=int, default=0, help="episode index (picks the start)")
+    run.add_argument("--policy", choices=[p.value for p in Policy], default=Policy.LLM_FRONTIER.value)
+    run.add_argument("--seed", type=int, default=0, help="seed of the policy's own randomness")
+    run.add_argument("--out", type=Path, default=Path("runs/demo"))
+    run.add_argument("--no-animation", action="store_true", help="skip animation.gif")
+    _add_common(run)
+    run.set_defaults(handler=_run)
+
+    evaluate = subparsers.add_parser("eval", help="evaluate policies on many episodes (resumable)")
+    evaluate.add_argument("--scenes", required=True, help="procgen:A-B or a comma list")
+    evaluate.add_argument("--goals", default="all")
+    evaluate.add_argument("--episodes-per-goal", type=int, default=1)
+    evaluate.add_argument("--policy", action="append", choices=[p.value for p in Policy], dest="policies")
+    evaluate.add_argument("--workers", type=int, default=1, help="worker processes to start here (0: none)")
+    evaluate.add_argument("--run-id", default=None, help="default: derived from the arguments")
+    evaluate.add_argument("--out", type=Path, required=True)
+    _add_common(evaluate)
+    evaluate.set_defaults(handler=_eval)
+
+    worker = subparsers.add_parser("worker", help="take episodes of a run from Redis and run them")
+    worker.add_argument("--run-id", required=True)
+    worker.add_argument("--forever", action="store_true", help="wait for new episodes instead of exiting")
+    worker.add_argument("--claim-idle-s", type=float, default=120.0, help="redo episodes idle this long")
+    worker.add_argument("--in-process", action="store_true")
+    worker.set_defaults(handler=_worker)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from objnav.contracts.orchestrator import EpisodeSpec
+    from objnav.errors import ObjnavError
+    from services.orchestrator.outputs import run_episode
+    from services.orchestrator.settings import OrchestratorSettings
+    from services.orchestrator.wiring import http_ports, local_ports
+
+    spec = EpisodeSpec(
+        scene=args.scene,
+        goal=args.goal,
+        episode_index=args.episode,
+        policy=Policy(args.policy),
+        detector=DetectorKind(args.detector),
+        seed=args.seed,
+        max_steps=args.max_steps,
+    )
+    detector = DetectorKind(args.detector)
+    wiring = local_ports(detector) if args.in_process else http_ports(OrchestratorSettings(), detector)
+    bar = tqdm(total=spec.max_steps, unit="step", desc=f"{spec.policy.value} -> {spec.goal}", file=sys.stderr)
+
+    def progress(step: int, distance_m: float, goal: dict[str, Any] | None) -> None:
+        bar.n = step
+        kind = goal.get("kind") if goal else "-"
+        bar.set_postfix_str(f"travelled {distance_m:.1f} m, goal {kind}", refresh=True)
+
+    try:
+        with wiring as wired:
+            result = run_episode(wired, spec, args.out, animate=not args.no_animation, progress=progress)
+    except ObjnavError as exc:
+        bar.close()
+        print(f"objnav run: {exc.code}: {exc.message}", file=sys.stderr)
+        return 2
+    bar.close()
+    verdict = "SUCCESS" if result.success else "failure"
+    print(
+        f"{verdict}: {spec.policy.value} in {spec.scene} looking for a {spec.goal}: {result.steps} steps, "
+        f"SPL {result.spl:.3f}, distance to goal {result.dtg_m:.2f} m, path {result.path_length_m:.1f} m"
+        + (f" [system failure: {result.failure_reason}]" if result.failure_reason else "")
+    )
+    print(
+        f"results: {args.out.resolve()}/ (result.json, trajectory.json, topdown.png"
+        + ("" if args.no_animation else ", animation.gif")
+        + ")"
+    )
+    return 0 if not result.failure_reason else 1
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from services.orchestrator.runs import run_evaluation
+
+    return run_evaluation(args)
+
+
+def _worker(args: argparse.Namespace) -> int:
+    from services.orchestrator.runs import run_worker
+
+    return run_worker(args.run_id, args.in_process, args.forever, args.claim_idle_s)

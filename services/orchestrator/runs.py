@@ -1,0 +1,182 @@
+"""``objnav eval`` and ``objnav worker``: a run queued in Redis, run by any number of workers."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import re
+import socket
+import subprocess
+import sys
+import time
+from contextlib import ExitStack
+from pathlib import Path
+from typing import Any
+
+from objnav.contracts.orchestrator import DetectorKind, EpisodeResult, EpisodeSpec, Policy, RunRequest
+from objnav.errors import ObjnavError
+from objnav.store import Store, connect
+from services.orchestrator.evaluation import expand, run_id_of, write_run_outputs
+from services.orchestrator.outputs import run_episode
+from services.orchestrator.queue import Job, RunQueue
+from services.orchestrator.settings import OrchestratorSettings
+from services.orchestrator.wiring import Wired, http_ports, local_ports
+
+log = logging.getLogger("objnav.orchestrator")
+HEARTBEAT_STEPS = 10
+POLL_S = 1.0
+
+
+def _store(settings: OrchestratorSettings) -> Store:
+    return Store(connect(settings.redis_url, settings.redis_timeout_s), settings.episode_ttl_s)
+
+
+def _request(args: argparse.Namespace) -> RunRequest:
+    return RunRequest(
+        scenes=args.scenes,
+        goals=args.goals,
+        episodes_per_goal=args.episodes_per_goal,
+        policies=[Policy(p) for p in (args.policies or [Policy.LLM_FRONTIER.value])],
+        detector=DetectorKind(args.detector),
+        max_steps=args.max_steps,
+        run_id=args.run_id,
+    )
+
+
+def queue_run(
+    request: RunRequest, wired: Wired, store: Store, out_dir: Path | None
+) -> tuple[RunQueue, int, int]:
+    """Validate and queue a run; returns the queue, its total episodes and how many were added."""
+    cache: dict[str, list[str]] = {}
+
+    def goals_in(scene: str) -> list[str]:
+        if scene not in cache:
+            cache[scene] = list(wired.ports.sim.scene(scene).goal_categories)
+        return cache[scene]
+
+    specs, skipped = expand(request, goals_in)
+    if skipped:
+        log.info("skipped %d episodes whose goal is absent from their scene", skipped)
+    queue = RunQueue(store, run_id_of(request))
+    config = {"request": request.model_dump(mode="json"), "out": str(out_dir.resolve()) if out_dir else None}
+    jobs = [{"episode_key": s.episode_key, "spec": s.model_dump(mode="json")} for s in specs]
+    added = queue.enqueue(jobs, config)
+    return queue, len(specs), added
+
+
+def run_evaluation(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    settings = OrchestratorSettings()
+    request = _request(args)
+    store = _store(settings)
+    detector = request.detector
+    try:
+        with local_ports(detector) if args.in_process else http_ports(settings, detector) as wired:
+            queue, total, added = queue_run(request, wired, store, args.out)
+    except ObjnavError as exc:
+        print(f"objnav eval: {exc.code}: {exc.message}", file=sys.stderr)
+        return 2
+    done_before = len(queue.finished_keys())
+    print(
+        f"run {queue.run_id}: {total} episodes, {done_before} already finished, {added} queued",
+        file=sys.stderr,
+    )
+    workers = [_spawn_worker(queue.run_id, args.in_process) for _ in range(max(0, args.workers))]
+    bar = tqdm(total=total, initial=min(done_before, total), unit="episode", file=sys.stderr)
+    try:
+        while True:
+            results = [EpisodeResult.model_validate(r) for r in queue.results()]
+            bar.n = len(results)
+            bar.set_postfix_str(_running_sr(results), refresh=True)
+            if len(results) >= total:
+                break
+            if workers and all(w.poll() is not None for w in workers):
+                print("objnav eval: every worker exited before the run finished", file=sys.stderr)
+                break
+            time.sleep(POLL_S)
+    finally:
+        bar.close()
+        for worker in workers:
+            if worker.poll() is None:
+                worker.terminate()
+                worker.wait(timeout=30)
+    results = [EpisodeResult.model_validate(r) for r in queue.results()]
+    write_run_outputs(args.out, results, f"run {queue.run_id}")
+    print((args.out / "table.md").read_text())
+    print(f"results: {args.out.resolve()}/ (results.jsonl, summary.json, table.md, sr_spl.png)")
+    return 0 if len(results) >= total else 1
+
+
+def _running_sr(results: list[EpisodeResult]) -> str:
+    by_policy: dict[str, list[bool]] = {}
+    for result in results:
+        if not result.failure_reason:
+            by_policy.setdefault(result.policy.value, []).append(result.success)
+    return ", ".join(f"{p} SR {sum(v) / len(v):.2f}" for p, v in sorted(by_policy.items()))
+
+
+def _spawn_worker(run_id: str, in_process: bool) -> subprocess.Popen[bytes]:
+    cmd = [sys.executable, "-m", "objnav", "worker", "--run-id", run_id]
+    if in_process:
+        cmd.append("--in-process")
+    return subprocess.Popen(cmd, env=dict(os.environ), stdin=subprocess.DEVNULL)
+
+
+def _episode_dir(out: str | None, episode_key: str) -> Path | None:
+    return Path(out) / "episodes" / re.sub(r"[^A-Za-z0-9._-]+", "_", episode_key) if out else None
+
+
+def run_worker(run_id: str, in_process: bool, forever: bool, claim_idle_s: float) -> int:
+    settings = OrchestratorSettings()
+    store = _store(settings)
+    queue = RunQueue(store, run_id)
+    consumer = f"{socket.gethostname()}-{os.getpid()}"
+    config: dict[str, Any] = store.get_json(queue.config_key) if store.exists(queue.config_key) else {}
+    with ExitStack() as stack:
+        wired: dict[DetectorKind, Wired] = {}
+        while True:
+            job = queue.take(consumer, block_ms=2000, claim_idle_ms=int(claim_idle_s * 1000))
+            if job is None:
+                if not forever and queue.remaining() == 0:
+                    return 0
+                continue
+            spec = EpisodeSpec.model_validate(job.spec["spec"])
+            if spec.detector not in wired:
+                wiring = local_ports(spec.detector) if in_process else http_ports(settings, spec.detector)
+                wired[spec.detector] = stack.enter_context(wiring)
+            result = _run_job(queue, job, wired[spec.detector], spec, consumer, config.get("out"))
+            queue.finish(job, result.model_dump(mode="json"))
+
+
+def _run_job(
+    queue: RunQueue, job: Job, wired: Wired, spec: EpisodeSpec, consumer: str, out: str | None
+) -> EpisodeResult:
+    def heartbeat(state: Any, _: Any) -> None:
+        if state.step.step % HEARTBEAT_STEPS == 0:
+            queue.heartbeat(job, consumer)
+
+    try:
+        return run_episode(
+            wired, spec, _episode_dir(out, job.episode_key), animate=False, extra_hook=heartbeat
+        )
+    except ObjnavError as exc:  # the episode could not start (e.g. its goal is absent): say why
+        return EpisodeResult(
+            episode_key=spec.episode_key,
+            episode_id="-",
+            scene=spec.scene,
+            goal=spec.goal,
+            episode_index=spec.episode_index,
+            policy=spec.policy,
+            detector=spec.detector,
+            success=False,
+            spl=0.0,
+            dtg_m=float("nan"),
+            steps=0,
+            path_length_m=0.0,
+            geodesic_start_m=float("nan"),
+            failure_reason=f"{exc.code}: {exc.message}",
+            wall_time_s=0.0,
+            step_time_ms_median=0.0,
+        )
