@@ -18,6 +18,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -26,6 +27,7 @@ from services.mapper.core.config import MapperConfig
 from services.mapper.core.frontiers import FrontierChain
 
 BoolGrid = npt.NDArray[np.bool_]
+_CROSS_3 = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 _MAX_RAY_OFFSET = 6
 """Rays looked at on each side of a cell's centre ray (3 degrees at 0.5 degree spacing)."""
 _TOLERANCE_CELLS = 2.0
@@ -71,21 +73,31 @@ def cast_rays(
 ) -> FloatArray:
     """Distance along each bearing to the first obstacle cell (or the map's edge).
 
-    Samples every half cell; obstacle cells within the agent's radius are ignored
-    (the body stands there, so they are noise).
+    Obstacles are first dilated by a 3x3 cross: a wall seen at a grazing angle is an
+    8-connected line of cells whose diagonal steps a ray would slip through. Samples
+    every half cell; obstacle cells within the agent's radius are ignored (the body
+    stands there, so they are noise).
     """
+    reach = math.ceil(config.fov_max_range_m / geo.cell_size_m) + 2
+    row0, col0 = geo.cell_of(x_m, y_m)
+    top, left = max(row0 - reach, 0), max(col0 - reach, 0)
+    patch = obstacle[top : row0 + reach + 1, left : col0 + reach + 1].astype(np.uint8)
+    solid = cv2.dilate(patch, _CROSS_3) > 0
     step_m = geo.cell_size_m / 2.0
     t_m = np.arange(config.agent_radius_m, config.fov_max_range_m + step_m, step_m)
     angles = heading_rad + ray_bearings_rad(hfov_rad, config.fov_rays)
     xs = x_m + np.cos(angles)[:, None] * t_m[None, :]
     ys = y_m + np.sin(angles)[:, None] * t_m[None, :]
     rows, cols = geo.cells_of(xs, ys)
-    inside = (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
+    rows, cols = rows - top, cols - left
+    inside = (rows >= 0) & (rows < solid.shape[0]) & (cols >= 0) & (cols < solid.shape[1])
     hit = ~inside
-    hit[inside] = obstacle[rows[inside], cols[inside]]
+    hit[inside] = solid[rows[inside], cols[inside]]
     first = np.where(hit.any(axis=1), hit.argmax(axis=1), len(t_m))
     t_ext = np.append(t_m, config.fov_max_range_m)
-    rays_m: FloatArray = np.minimum(t_ext[first], config.fov_max_range_m).astype(np.float32)
+    # the dilation moved each wall one cell closer: give that cell back
+    free_m = t_ext[first] + np.where(first < len(t_m), geo.cell_size_m, 0.0)
+    rays_m: FloatArray = np.minimum(free_m, config.fov_max_range_m).astype(np.float32)
     return rays_m
 
 
