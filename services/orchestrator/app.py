@@ -1,18 +1,124 @@
-"""HTTP edge of the orchestrator: runs, live episodes, and frame upload for robots."""
+"""HTTP edge of the orchestrator: evaluation runs, live episodes, and frame upload for robots.
+
+``POST /v1/runs`` validates and queues a run in Redis (the same code as ``objnav eval``)
+and lets this process's worker threads (``OBJNAV_ORCHESTRATOR_WORKERS``) take its
+episodes, alongside any ``objnav worker`` processes on other machines.
+"""
 
 from __future__ import annotations
 
-from fastapi import FastAPI
+import logging
+import threading
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from typing import Any
 
+from fastapi import APIRouter, FastAPI, Request
+
+from objnav import keys
+from objnav.contracts.common import ErrorResponse
+from objnav.contracts.orchestrator import (
+    EpisodeResult,
+    LiveEpisode,
+    OrchestratorError,
+    RunRequest,
+    RunStatus,
+)
+from objnav.errors import ObjnavError
 from objnav.service.app import create_service_app
+from objnav.service.deps import JsonBody, StoreDep
 from objnav.service.frames import router as frames_router
+from services.orchestrator.core.summary import format_table, summarise
+from services.orchestrator.evaluation import summary_json
+from services.orchestrator.outputs import LIVE_PART
+from services.orchestrator.queue import RunQueue
+from services.orchestrator.runs import queue_run, work_on
 from services.orchestrator.settings import OrchestratorSettings
+from services.orchestrator.wiring import http_ports
+
+log = logging.getLogger("objnav.orchestrator")
+router = APIRouter(prefix="/v1", tags=["runs"])
+_ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorResponse} for code in (404, 422, 503)}
+
+
+def _status(queue: RunQueue, config: dict[str, Any]) -> RunStatus:
+    results = [EpisodeResult.model_validate(r) for r in queue.results()]
+    summary = summarise([r.model_dump(mode="json") for r in results])
+    return RunStatus(
+        run_id=queue.run_id,
+        total=int(config.get("total", len(results))),
+        finished=len(results),
+        remaining_in_queue=queue.remaining(),
+        summary=summary_json(summary),
+        table_md=format_table(summary) if results else "",
+    )
+
+
+@router.post("/runs", response_model=RunStatus, status_code=202, dependencies=[JsonBody], responses=_ERRORS)
+def create_run(body: RunRequest, request: Request, store: StoreDep) -> RunStatus:
+    """Queue a run (re-posting the same request resumes it) and start working on it."""
+    settings: OrchestratorSettings = request.app.state.settings
+    with http_ports(settings, body.detector) as wired:
+        queue, _, _ = queue_run(body, wired, store, out_dir=None)
+    request.app.state.start_workers(queue.run_id)
+    return _status(queue, store.get_json(queue.config_key))
+
+
+@router.get("/runs/{run_id}", response_model=RunStatus, responses=_ERRORS)
+def get_run(run_id: str, store: StoreDep) -> RunStatus:
+    """Progress and the partial Table 4.1 of a run."""
+    queue = RunQueue(store, keys.check_id(run_id, "run id"))
+    if not store.exists(queue.config_key):
+        raise ObjnavError(OrchestratorError.RUN_NOT_FOUND, f"run {run_id!r} not found", run_id=run_id)
+    return _status(queue, store.get_json(queue.config_key))
+
+
+@router.get("/episodes/{episode_id}", response_model=LiveEpisode, responses=_ERRORS)
+def get_episode(episode_id: str, store: StoreDep) -> LiveEpisode:
+    """The live state of an episode being run (or recently run) by any worker."""
+    key = keys.episode(episode_id, LIVE_PART)
+    if not store.exists(key):
+        raise ObjnavError(
+            OrchestratorError.EPISODE_NOT_FOUND, f"episode {episode_id!r} not found", episode_id=episode_id
+        )
+    return LiveEpisode.model_validate(store.get_json(key))
 
 
 def create_app(settings: OrchestratorSettings) -> FastAPI:
+    @contextmanager
+    def resources(app: FastAPI) -> Iterator[None]:
+        stop = threading.Event()
+        pool = ThreadPoolExecutor(max_workers=settings.workers, thread_name_prefix="run-worker")
+        active: set[str] = set()
+        lock = threading.Lock()
+
+        def start_workers(run_id: str) -> None:
+            with lock:
+                if run_id in active:
+                    return
+                active.add(run_id)
+            for _ in range(settings.workers):
+                pool.submit(_work, run_id)
+
+        def _work(run_id: str) -> None:
+            try:
+                work_on(run_id, settings, app.state.store, False, settings.claim_idle_s, stop.is_set)
+            except Exception:
+                log.exception("worker on run %s failed", run_id)
+            finally:
+                with lock:
+                    active.discard(run_id)
+
+        app.state.start_workers = start_workers
+        yield
+        stop.set()
+        pool.shutdown(wait=True, cancel_futures=True)
+
     return create_service_app(
         settings,
         title="objnav orchestrator",
         description="Runs episodes through the services; accepts frames from robots and recordings.",
-        routers=[frames_router],
+        routers=[router, frames_router],
+        resources=resources,
     )

@@ -9,7 +9,9 @@ import re
 import socket
 import subprocess
 import sys
+import threading
 import time
+from collections.abc import Callable
 from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
@@ -59,7 +61,12 @@ def queue_run(
     if skipped:
         log.info("skipped %d episodes whose goal is absent from their scene", skipped)
     queue = RunQueue(store, run_id_of(request))
-    config = {"request": request.model_dump(mode="json"), "out": str(out_dir.resolve()) if out_dir else None}
+    config = {
+        "request": request.model_dump(mode="json"),
+        "out": str(out_dir.resolve()) if out_dir else None,
+        "total": len(specs),
+        "skipped": skipped,
+    }
     jobs = [{"episode_key": s.episode_key, "spec": s.model_dump(mode="json")} for s in specs]
     added = queue.enqueue(jobs, config)
     return queue, len(specs), added
@@ -130,17 +137,30 @@ def _episode_dir(out: str | None, episode_key: str) -> Path | None:
 
 def run_worker(run_id: str, in_process: bool, forever: bool, claim_idle_s: float) -> int:
     settings = OrchestratorSettings()
-    store = _store(settings)
+    work_on(run_id, settings, _store(settings), in_process, claim_idle_s, lambda: False, forever)
+    return 0
+
+
+def work_on(
+    run_id: str,
+    settings: OrchestratorSettings,
+    store: Store,
+    in_process: bool,
+    claim_idle_s: float,
+    stopping: Callable[[], bool],
+    forever: bool = False,
+) -> None:
+    """Take the run's episodes until none is left (or ``stopping()``), recording each result once."""
     queue = RunQueue(store, run_id)
-    consumer = f"{socket.gethostname()}-{os.getpid()}"
+    consumer = f"{socket.gethostname()}-{os.getpid()}-{threading.get_ident()}"
     config: dict[str, Any] = store.get_json(queue.config_key) if store.exists(queue.config_key) else {}
     with ExitStack() as stack:
         wired: dict[DetectorKind, Wired] = {}
-        while True:
-            job = queue.take(consumer, block_ms=2000, claim_idle_ms=int(claim_idle_s * 1000))
+        while not stopping():
+            job = queue.take(consumer, block_ms=1000, claim_idle_ms=int(claim_idle_s * 1000))
             if job is None:
                 if not forever and queue.remaining() == 0:
-                    return 0
+                    return
                 continue
             spec = EpisodeSpec.model_validate(job.spec["spec"])
             if spec.detector not in wired:

@@ -24,3 +24,5 @@ class OrchestratorSettings(ServiceSettings):
     scorer_url: str = Field(_url(ServiceName.SCORER), description="Base URL of the scorer service.")
     planner_url: str = Field(_url(ServiceName.PLANNER), description="Base URL of the planner service.")
     request_timeout_s: float = Field(30.0, gt=0, description="Timeout of one call to a service.")
+    workers: int = Field(1, ge=1, le=64, description="Worker threads taking episodes of runs posted here.")
+    claim_idle_s: float = Field(120.0, gt=0, description="Redo an episode whose worker is silent this long.")

@@ -1,0 +1,78 @@
+"""Episodes through every real core in process (no HTTP, no Redis): the loop, policies, records."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+
+from objnav.clients.planner import PlannerClient
+from objnav.contracts.orchestrator import DetectorKind, EpisodeSpec, Policy
+from objnav.errors import ObjnavError
+from objnav.testing import free_port
+from services.orchestrator.episode import EpisodeRunner
+from services.orchestrator.outputs import run_episode
+from services.orchestrator.ports import Ports
+from services.orchestrator.retry import Caller
+from services.orchestrator.wiring import Wired, local_ports
+
+SCENE = "procgen:100000"
+
+
+@pytest.fixture(scope="module")
+def wired() -> Iterator[Wired]:
+    with local_ports(DetectorKind.GROUND_TRUTH) as w:
+        yield w
+
+
+def test_llm_frontier_episode_records_decisions_and_writes_outputs(wired: Wired, tmp_path: Path) -> None:
+    spec = EpisodeSpec(scene=SCENE, goal="bed", policy=Policy.LLM_FRONTIER,
+                       detector=DetectorKind.GROUND_TRUTH, max_steps=25)
+    result = run_episode(wired, spec, tmp_path, animate=True)
+    assert result.failure_reason is None
+    assert 0 < result.steps <= 25 and result.geodesic_start_m >= 3.0
+    assert set(result.timings_ms) >= {"sim", "mapper", "detector", "planner"}
+    trajectory = json.loads((tmp_path / "trajectory.json").read_text())
+    assert len(trajectory["actions"]) == result.steps
+    assert len(trajectory["poses"]) == result.steps + 1
+    first = trajectory["decisions"][0]
+    assert first["step"] == 0 and first["chosen"] in {f["id"] for f in first["frontiers"]}
+    assert first["rule"] in {"score>high", "first score>low", "utility"}
+    scored = [f for d in trajectory["decisions"] for f in d["frontiers"] if f.get("score") is not None]
+    assert scored, "the language model scored no frontier"
+    assert all(f["context"].startswith("A room containing") for f in scored)
+    for name in ("result.json", "topdown.png", "animation.gif"):
+        assert (tmp_path / name).stat().st_size > 0
+
+
+@pytest.mark.parametrize("policy", [Policy.NEAREST_FRONTIER, Policy.RANDOM_WALK, Policy.RANDOM_MAP_SAMPLE,
+                                    Policy.RANDOM_RGB, Policy.ITEM_LLM])
+def test_every_policy_runs(wired: Wired, policy: Policy) -> None:
+    spec = EpisodeSpec(scene=SCENE, goal="tv", policy=policy, detector=DetectorKind.GROUND_TRUTH, max_steps=12)
+    result, trajectory = EpisodeRunner(wired.ports).run(spec)
+    assert result.failure_reason is None and result.steps == 12
+    if policy == Policy.RANDOM_WALK:
+        assert set(trajectory.actions) <= {"move_forward", "turn_left", "turn_right"}
+    else:
+        assert trajectory.decisions
+
+
+def test_unknown_goal_is_refused_before_any_step(wired: Wired) -> None:
+    spec = EpisodeSpec(scene=SCENE, goal="giraffe", max_steps=5, detector=DetectorKind.GROUND_TRUTH)
+    with pytest.raises(ObjnavError) as info:
+        EpisodeRunner(wired.ports).run(spec)
+    assert info.value.status == 422
+
+
+def test_a_service_that_stays_down_fails_the_episode_with_a_reason(wired: Wired) -> None:
+    with httpx.Client(base_url=f"http://127.0.0.1:{free_port()}", timeout=1.0) as dead:
+        ports = Ports(wired.ports.sim, wired.ports.mapper, wired.ports.detector, wired.ports.scorer,
+                      PlannerClient(dead))
+        runner = EpisodeRunner(ports, caller=Caller(backoff_s=(0.01, 0.01)))
+        spec = EpisodeSpec(scene=SCENE, goal="bed", max_steps=10, detector=DetectorKind.GROUND_TRUTH)
+        result, _ = runner.run(spec)
+    assert result.failure_reason is not None and result.failure_reason.startswith("planner: UPSTREAM_UNAVAILABLE")
+    assert result.success is False
