@@ -18,7 +18,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -27,7 +26,6 @@ from services.mapper.core.config import MapperConfig
 from services.mapper.core.frontiers import FrontierChain
 
 BoolGrid = npt.NDArray[np.bool_]
-_CROSS_3 = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 _MAX_RAY_OFFSET = 6
 """Rays looked at on each side of a cell's centre ray (3 degrees at 0.5 degree spacing)."""
 _TOLERANCE_CELLS = 2.0
@@ -62,6 +60,19 @@ def ray_bearings_rad(hfov_rad: float, n_rays: int) -> npt.NDArray[np.float64]:
     return np.linspace(-hfov_rad / 2.0, hfov_rad / 2.0, n_rays)
 
 
+def close_diagonal_gaps(obstacle: BoolGrid) -> BoolGrid:
+    """``obstacle`` plus every cell whose two 4-neighbours on a common corner are obstacles.
+
+    Only the diagonal steps of a line get filled: straight walls keep their thickness
+    and wall ends (door jambs) do not grow, so shadows stay where the depth put them.
+    """
+    padded = np.pad(obstacle, 1)
+    north, south = padded[:-2, 1:-1], padded[2:, 1:-1]
+    west, east = padded[1:-1, :-2], padded[1:-1, 2:]
+    solid: BoolGrid = obstacle | (north & east) | (east & south) | (south & west) | (west & north)
+    return solid
+
+
 def cast_rays(
     obstacle: BoolGrid,
     geo: MapGeometry,
@@ -73,16 +84,15 @@ def cast_rays(
 ) -> FloatArray:
     """Distance along each bearing to the first obstacle cell (or the map's edge).
 
-    Obstacles are first dilated by a 3x3 cross: a wall seen at a grazing angle is an
-    8-connected line of cells whose diagonal steps a ray would slip through. Samples
+    Diagonal gaps are closed first: a wall seen at a grazing angle is an 8-connected
+    line of cells whose diagonal steps a ray would slip through. Samples
     every half cell; obstacle cells within the agent's radius are ignored (the body
     stands there, so they are noise).
     """
     reach = math.ceil(config.fov_max_range_m / geo.cell_size_m) + 2
     row0, col0 = geo.cell_of(x_m, y_m)
     top, left = max(row0 - reach, 0), max(col0 - reach, 0)
-    patch = obstacle[top : row0 + reach + 1, left : col0 + reach + 1].astype(np.uint8)
-    solid = cv2.dilate(patch, _CROSS_3) > 0
+    solid = close_diagonal_gaps(obstacle[top : row0 + reach + 1, left : col0 + reach + 1])
     step_m = geo.cell_size_m / 2.0
     t_m = np.arange(config.agent_radius_m, config.fov_max_range_m + step_m, step_m)
     angles = heading_rad + ray_bearings_rad(hfov_rad, config.fov_rays)
@@ -95,9 +105,7 @@ def cast_rays(
     hit[inside] = solid[rows[inside], cols[inside]]
     first = np.where(hit.any(axis=1), hit.argmax(axis=1), len(t_m))
     t_ext = np.append(t_m, config.fov_max_range_m)
-    # the dilation moved each wall one cell closer: give that cell back
-    free_m = t_ext[first] + np.where(first < len(t_m), geo.cell_size_m, 0.0)
-    rays_m: FloatArray = np.minimum(free_m, config.fov_max_range_m).astype(np.float32)
+    rays_m: FloatArray = np.minimum(t_ext[first], config.fov_max_range_m).astype(np.float32)
     return rays_m
 
 

@@ -104,3 +104,27 @@ def test_at_most_eight_frames_sampled_evenly_in_time() -> None:
     (attached,) = associate([frontier_line()], views, CONFIG)
     assert attached == [0, 3, 5, 8, 11, 14, 16, 19]
     assert sample_evenly([4, 9], 8) == [4, 9]
+
+
+def test_rays_do_not_slip_through_the_diagonal_steps_of_a_wall() -> None:
+    obstacle = np.zeros((960, 960), bool)
+    for k in range(-60, 61):  # an 8-connected diagonal wall along x + y = 2 m
+        obstacle[480 + k, 520 + k] = True
+    rays = cast_rays(obstacle, GEO, 0.0, 0.0, 0.0, HFOV, CONFIG)
+    bearings = ray_bearings_rad(HFOV, CONFIG.fov_rays)
+    hit_m = 2.0 / (np.cos(bearings) + np.sin(bearings))
+    near = hit_m < 4.0  # within the wall's extent
+    assert near.sum() > 100
+    assert (rays[near] <= hit_m[near] + 0.1).all()  # without gap closing some reach 12 m
+
+
+def test_gap_closing_keeps_wall_ends_where_they_are() -> None:
+    from services.mapper.core.context import close_diagonal_gaps
+
+    wall = np.zeros((7, 7), bool)
+    wall[3, 0:4] = True  # a straight wall ending at column 3
+    assert (close_diagonal_gaps(wall) == wall).all()
+    step = np.zeros((3, 3), bool)
+    step[0, 0] = step[1, 1] = True
+    closed = close_diagonal_gaps(step)
+    assert closed[0, 1] and closed[1, 0] and not closed[2, 2]
