@@ -19,8 +19,12 @@ class SimSettings(ServiceSettings):
     renderer: Literal["auto", "egl", "tiny"] = Field(
         "auto", description="auto: EGL where its plugin loads, else the software renderer."
     )
-    isolate_renderer: Literal["auto", "always", "never"] = Field(
-        "auto", description="Render in a child process with a time limit (auto: for the software renderer)."
+    isolate_renderer: Literal["always", "never"] = Field(
+        "always",
+        description=(
+            "always: each scene renders in its own child process, with the time limit; never: in the "
+            "service process, no time limit (with EGL only one scene per process: scene_cache_size=1)."
+        ),
     )
     render_timeout_s: float = Field(10.0, gt=0, le=600, description="Longest a frame may take (isolated).")
     scene_cache_size: int = Field(4, ge=1, le=64, description="Scenes kept loaded per process.")

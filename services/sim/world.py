@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import logging
 import shutil
+import subprocess
+import sys
 import tempfile
 import threading
 from collections import OrderedDict
@@ -27,7 +29,7 @@ from services.sim.core.geodesic import FloatGrid, geodesic_field, view_points
 from services.sim.core.meshes import BUILDERS
 from services.sim.core.navgrid import NavGrid, build_navgrid
 from services.sim.core.procgen import generate_house, parse_seed
-from services.sim.core.render import Backend, Observation, PybulletRenderer, egl_plugin_path
+from services.sim.core.render import Backend, Observation, PybulletRenderer
 from services.sim.core.render_worker import IsolatedRenderer
 from services.sim.core.scene import FILE_PREFIX, PROCGEN_PREFIX, Scene
 from services.sim.core.topdown import draw_topdown
@@ -41,18 +43,30 @@ class Renderer(Protocol):
     def close(self) -> None: ...
 
 
+_PROBE = (
+    "import importlib.util, sys, pybullet as p\n"
+    "spec = importlib.util.find_spec('eglRenderer')\n"
+    "path = spec.origin if spec else None\n"
+    "c = p.connect(p.DIRECT)\n"
+    "sys.exit(0 if path and p.loadPlugin(path, '_eglRendererPlugin', physicsClientId=c) >= 0 else 3)\n"
+)
+PROBE_TIMEOUT_S = 60.0
+
+
 def probe_backend(requested: str) -> Backend:
-    """The backend this process can use: EGL if requested or auto and its plugin loads."""
+    """The backend this machine can use: EGL if requested or auto and its plugin loads.
+
+    The probe runs in a child process: loading and unloading the EGL plugin here would
+    disturb renderers this process creates later (see :class:`PybulletRenderer`)."""
     if requested == "tiny":
         return Backend.TINY
-    import pybullet as p
-
-    path = egl_plugin_path()
-    client = p.connect(p.DIRECT)
     try:
-        ok = path is not None and p.loadPlugin(path, "_eglRendererPlugin", physicsClientId=client) >= 0
-    finally:
-        p.disconnect(client)
+        done = subprocess.run(
+            [sys.executable, "-c", _PROBE], capture_output=True, timeout=PROBE_TIMEOUT_S, check=False
+        )
+        ok = done.returncode == 0
+    except subprocess.TimeoutExpired:
+        ok = False
     if ok:
         return Backend.EGL
     if requested == "egl":
@@ -125,8 +139,12 @@ class World:
         self.settings = settings
         self.camera = camera or Camera()
         self.backend = probe_backend(settings.renderer)
-        iso = settings.isolate_renderer
-        self.isolated = iso == "always" or (iso == "auto" and self.backend == Backend.TINY)
+        self.isolated = settings.isolate_renderer == "always"
+        if not self.isolated and self.backend == Backend.EGL and settings.scene_cache_size > 1:
+            raise ValueError(
+                "an in-process EGL renderer holds one scene per process: "
+                "set OBJNAV_SIM_SCENE_CACHE_SIZE=1 or OBJNAV_SIM_ISOLATE_RENDERER=always"
+            )
         self._scenes: OrderedDict[str, LoadedScene] = OrderedDict()
         self._lock = threading.Lock()
 

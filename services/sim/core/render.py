@@ -72,7 +72,13 @@ def egl_plugin_path() -> str | None:
 
 
 class PybulletRenderer:
-    """One pybullet DIRECT client holding one scene. Not thread-safe: callers serialise."""
+    """One pybullet DIRECT client holding one scene. Not thread-safe: callers serialise.
+
+    With EGL, hold at most one per process: pybullet's EGL plugin shares its renderer
+    between the clients of a process, and disconnecting one breaks the others (the next
+    render draws nothing or segfaults). The service therefore renders each scene in its own
+    child process (:class:`~.render_worker.IsolatedRenderer`).
+    """
 
     def __init__(self, assets: RenderAssets, camera: Camera, backend: Backend) -> None:
         import pybullet as p
@@ -80,8 +86,8 @@ class PybulletRenderer:
         self._p = p
         self.camera = camera
         self.floor_z_m = assets.floor_z_m
-        self.client = p.connect(p.DIRECT)
         self.backend = backend
+        self.client = p.connect(p.DIRECT)
         if backend == Backend.EGL:
             path = egl_plugin_path()
             plugin = p.loadPlugin(path, "_eglRendererPlugin", physicsClientId=self.client) if path else -1

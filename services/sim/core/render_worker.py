@@ -1,17 +1,25 @@
 """A renderer in a child process, so that a render that overruns its time limit can be killed.
 
-The child owns the pybullet client; frames come back through shared memory (no pickling
-of the 3.7 MB of arrays per frame). On a timeout the child is killed, the call raises
-``RENDER_TIMEOUT`` and the next call starts a fresh child.
+The child (``python -m services.sim.core.render_worker``) owns one pybullet client and one
+scene; frames come back through shared memory (no pickling of 3.7 MB per frame), commands
+and replies are JSON lines on the child's stdin and a private copy of its stdout (pybullet
+prints to file descriptor 1, so the child points that at stderr). On a timeout the child is
+killed, the call raises ``RENDER_TIMEOUT``, and the next call starts a fresh child.
 """
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import traceback
-from multiprocessing.connection import Connection
+import contextlib
+import json
+import os
+import select
+import subprocess
+import sys
+from dataclasses import asdict
+from multiprocessing import resource_tracker
 from multiprocessing.shared_memory import SharedMemory
-from typing import Any
+from pathlib import Path
+from typing import IO, Any
 
 import numpy as np
 
@@ -19,8 +27,10 @@ from objnav.contracts.common import Camera
 from objnav.contracts.sim import SimError
 from objnav.errors import ObjnavError
 from services.sim.core.agent import AgentState
-from services.sim.core.assets import RenderAssets
-from services.sim.core.render import Backend, Observation, PybulletRenderer
+from services.sim.core.assets import Body, RenderAssets
+from services.sim.core.render import Backend, Observation
+
+PROJECT_ROOT = Path(__file__).resolve().parents[3]
 
 
 def _views(buf: Any, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -35,32 +45,36 @@ def frame_bytes(camera: Camera) -> int:
     return camera.height_px * camera.width_px * 11
 
 
-def _serve(conn: Connection, assets: RenderAssets, camera: Camera, backend: Backend, shm_name: str) -> None:
-    shm = SharedMemory(name=shm_name)
+def _child_main() -> None:
+    from services.sim.core.render import PybulletRenderer
+
+    replies = os.fdopen(os.dup(1), "w", buffering=1)
+    os.dup2(2, 1)  # pybullet's prints go to stderr, not into the replies
+    config = json.loads(sys.stdin.readline())
+    camera = Camera(**config["camera"])
+    assets = RenderAssets(
+        config["directory"], tuple(Body(**b) for b in config["bodies"]), config["floor_z_m"]
+    )
+    shm = SharedMemory(name=config["shm"])
+    # Python 3.11 registers attached segments too, and would unlink the parent's on exit
+    resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]
     rgb, depth, semantic = _views(shm.buf, camera)
     try:
-        renderer = PybulletRenderer(assets, camera, backend)
-        conn.send(("ready", None))
-        while True:
-            message = conn.recv()
-            if message is None:
-                break
-            obs = renderer.render(AgentState(*message))
+        renderer = PybulletRenderer(assets, camera, Backend(config["backend"]))
+        replies.write('["ready"]\n')
+        for line in sys.stdin:
+            obs = renderer.render(AgentState(*json.loads(line)))
             rgb[...], depth[...], semantic[...] = obs.rgb, obs.depth_m, obs.semantic
-            conn.send(("ok", None))
-    except (EOFError, KeyboardInterrupt):
-        pass
+            replies.write('["ok"]\n')
     except ObjnavError as exc:
-        conn.send(("error", (exc.code, exc.message)))
-    except Exception:
-        conn.send(("error", (SimError.RENDERER_UNAVAILABLE.value, traceback.format_exc(limit=3))))
+        replies.write(json.dumps(["error", exc.code, exc.message]) + "\n")
     finally:
         del rgb, depth, semantic
         shm.close()
 
 
 class IsolatedRenderer:
-    """Same ``render`` as :class:`PybulletRenderer`, with a per-call time limit."""
+    """Same ``render`` as :class:`~.render.PybulletRenderer`, with a per-call time limit."""
 
     def __init__(
         self,
@@ -69,53 +83,77 @@ class IsolatedRenderer:
         backend: Backend,
         timeout_s: float,
         startup_timeout_s: float = 120.0,
+        log: IO[bytes] | None = None,
     ) -> None:
         self.assets, self.camera, self.backend = assets, camera, backend
         self.timeout_s, self.startup_timeout_s = timeout_s, startup_timeout_s
-        self._ctx = mp.get_context("spawn")
         self._shm = SharedMemory(create=True, size=frame_bytes(camera))
-        self._proc: Any = None
-        self._conn: Connection | None = None
+        self._proc: subprocess.Popen[bytes] | None = None
+        self._log = log
         self.restarts = 0
 
     def _start(self) -> None:
-        parent, child = self._ctx.Pipe()
-        self._proc = self._ctx.Process(
-            target=_serve,
-            args=(child, self.assets, self.camera, self.backend, self._shm.name),
-            daemon=True,
+        env = {
+            **os.environ,
+            "PYTHONPATH": os.pathsep.join(filter(None, [str(PROJECT_ROOT), os.environ.get("PYTHONPATH")])),
+        }
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "services.sim.core.render_worker"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=self._log or subprocess.DEVNULL,
+            env=env,
+            cwd=str(PROJECT_ROOT),
         )
-        self._proc.start()
-        child.close()
-        self._conn = parent
+        config = {
+            "camera": self.camera.model_dump(),
+            "directory": self.assets.directory,
+            "bodies": [asdict(b) for b in self.assets.bodies],
+            "floor_z_m": self.assets.floor_z_m,
+            "backend": self.backend.value,
+            "shm": self._shm.name,
+        }
+        self._send(config)
         self._expect("ready", self.startup_timeout_s, "starting the renderer")
 
+    def _send(self, message: Any) -> None:
+        assert self._proc is not None and self._proc.stdin is not None
+        try:
+            self._proc.stdin.write((json.dumps(message) + "\n").encode())
+            self._proc.stdin.flush()
+        except (BrokenPipeError, OSError):
+            self._kill()
+            raise ObjnavError(
+                SimError.RENDERER_UNAVAILABLE, "renderer process is gone; restarting it"
+            ) from None
+
     def _expect(self, kind: str, timeout_s: float, what: str) -> None:
-        assert self._conn is not None
-        if not self._conn.poll(timeout_s):
+        assert self._proc is not None and self._proc.stdout is not None
+        ready, _, _ = select.select([self._proc.stdout], [], [], timeout_s)
+        if not ready:
             self._kill()
             raise ObjnavError(
                 SimError.RENDER_TIMEOUT,
-                f"{what} took longer than {timeout_s:.1f} s; the renderer was restarted",
+                f"{what} took longer than {timeout_s:g} s; the renderer was restarted",
                 timeout_s=timeout_s,
                 backend=self.backend.value,
             )
-        try:
-            status, payload = self._conn.recv()
-        except EOFError:
+        line = self._proc.stdout.readline()
+        if not line:
             self._kill()
-            raise ObjnavError(SimError.RENDERER_UNAVAILABLE, f"renderer process died while {what}") from None
-        if status == "error":
+            raise ObjnavError(SimError.RENDERER_UNAVAILABLE, f"renderer process died while {what}")
+        reply = json.loads(line)
+        if reply[0] == "error":
             self._kill()
-            raise ObjnavError(payload[0], f"renderer: {payload[1]}")
-        if status != kind:
-            raise ObjnavError(SimError.RENDERER_UNAVAILABLE, f"renderer answered {status!r} to {what}")
+            raise ObjnavError(reply[1], f"renderer: {reply[2]}")
+        if reply[0] != kind:
+            self._kill()
+            raise ObjnavError(SimError.RENDERER_UNAVAILABLE, f"renderer answered {reply[0]!r} to {what}")
 
     def render(self, state: AgentState) -> Observation:
-        if self._proc is None or not self._proc.is_alive():
+        if self._proc is None or self._proc.poll() is not None:
             self._start()
-        assert self._conn is not None
-        self._conn.send((state.x_m, state.y_m, state.yaw_rad, state.tilt_rad))
+        self._send([state.x_m, state.y_m, state.yaw_rad, state.tilt_rad])
         self._expect("ok", self.timeout_s, "rendering a frame")
         rgb, depth, semantic = _views(self._shm.buf, self.camera)
         obs = Observation(rgb.copy(), depth.copy(), semantic.copy())
@@ -125,20 +163,29 @@ class IsolatedRenderer:
     def _kill(self) -> None:
         if self._proc is not None:
             self._proc.kill()
-            self._proc.join(timeout=5)
+            self._proc.wait(timeout=10)
+            for stream in (self._proc.stdin, self._proc.stdout):
+                if stream is not None:
+                    stream.close()
             self.restarts += 1
-        self._proc, self._conn = None, None
+        self._proc = None
 
     def close(self) -> None:
-        if self._conn is not None:
+        if self._proc is not None:
+            if self._proc.stdin is not None:
+                self._proc.stdin.close()  # the child's loop ends at end of input
             try:
-                self._conn.send(None)
-                self._proc.join(timeout=2)
-            except (BrokenPipeError, OSError):
-                pass
-        if self._proc is not None and self._proc.is_alive():
-            self._proc.kill()
-            self._proc.join(timeout=5)
-        self._proc, self._conn = None, None
+                self._proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
+                self._proc.wait(timeout=10)
+            if self._proc.stdout is not None:
+                self._proc.stdout.close()
+        self._proc = None
         self._shm.close()
-        self._shm.unlink()
+        with contextlib.suppress(FileNotFoundError):
+            self._shm.unlink()
+
+
+if __name__ == "__main__":
+    _child_main()

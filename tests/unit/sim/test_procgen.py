@@ -20,7 +20,10 @@ SAMPLE_VALIDATION = VALIDATION_SEEDS[:40]
 
 def _fingerprint(seed: int) -> list[tuple[str, float, float, float]]:
     scene = generate_house(seed)
-    return [(o.category, *o.box.center_xy, float(sum(p.mesh.vertices.sum() for p in o.parts))) for o in scene.objects]
+    return [
+        (o.category, *o.box.center_xy, float(sum(p.mesh.vertices.sum() for p in o.parts)))
+        for o in scene.objects
+    ]
 
 
 def test_same_seed_same_house_and_other_seed_other_house() -> None:
