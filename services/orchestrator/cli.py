@@ -49,6 +49,9 @@ def register(subparsers: Any) -> None:
     evaluate.add_argument("--policy", action="append", choices=[p.value for p in Policy], dest="policies")
     evaluate.add_argument("--workers", type=int, default=1, help="worker processes to start here (0: none)")
     evaluate.add_argument("--run-id", default=None, help="default: derived from the arguments")
+    evaluate.add_argument(
+        "--claim-idle-s", type=float, default=120.0, help="workers redo episodes idle this long"
+    )
     evaluate.add_argument("--out", type=Path, required=True)
     _add_common(evaluate)
     evaluate.set_defaults(handler=_eval)

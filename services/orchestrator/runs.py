@@ -90,7 +90,9 @@ def run_evaluation(args: argparse.Namespace) -> int:
         f"run {queue.run_id}: {total} episodes, {done_before} already finished, {added} queued",
         file=sys.stderr,
     )
-    workers = [_spawn_worker(queue.run_id, args.in_process) for _ in range(max(0, args.workers))]
+    workers = [
+        _spawn_worker(queue.run_id, args.in_process, args.claim_idle_s) for _ in range(max(0, args.workers))
+    ]
     bar = tqdm(total=total, initial=min(done_before, total), unit="episode", file=sys.stderr)
     try:
         while True:
@@ -124,8 +126,8 @@ def _running_sr(results: list[EpisodeResult]) -> str:
     return ", ".join(f"{p} SR {sum(v) / len(v):.2f}" for p, v in sorted(by_policy.items()))
 
 
-def _spawn_worker(run_id: str, in_process: bool) -> subprocess.Popen[bytes]:
-    cmd = [sys.executable, "-m", "objnav", "worker", "--run-id", run_id]
+def _spawn_worker(run_id: str, in_process: bool, claim_idle_s: float) -> subprocess.Popen[bytes]:
+    cmd = [sys.executable, "-m", "objnav", "worker", "--run-id", run_id, "--claim-idle-s", str(claim_idle_s)]
     if in_process:
         cmd.append("--in-process")
     return subprocess.Popen(cmd, env=dict(os.environ), stdin=subprocess.DEVNULL)
