@@ -1,0 +1,52 @@
+"""Labelled frames: boxes from the semantic mask, tiny and heavily truncated boxes dropped."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+from objnav.contracts.common import GOAL_CATEGORIES, Camera
+from services.sim.core.agent import AgentState
+from services.sim.core.dataset import CLASS_NAMES, Box, boxes_from_mask
+from services.sim.core.meshes import Part
+from services.sim.core.scene import OrientedBox, Scene, SceneObject
+
+
+def _scene() -> Scene:
+    mesh = trimesh.creation.box((0.5, 0.5, 0.5))
+    objects = [
+        SceneObject(1, "chair", OrientedBox((3.0, 0.0), 0.0, (0.5, 0.5, 0.9)), (Part(mesh, (1, 1, 1)),)),
+        SceneObject(2, "bed", OrientedBox((3.0, 0.3), 0.0, (1.4, 2.0, 0.6)), (Part(mesh, (1, 1, 1)),)),
+        SceneObject(3, "tv", OrientedBox((3.0, -2.9), 0.0, (1.0, 0.1, 0.6), 1.0), (Part(mesh, (1, 1, 1)),)),
+    ]
+    return Scene("t", [], objects)
+
+
+def test_class_names_start_with_the_goal_categories() -> None:
+    assert CLASS_NAMES[: len(GOAL_CATEGORIES)] == GOAL_CATEGORIES
+    assert len(set(CLASS_NAMES)) == len(CLASS_NAMES) >= 16
+
+
+def test_boxes_from_mask() -> None:
+    camera = Camera()
+    semantic = np.zeros((480, 640), np.int32)
+    semantic[100:200, 300:360] = 1  # a chair in view
+    semantic[10:14, 10:14] = 2  # a few bed pixels: tiny
+    semantic[300:480, 0:20] = 3  # a sliver of a tv at the border, its box mostly outside the image
+    state = AgentState(0.0, 0.0, 0.0)
+    boxes = boxes_from_mask(semantic, _scene(), state, camera)
+    assert boxes == [Box(CLASS_NAMES.index("chair"), 1, (300, 100, 360, 200))]
+    cx, cy, w, h = (float(v) for v in boxes[0].yolo_line(640, 480).split()[1:])
+    assert (cx, cy, w, h) == pytest.approx((330 / 640, 150 / 480, 60 / 640, 100 / 480), abs=1e-6)
+
+
+def test_truncated_but_mostly_inside_box_is_kept() -> None:
+    camera = Camera()
+    semantic = np.zeros((480, 640), np.int32)
+    # the chair straight ahead at 3 m spans the image centre; cut its mask at the left border
+    semantic[200:400, 0:350] = 1
+    state = AgentState(0.0, 0.0, math.radians(-2.0))
+    assert [b.instance_id for b in boxes_from_mask(semantic, _scene(), state, camera)] == [1]
