@@ -95,7 +95,7 @@ services:
     <<: *service
     command: ["objnav", "serve", "orchestrator"]
     ports: ["8100:8100"]
-    environment:
+    environment: &orchestrator-env
       OBJNAV_ORCHESTRATOR_HOST: 0.0.0.0
       OBJNAV_ORCHESTRATOR_PORT: "8100"
       OBJNAV_ORCHESTRATOR_REDIS_URL: redis://redis:6379/0
@@ -116,6 +116,15 @@ services:
       interval: 10s
       timeout: 5s
       retries: 30
+
+  # Evaluation workers: `docker compose up --scale worker=4`, then `objnav eval ... --workers 0`
+  # (or POST /v1/runs) queues a run in Redis and every worker takes its episodes.
+  worker:
+    <<: *service
+    command: ["objnav", "worker", "--forever"]
+    environment: *orchestrator-env
+    depends_on:
+      orchestrator: {condition: service_healthy}
 
 volumes:
   redis-data:

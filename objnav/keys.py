@@ -11,6 +11,7 @@ key                                    type        written by / holds
                                                    ``objects``, ``planner``
 ``objnav:cache:{kind}:{digest}``       string      caches (detections, scores) by content key
 ``objnav:run:{run_id}:{part}``         any         evaluation runs: never expire
+``objnav:runs:active``                 set         runs that may still have queued episodes
 =====================================  ==========  =======================================
 
 Frame and episode keys carry a time-to-live (settings ``episode_ttl_s``); run
@@ -56,6 +57,10 @@ def episode(episode_id: str, part: str) -> str:
 def cache(kind: str, *parts: str) -> str:
     digest = hashlib.sha256("\x1f".join(parts).encode()).hexdigest()[:32]
     return f"{PREFIX}:cache:{kind}:{digest}"
+
+
+ACTIVE_RUNS = f"{PREFIX}:runs:active"
+"""Set of run ids that may still have queued episodes (what a worker without a run id serves)."""
 
 
 def run(run_id: str, part: str) -> str:

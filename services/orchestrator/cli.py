@@ -57,7 +57,7 @@ def register(subparsers: Any) -> None:
     evaluate.set_defaults(handler=_eval)
 
     worker = subparsers.add_parser("worker", help="take episodes of a run from Redis and run them")
-    worker.add_argument("--run-id", required=True)
+    worker.add_argument("--run-id", default=None, help="default: every run queued in Redis")
     worker.add_argument("--forever", action="store_true", help="wait for new episodes instead of exiting")
     worker.add_argument("--claim-idle-s", type=float, default=120.0, help="redo episodes idle this long")
     worker.add_argument("--in-process", action="store_true")

@@ -35,6 +35,10 @@ class Job:
     spec: dict[str, Any]
 
 
+def active_runs(client: redis.Redis) -> list[str]:
+    return sorted(m.decode() for m in client.smembers(keys.ACTIVE_RUNS))  # type: ignore[union-attr]
+
+
 class RunQueue:
     def __init__(self, store: Store, run_id: str) -> None:
         self.store = store
@@ -53,6 +57,7 @@ class RunQueue:
         except redis.ResponseError as exc:
             if "BUSYGROUP" not in str(exc):
                 raise
+        self.redis.sadd(keys.ACTIVE_RUNS, self.run_id)
         done = self.finished_keys()
         queued = self._queued_keys()
         count = 0
@@ -110,6 +115,13 @@ class RunQueue:
 
     def remaining(self) -> int:
         return int(self.redis.xlen(self.jobs_key))
+
+    def retire_if_done(self) -> bool:
+        """Drop the run from the active set once nothing is queued or in progress."""
+        if self.remaining() == 0:
+            self.redis.srem(keys.ACTIVE_RUNS, self.run_id)
+            return True
+        return False
 
     def wait_done(self, total: int, poll_s: float = 1.0, timeout_s: float | None = None) -> bool:
         deadline = None if timeout_s is None else time.monotonic() + timeout_s

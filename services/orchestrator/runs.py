@@ -21,7 +21,7 @@ from objnav.errors import ObjnavError
 from objnav.store import Store, connect
 from services.orchestrator.evaluation import expand, run_id_of, write_run_outputs
 from services.orchestrator.outputs import run_episode
-from services.orchestrator.queue import Job, RunQueue
+from services.orchestrator.queue import Job, RunQueue, active_runs
 from services.orchestrator.settings import OrchestratorSettings
 from services.orchestrator.wiring import Wired, http_ports, local_ports
 
@@ -137,10 +137,22 @@ def _episode_dir(out: str | None, episode_key: str) -> Path | None:
     return Path(out) / "episodes" / re.sub(r"[^A-Za-z0-9._-]+", "_", episode_key) if out else None
 
 
-def run_worker(run_id: str, in_process: bool, forever: bool, claim_idle_s: float) -> int:
+def run_worker(run_id: str | None, in_process: bool, forever: bool, claim_idle_s: float) -> int:
+    """Work on one run, or (no run id) on every active run, waiting for new ones if ``forever``."""
     settings = OrchestratorSettings()
-    work_on(run_id, settings, _store(settings), in_process, claim_idle_s, lambda: False, forever)
-    return 0
+    store = _store(settings)
+    if run_id is not None:
+        work_on(run_id, settings, store, in_process, claim_idle_s, lambda: False, forever)
+        return 0
+    while True:
+        runs = active_runs(store.redis)
+        for active in runs:
+            work_on(active, settings, store, in_process, claim_idle_s, lambda: False)
+            RunQueue(store, active).retire_if_done()
+        if not forever and not active_runs(store.redis):
+            return 0
+        if not runs:
+            time.sleep(POLL_S)
 
 
 def work_on(

@@ -68,3 +68,11 @@ def test_dockerfile_installs_the_pinned_requirements_and_both_packages() -> None
     dockerfile = (ROOT / "Dockerfile").read_text()
     for needle in ("requirements.txt", "requirements-nodeps.txt", "COPY objnav", "COPY services"):
         assert needle in dockerfile
+
+
+def test_scalable_workers_share_the_orchestrators_settings(compose: dict[str, Any]) -> None:
+    worker = compose["services"]["worker"]
+    assert worker["command"][:2] == ["objnav", "worker"] and "--forever" in worker["command"]
+    assert worker["environment"] == compose["services"]["orchestrator"]["environment"]
+    assert "ports" not in worker  # scaled replicas must not fight over a host port
+    assert worker["depends_on"]["orchestrator"]["condition"] == "service_healthy"

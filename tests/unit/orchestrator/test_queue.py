@@ -35,3 +35,17 @@ def test_a_dead_workers_job_is_claimed_and_counted_once(store: Store) -> None:
     assert queue.finish(first, {"n": 2}) is False  # the late original does not overwrite
     assert queue.results() == [{"n": 1}]
     assert queue.take("w3", block_ms=50, claim_idle_ms=0) is None
+
+
+def test_runs_with_work_are_listed_until_retired(store: Store) -> None:
+    from services.orchestrator.queue import active_runs
+
+    queue = RunQueue(store, "run-c")
+    queue.enqueue(_specs(1), {})
+    assert "run-c" in active_runs(store.redis)
+    assert queue.retire_if_done() is False
+    job = queue.take("w", block_ms=50, claim_idle_ms=60_000)
+    assert job is not None
+    queue.finish(job, {})
+    assert queue.retire_if_done() is True
+    assert "run-c" not in active_runs(store.redis)
