@@ -1,0 +1,106 @@
+"""Episode step time through the services (HTTP + Redis) vs every core in process, same episode, same run.
+
+Starts a redis-server and the five services as real uvicorn processes, runs the same
+episode both ways (deterministic: same scene, goal, index, policy seed), and prints the
+median step time of each path, their ratio (target: service path <= 1.15x), the episode
+time, and the median time per call of each service. Target: under 200 ms per step for
+llm-frontier with the yolo detector.
+
+    .venv/bin/python benchmarks/bench_orchestrator.py [--scene procgen:100000] [--goal bed]
+        [--policy llm-frontier] [--detector yolo] [--max-steps 150] [--repeats 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+from pathlib import Path
+
+from objnav.contracts.orchestrator import DetectorKind, EpisodeResult, EpisodeSpec, Policy
+from objnav.native import preload_before_egl
+from objnav.registry import SERVICES
+from objnav.settings import ServiceName
+from objnav.testing import RedisServer, ServiceProcess, free_port, wait_until
+from services.orchestrator.episode import EpisodeRunner
+from services.orchestrator.settings import OrchestratorSettings
+from services.orchestrator.wiring import http_ports, local_ports
+
+
+def _start_services(redis_url: str, log_dir: Path) -> tuple[list[ServiceProcess], OrchestratorSettings]:
+    procs: list[ServiceProcess] = []
+    urls: dict[str, str] = {}
+    ports = {name: free_port() for name in SERVICES if name != ServiceName.ORCHESTRATOR}
+    for name, port in ports.items():
+        urls[name.value] = f"http://127.0.0.1:{port}"
+    for name, port in ports.items():
+        prefix = SERVICES[name].settings_class().env_prefix()
+        env = {f"{prefix}REDIS_URL": redis_url, f"{prefix}DETECTOR_URL": urls["detector"]}
+        procs.append(ServiceProcess(name.value, env, port, log_dir))
+    import httpx
+
+    for proc in procs:
+        proc.wait_responding(300)
+        wait_until(lambda p=proc: httpx.get(f"{p.url}/readyz").status_code == 200, 300, f"{proc.name} ready")
+    settings = OrchestratorSettings(
+        redis_url=redis_url,
+        sim_url=urls["sim"],
+        mapper_url=urls["mapper"],
+        detector_url=urls["detector"],
+        scorer_url=urls["scorer"],
+        planner_url=urls["planner"],
+    )
+    return procs, settings
+
+
+def _line(label: str, result: EpisodeResult) -> str:
+    timings = ", ".join(f"{k} {v:.1f}" for k, v in sorted(result.timings_ms.items()))
+    return (
+        f"{label:<12} steps {result.steps:>3}  median step {result.step_time_ms_median:7.1f} ms  "
+        f"episode {result.wall_time_s:6.1f} s  success {result.success}  per call (ms): {timings}"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scene", default="procgen:100000")
+    parser.add_argument("--goal", default="bed")
+    parser.add_argument("--policy", default=Policy.LLM_FRONTIER.value)
+    parser.add_argument("--detector", default=DetectorKind.YOLO.value)
+    parser.add_argument("--max-steps", type=int, default=150)
+    parser.add_argument("--repeats", type=int, default=2, help="episodes per path (alternating)")
+    args = parser.parse_args()
+    preload_before_egl()
+    spec = EpisodeSpec(
+        scene=args.scene,
+        goal=args.goal,
+        policy=Policy(args.policy),
+        detector=DetectorKind(args.detector),
+        max_steps=args.max_steps,
+    )
+    redis = RedisServer()
+    redis.start()
+    procs: list[ServiceProcess] = []
+    try:
+        procs, settings = _start_services(redis.url, Path(tempfile.mkdtemp(prefix="objnav-bench-")))
+        medians: dict[str, list[float]] = {"services": [], "in-process": []}
+        with http_ports(settings, spec.detector) as remote, local_ports(spec.detector) as local:
+            for repeat in range(args.repeats):
+                for label, wired in (("services", remote), ("in-process", local)):
+                    result, _ = EpisodeRunner(wired.ports).run(spec)
+                    medians[label].append(result.step_time_ms_median)
+                    print(_line(f"{label}#{repeat}", result), flush=True)
+        service_ms = statistics.median(medians["services"])
+        local_ms = statistics.median(medians["in-process"])
+        print(
+            f"\nmedian step: services {service_ms:.1f} ms, in-process {local_ms:.1f} ms, "
+            f"ratio {service_ms / local_ms:.2f}x (target <= 1.15x; < 200 ms per step)"
+        )
+    finally:
+        for proc in procs:
+            proc.stop()
+        redis.stop()
+
+
+if __name__ == "__main__":
+    main()
