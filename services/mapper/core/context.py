@@ -26,6 +26,8 @@ from services.mapper.core.config import MapperConfig
 from services.mapper.core.frontiers import FrontierChain
 
 BoolGrid = npt.NDArray[np.bool_]
+RAY_STEP_CELLS = 0.75
+"""Ray sampling step: below one cell, so a gap-closed (4-connected) wall is never stepped over."""
 _MAX_RAY_OFFSET = 6
 """Rays looked at on each side of a cell's centre ray (3 degrees at 0.5 degree spacing)."""
 _TOLERANCE_CELLS = 2.0
@@ -86,14 +88,14 @@ def cast_rays(
 
     Diagonal gaps are closed first: a wall seen at a grazing angle is an 8-connected
     line of cells whose diagonal steps a ray would slip through. Samples
-    every half cell; obstacle cells within the agent's radius are ignored (the body
+    every ``RAY_STEP_CELLS``; obstacle cells within the agent's radius are ignored (the body
     stands there, so they are noise).
     """
     reach = math.ceil(config.fov_max_range_m / geo.cell_size_m) + 2
     row0, col0 = geo.cell_of(x_m, y_m)
     top, left = max(row0 - reach, 0), max(col0 - reach, 0)
     solid = close_diagonal_gaps(obstacle[top : row0 + reach + 1, left : col0 + reach + 1])
-    step_m = geo.cell_size_m / 2.0
+    step_m = geo.cell_size_m * RAY_STEP_CELLS
     t_m = np.arange(config.agent_radius_m, config.fov_max_range_m + step_m, step_m)
     angles = heading_rad + ray_bearings_rad(hfov_rad, config.fov_rays)
     xs = x_m + np.cos(angles)[:, None] * t_m[None, :]

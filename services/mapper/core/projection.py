@@ -72,11 +72,12 @@ def clean_depth(depth_m: npt.NDArray[np.generic], camera: Camera) -> CleanDepth:
         )
     finite = np.isfinite(depth_m)
     nonfinite = int(depth_m.size - np.count_nonzero(finite))
-    clean = np.where(finite, depth_m, np.float32(0.0))
-    negative = int(np.count_nonzero(clean < 0))
-    if negative:
-        clean[clean < 0] = 0.0
-    return CleanDepth(clean.astype(np.float32, copy=False), nonfinite, negative)
+    negative = int(np.count_nonzero(depth_m < 0))  # NaN compares False: not counted twice
+    if nonfinite or negative:
+        clean = np.where(finite & (depth_m >= 0), depth_m, np.float32(0.0)).astype(np.float32)
+    else:
+        clean = depth_m  # the common case: nothing to copy
+    return CleanDepth(clean, nonfinite, negative)
 
 
 def mapping_stride(camera: Camera, mapping_width_px: int) -> int:
