@@ -108,7 +108,13 @@ class Mapper:
         frame_key = keys.frame(keys.frame_id_of(request.frame_key))
         meta = self.frames.get_frame_meta(frame_key)
         record = self._record_of(episode_id, frame_key)
-        pose = request.pose or (record.pose if record else None) or frame_pose(meta)
+        same_episode = meta.get("episode_id") in (
+            None,
+            episode_id,
+        )  # a meta pose is in its own episode's frame
+        pose = (
+            request.pose or (record.pose if record else None) or (frame_pose(meta) if same_episode else None)
+        )
         if pose is None:
             raise ObjnavError(
                 MapperError.FRAME_NOT_INTEGRATED,

@@ -195,3 +195,12 @@ def test_redis_down_is_a_503_not_a_hang(
         redis_server.start()
     assert frontiers.status_code == 503 and frontiers.json()["error"]["code"] == "STORE_UNAVAILABLE"
     assert status == 503 and body["error"]["code"] == "STORE_UNAVAILABLE"
+
+
+def test_detections_on_another_episodes_frame_need_a_pose(
+    client: TestClient, started: object, put_frame: PutFrame
+) -> None:
+    key = put_frame("elsewhere", wall_depth(CAMERA, 2.0), EAST, episode_id="other-episode")
+    det = {"category": "bed", "confidence": 0.9, "box_xyxy_px": [300, 100, 340, 200], "source": "test"}
+    response = client.post("/v1/episodes/ep1/detections", json={"frame_key": key, "detections": [det]})
+    assert response.status_code == 409 and response.json()["error"]["code"] == "FRAME_NOT_INTEGRATED"
