@@ -8,14 +8,33 @@ import sys
 from pathlib import Path
 
 
+def _extra(args: argparse.Namespace) -> dict[str, object]:
+    """``--set optimizer=AdamW --set lr0=0.002``: further ultralytics train arguments (YAML values)."""
+    import yaml
+
+    extra: dict[str, object] = {}
+    for item in args.set or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--set expects KEY=VALUE, got {item!r}")
+        extra[key.strip()] = yaml.safe_load(value)
+    if args.time_hours:
+        extra["time"] = args.time_hours
+    return extra
+
+
 def _train(args: argparse.Namespace) -> int:
+    from services.detector.core.yolo import output_to_stderr
     from services.detector.training import train
 
-    result = train(
-        Path(args.data), args.epochs, args.imgsz, Path(args.out), val=Path(args.val) if args.val else None,
-        run_dir=Path(args.run_dir) if args.run_dir else None, batch=args.batch, workers=args.workers,
-        device=args.device, seed=args.seed, amp=args.amp,
-    )
+    with output_to_stderr():
+        result = train(
+            [Path(d) for d in args.data], args.epochs, args.imgsz, Path(args.out),
+            val=[Path(v) for v in args.val] if args.val else None,
+            run_dir=Path(args.run_dir) if args.run_dir else None, batch=args.batch, workers=args.workers,
+            device=args.device, seed=args.seed, amp=args.amp,
+            extra=_extra(args),
+        )
     print(
         f"weights: {result.weights}  epochs: {result.epochs_done}  time: {result.seconds:.0f} s  "
         f"run: {result.run_dir}{'  (resumed)' if result.resumed else ''}"
@@ -24,6 +43,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
+    from services.detector.core.yolo import output_to_stderr
     from services.detector.evaluation import evaluate, format_table
     from services.detector.settings import DetectorSettings
 
@@ -32,18 +52,22 @@ def _eval(args: argparse.Namespace) -> int:
     if not weights.is_file():
         print(f"weights not found at {weights}", file=sys.stderr)
         return 2
-    result = evaluate(
-        weights, Path(args.data), args.conf if args.conf is not None else settings.confidence_threshold,
-        args.imgsz or settings.image_size_px, device=args.device, aliases=settings.category_aliases,
-    )
+    with output_to_stderr():
+        result = evaluate(
+            weights, Path(args.data), args.conf if args.conf is not None else settings.confidence_threshold,
+            args.imgsz or settings.image_size_px, device=args.device, aliases=settings.category_aliases,
+        )
     print(json.dumps(result.to_dict(), indent=2) if args.json else format_table(result))
     return 0
 
 
 def _export(args: argparse.Namespace) -> int:
+    from services.detector.core.yolo import output_to_stderr
     from services.detector.training import export_onnx
 
-    print(export_onnx(Path(args.weights), Path(args.out), args.imgsz))
+    with output_to_stderr():
+        out = export_onnx(Path(args.weights), Path(args.out), args.imgsz)
+    print(out)
     return 0
 
 
@@ -52,14 +76,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     sub = detector.add_subparsers(dest="detector_command", required=True)
 
     train = sub.add_parser("train", help="train YOLOv8n (from yolov8n.yaml, offline) on a YOLO dataset")
-    train.add_argument("--data", required=True, help="dataset folder with data.yaml (objnav sim dataset)")
-    train.add_argument("--val", default=None, help="separate validation folder (else data.yaml's val)")
+    train.add_argument("--data", required=True, nargs="+",
+                       help="dataset folder(s) with data.yaml (objnav sim dataset); several are joined")
+    train.add_argument("--val", default=None, nargs="+",
+                       help="validation folder(s) used during training (else each data.yaml's val)")
+    train.add_argument("--time-hours", type=float, default=None,
+                       help="train for this long instead of --epochs (ultralytics fits the schedule)")
     train.add_argument("--epochs", type=int, default=40)
     train.add_argument("--imgsz", type=int, default=320, help="training image size in px")
     train.add_argument("--out", required=True, help="where to write the best weights (.pt or .onnx)")
     train.add_argument("--run-dir", default=None, help="checkpoints (default .objnav/detector-train/<out>);"
                        " rerunning the command resumes from its last.pt")
     train.add_argument("--batch", type=int, default=16)
+    train.add_argument("--set", action="append", metavar="KEY=VALUE",
+                       help="another ultralytics train argument, e.g. --set lr0=0.002 (repeatable)")
     train.add_argument("--workers", type=int, default=2, help="data loader processes")
     train.add_argument("--device", default="auto", help="auto (GPU if present), cpu, 0, ...")
     train.add_argument("--seed", type=int, default=0)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -61,15 +62,25 @@ def load_dataset(folder: Path) -> Dataset:
     return Dataset(root=root, names=_names(data.get("names")), train=train, val=val)
 
 
-def write_training_yaml(train: Dataset, val: Dataset | None, out: Path) -> Path:
-    """A data.yaml with absolute paths (ultralytics resolves relative ones against its own folder)."""
-    if val is not None and val.names != train.names:
-        raise ValueError(f"class names differ between {train.root} and {val.root}")
+def write_training_yaml(
+    train: Dataset | Sequence[Dataset], val: Dataset | Sequence[Dataset] | None, out: Path
+) -> Path:
+    """A data.yaml with absolute paths (ultralytics resolves relative ones against its own folder).
+
+    Several datasets (e.g. one ``objnav sim dataset`` folder per house) are joined; their
+    class tables must agree. Without ``val``, the training datasets' own ``val`` splits are used.
+    """
+    trains = [train] if isinstance(train, Dataset) else list(train)
+    vals = trains if val is None else ([val] if isinstance(val, Dataset) else list(val))
+    names = trains[0].names
+    for other in trains + vals:
+        if other.names != names:
+            raise ValueError(f"class names differ between {trains[0].root} and {other.root}")
     data = {
-        "path": str(train.root),
-        "train": [str(p) for p in train.train],
-        "val": [str(p) for p in (val.val if val is not None else train.val)],
-        "names": train.names,
+        "path": str(trains[0].root),
+        "train": [str(p) for d in trains for p in d.train],
+        "val": [str(p) for d in vals for p in d.val],
+        "names": names,
     }
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(yaml.safe_dump(data, sort_keys=False))

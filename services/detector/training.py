@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import shutil
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -50,12 +51,12 @@ def epochs_done(run_dir: Path) -> int:
 
 
 def train(
-    data: Path,
+    data: Path | Sequence[Path],
     epochs: int,
     image_size_px: int,
     out: Path,
     *,
-    val: Path | None = None,
+    val: Path | Sequence[Path] | None = None,
     run_dir: Path | None = None,
     batch: int = 16,
     workers: int = 2,
@@ -82,8 +83,11 @@ def train(
             log.info("resuming %s after epoch %d", last, epochs_done(run_dir))
             ultralytics.YOLO(str(last)).train(resume=True, workers=workers)
     else:
+        datas = [data] if isinstance(data, Path) else list(data)
+        vals = None if val is None else ([val] if isinstance(val, Path) else list(val))
         yaml_path = write_training_yaml(
-            load_dataset(data), load_dataset(val) if val else None, run_dir.parent / f"{run_dir.name}.yaml"
+            [load_dataset(d) for d in datas], None if vals is None else [load_dataset(v) for v in vals],
+            run_dir.parent / f"{run_dir.name}.yaml",
         )
         model = ultralytics.YOLO(MODEL_DEFINITION, task="detect")
         model.train(

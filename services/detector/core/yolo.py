@@ -7,11 +7,13 @@ the weights and are mapped onto objnav's vocabulary (:mod:`.vocabulary`).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
+import sys
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +35,21 @@ def import_ultralytics() -> Any:
     import ultralytics
 
     return ultralytics
+
+
+@contextlib.contextmanager
+def output_to_stderr() -> Iterator[None]:
+    """Send ultralytics' logs and progress bars to stderr while a CLI's stdout carries its result."""
+    import_ultralytics()
+    handlers = [h for h in logging.getLogger("ultralytics").handlers if isinstance(h, logging.StreamHandler)]
+    streams = [h.setStream(sys.stderr) for h in handlers]
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        for handler, stream in zip(handlers, streams, strict=True):
+            if stream is not None:
+                handler.setStream(stream)
 
 
 def resolve_device(device: str) -> str:
