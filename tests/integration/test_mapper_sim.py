@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from pathlib import Path
 
 import httpx
 import pytest
@@ -115,3 +116,27 @@ def test_turn_in_place_finds_frontiers_through_the_doorways(
         ), "no frontier behind a doorway"
     png = mapper.map_png(episode)
     assert png.startswith(b"\x89PNG")
+
+
+def test_cli_saves_the_picture_and_prints_frontiers(
+    mapper: MapperClient, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from objnav.cli import main
+
+    episodes = [f"turn-{scene.replace(':', '-')}" for scene in SCENES]
+    if mapper.http.get(f"/v1/episodes/{episodes[0]}/frontiers").status_code != 200:
+        pytest.skip("needs the episode of the turn test")
+    url = str(mapper.http.base_url)
+    out = tmp_path / "map.png"
+    for argv in (
+        ["mapper", "png", episodes[0], "-o", str(out), "--url", url],
+        ["mapper", "frontiers", episodes[0], "--url", url],
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            main(argv)
+        assert exit_info.value.code == 0
+    assert out.read_bytes().startswith(b"\x89PNG")
+    assert '"frontiers"' in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_info:
+        main(["mapper", "frontiers", "no-such-episode", "--url", url])
+    assert exit_info.value.code == 1
