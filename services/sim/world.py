@@ -256,7 +256,8 @@ class World:
     def frame_meta(self, state: ep.EpisodeState, obs: Observation) -> dict[str, Any]:
         scene = self.scene(state.scene_id).scene
         by_id = {o.instance_id: o.category for o in scene.objects}
-        visible = [int(i) for i in np.unique(obs.semantic) if i != 0]
+        counts = np.bincount(obs.semantic.ravel(), minlength=1)  # ids are small: faster than unique
+        visible = [int(i) for i in np.flatnonzero(counts) if i != 0]
         return {
             "episode_id": state.episode_id,
             "step": state.step,

@@ -59,11 +59,13 @@ def camera_matrices(camera: Camera, state: AgentState, floor_z_m: float) -> tupl
 
 
 def depth_from_zbuffer(zbuffer: npt.NDArray[np.float32], camera: Camera) -> npt.NDArray[np.float32]:
-    """OpenGL depth buffer -> planar metres; outside [min_depth_m, max_depth_m] -> 0 (no reading)."""
-    near, far = NEAR_CLIP_M, FAR_CLIP_M
-    depth = far * near / (far - (far - near) * zbuffer.astype(np.float64))
+    """OpenGL depth buffer -> planar metres; outside [min_depth_m, max_depth_m] -> 0 (no reading).
+
+    float32 throughout: at 5 m the relative error is about 1e-5, far below a depth camera's."""
+    near, far = np.float32(NEAR_CLIP_M), np.float32(FAR_CLIP_M)
+    depth = (far * near) / (far - (far - near) * zbuffer.astype(np.float32, copy=False))
     depth[(depth < camera.min_depth_m) | (depth > camera.max_depth_m)] = 0.0
-    return depth.astype(np.float32)
+    return depth
 
 
 def egl_plugin_path() -> str | None:
@@ -128,8 +130,8 @@ class PybulletRenderer:
         h, w = self.camera.height_px, self.camera.width_px
         rgb = np.ascontiguousarray(np.asarray(rgba, np.uint8).reshape(h, w, 4)[:, :, :3])
         depth = depth_from_zbuffer(np.asarray(zbuf, np.float32).reshape(h, w), self.camera)
-        ids = np.asarray(seg, np.int64).reshape(h, w)
-        semantic = self._lut[np.clip(ids, -1, len(self._lut) - 2) + 1]
+        # body ids are -1 (background) .. the largest id created here, so the lookup needs no clipping
+        semantic = np.take(self._lut, np.asarray(seg, np.int32).reshape(h, w) + 1)
         return Observation(rgb, depth, semantic)
 
     def close(self) -> None:

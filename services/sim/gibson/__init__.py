@@ -1,0 +1,1 @@
+"""Gibson houses from SemExp-format semantic maps: safe import, scenes, protocol, episodes."""

@@ -1,0 +1,34 @@
+"""``objnav sim import-gibson FILE --out DIR``: SemExp maps -> objnav's own house files."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+
+def import_gibson(args: argparse.Namespace) -> int:
+    from objnav.errors import ObjnavError
+    from services.sim.gibson.importer import import_info
+    from services.sim.gibson.settings import get_gibson_settings
+
+    out = Path(args.out) if args.out else get_gibson_settings().scene_dir
+    try:
+        scenes = import_info(Path(args.file), out)
+    except ObjnavError as exc:
+        print(f"import-gibson: {exc.code}: {exc.message}", file=sys.stderr)
+        return 2
+    print(json.dumps({"out": str(out), "scenes": scenes}))
+    return 0
+
+
+def register(sim_subparsers: Any) -> None:
+    """Add the Gibson commands to ``objnav sim``."""
+    g = sim_subparsers.add_parser(
+        "import-gibson", help="import a SemExp *_info.pbz2 file (safe unpickler) as gibson:<House> scenes"
+    )
+    g.add_argument("file", help="SemExp top-down semantic maps, e.g. train_info.pbz2")
+    g.add_argument("--out", help="scene folder (default: OBJNAV_SIM_GIBSON_SCENE_DIR)")
+    g.set_defaults(handler=import_gibson)

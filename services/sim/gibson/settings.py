@@ -1,0 +1,29 @@
+"""Where Gibson data lives (env prefix ``OBJNAV_SIM_GIBSON_``)."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+REPO_ROOT = Path(__file__).resolve().parents[3]
+
+
+class GibsonSettings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="OBJNAV_SIM_GIBSON_", extra="ignore")
+
+    data: Path = Field(
+        REPO_ROOT.parent / "shared" / "data" / "gibson_semexp",
+        description="Folder of SemExp *_info.pbz2 files, imported on first use of a house.",
+    )
+    scene_dir: Path = Field(
+        REPO_ROOT / ".objnav" / "gibson",
+        description="objnav's own converted houses (<House>/house.json + floor_<k>.npz).",
+    )
+
+
+@lru_cache(maxsize=1)
+def get_gibson_settings() -> GibsonSettings:
+    return GibsonSettings()
