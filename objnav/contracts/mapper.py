@@ -86,9 +86,10 @@ class Frontier(BaseModel):
     id: str = Field(description="'r{row}c{col}' of the candidate cell: stable while the chain is.")
     rank: int = Field(description="0 = best cost-utility.")
     cell: Cell = Field(description="The candidate (goal) cell: the chain cell nearest its centroid.")
-    x_m: float
-    y_m: float
+    x_m: float = Field(description="Episode-frame x of the candidate cell.")
+    y_m: float = Field(description="Episode-frame y of the candidate cell.")
     centroid_cell: tuple[float, float] = Field(description="Mean (row, col) of the chain.")
+    centroid_xy_m: tuple[float, float] = Field(description="The chain's centroid in the episode frame.")
     size_cells: int
     distance_m: float = Field(description="FMM path distance from the agent to the candidate cell.")
     utility: float = Field(description="Cost-utility: size + 8 if distance < 3 m (thesis).")

@@ -159,6 +159,7 @@ def frontiers_response(
     frontiers = []
     for chain, picks in zip(chains, attached, strict=True):
         x_m, y_m = geo.xy_of(*chain.cell)
+        centroid_x_m, centroid_y_m = geo.xy_of(*chain.centroid)
         frontiers.append(
             Frontier(
                 id=f"r{chain.cell[0]}c{chain.cell[1]}",
@@ -167,6 +168,7 @@ def frontiers_response(
                 x_m=round(x_m, 4),
                 y_m=round(y_m, 4),
                 centroid_cell=(round(chain.centroid[0], 2), round(chain.centroid[1], 2)),
+                centroid_xy_m=(round(centroid_x_m, 4), round(centroid_y_m, 4)),
                 size_cells=chain.size_cells,
                 distance_m=round(chain.distance_m, 4),
                 utility=chain.utility,

@@ -70,13 +70,13 @@ def clean_depth(depth_m: npt.NDArray[np.generic], camera: Camera) -> CleanDepth:
             shape=list(depth_m.shape),
             camera_shape=[camera.height_px, camera.width_px],
         )
-    finite = np.isfinite(depth_m)
-    nonfinite = int(depth_m.size - np.count_nonzero(finite))
-    negative = int(np.count_nonzero(depth_m < 0))  # NaN compares False: not counted twice
+    depth32: FloatArray = depth_m.view(np.float32)
+    finite = np.isfinite(depth32)
+    nonfinite = int(depth32.size - np.count_nonzero(finite))
+    negative = int(np.count_nonzero(depth32 < 0))  # NaN compares False: not counted twice
+    clean = depth32  # the common case: nothing to copy
     if nonfinite or negative:
-        clean = np.where(finite & (depth_m >= 0), depth_m, np.float32(0.0)).astype(np.float32)
-    else:
-        clean = depth_m  # the common case: nothing to copy
+        clean = np.where(finite & (depth32 >= 0), depth32, np.float32(0.0)).astype(np.float32)
     return CleanDepth(clean, nonfinite, negative)
 
 
