@@ -28,14 +28,16 @@ def footprint_mask(frame: GridFrame, obj: SceneObject) -> npt.NDArray[np.bool_]:
     return canvas.astype(bool)
 
 
-def view_points(
-    nav: NavGrid, objects: list[SceneObject], radius_m: float = VIEW_POINT_RADIUS_M
-) -> npt.NDArray[np.bool_]:
-    """Navigable cells within ``radius_m`` of any of the objects' footprints."""
+def view_points(nav: NavGrid, objects: list[SceneObject],
+                radius_m: float = VIEW_POINT_RADIUS_M) -> npt.NDArray[np.bool_]:
+    """Navigable cells within ``radius_m`` of any of the objects' footprints.
+
+    The distance is measured through free floor, not through walls: a spot behind the wall of
+    the object's room is no view point of it, although it may lie within a metre."""
     near = np.zeros(nav.frame.shape, bool)
     for obj in objects:
-        outside = ~footprint_mask(nav.frame, obj)
-        dist_m = ndimage.distance_transform_edt(outside) * nav.frame.cell_size_m
+        footprint = footprint_mask(nav.frame, obj)
+        dist_m = geodesic_field(nav.free | footprint, footprint, nav.frame.cell_size_m)
         near |= dist_m <= radius_m
     return near & nav.navigable
 

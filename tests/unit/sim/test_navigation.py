@@ -205,3 +205,15 @@ def test_navgrid_from_triangles_blocks_furniture_in_the_agent_band_only() -> Non
     nav = build_navgrid(scene, 0.18, 0.88)
     assert not nav.is_navigable_xy(1.0, 2.0) and not nav.is_navigable_xy(1.35, 2.0)
     assert nav.is_navigable_xy(1.45, 2.0) and nav.is_navigable_xy(3.0, 2.0)
+
+
+def test_view_points_do_not_reach_through_a_wall() -> None:
+    rows = cols = 80
+    free = np.zeros((rows, cols), bool)
+    free[1:-1, 1:-1] = True
+    free[:, 50] = False  # a wall at x = 2.5 m
+    nav = from_masks(GridFrame(0.0, rows * CELL, (rows, cols)), np.ones_like(free), ~free, 0.0)
+    points = view_points(nav, [_box_object(2.2, 2.0, size=0.3)])  # footprint x in [2.05, 2.35]
+    row = nav.frame.cell_of(2.2, 2.0)[0]
+    assert points[row, nav.frame.cell_of(1.5, 2.0)[1]]  # 0.55 m in front, same side
+    assert not points[row, nav.frame.cell_of(2.7, 2.0)[1]]  # 0.35 m away, behind the wall
