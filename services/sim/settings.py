@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import ClassVar, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 from pydantic_settings import SettingsConfigDict
 
 from objnav.contracts.common import MAX_EPISODE_STEPS
@@ -34,3 +34,9 @@ class SimSettings(ServiceSettings):
     max_episode_steps: int = Field(MAX_EPISODE_STEPS, ge=1, le=100_000)
     min_start_distance_m: float = Field(3.0, ge=0.0)
     max_start_distance_m: float = Field(30.0, gt=0.0)
+
+    @model_validator(mode="after")
+    def _start_range(self) -> SimSettings:
+        if self.min_start_distance_m >= self.max_start_distance_m:
+            raise ValueError("min_start_distance_m must be below max_start_distance_m")
+        return self

@@ -28,8 +28,9 @@ def footprint_mask(frame: GridFrame, obj: SceneObject) -> npt.NDArray[np.bool_]:
     return canvas.astype(bool)
 
 
-def view_points(nav: NavGrid, objects: list[SceneObject],
-                radius_m: float = VIEW_POINT_RADIUS_M) -> npt.NDArray[np.bool_]:
+def view_points(
+    nav: NavGrid, objects: list[SceneObject], radius_m: float = VIEW_POINT_RADIUS_M
+) -> npt.NDArray[np.bool_]:
     """Navigable cells within ``radius_m`` of any of the objects' footprints.
 
     The distance is measured through free floor, not through walls: a spot behind the wall of

@@ -165,3 +165,32 @@ def test_software_renderer_agrees_with_egl_on_instances(
     assert (a.semantic == b.semantic).mean() > 0.97
     both = (a.depth_m > 0) & (b.depth_m > 0)
     assert np.median(np.abs(a.depth_m[both] - b.depth_m[both])) < 0.02
+
+
+def test_software_renderer_from_many_poses_of_both_scene_kinds(
+    house: tuple[Scene, NavGrid, RenderAssets], tmp_path: Path
+) -> None:
+    """pybullet's software renderer can stall; under the time limit every pose either renders or
+    fails typed, and a generated house and a mesh-file scene both render."""
+    from services.sim.core.meshfile import load_scene_file
+    from tests.unit.sim.test_meshfile import write_scene
+
+    write_scene(tmp_path, "room")
+    own = load_scene_file("file:room", tmp_path)
+    own_nav = build_navgrid(own, AGENT_RADIUS_M, AGENT_HEIGHT_M)
+    cases = [(house[2], house[1]), (export_assets(own, tmp_path / "own"), own_nav)]
+    for assets, nav in cases:
+        tiny = IsolatedRenderer(assets, Camera(), Backend.TINY, timeout_s=30.0)
+        try:
+            rendered = 0
+            for pose in _poses(nav, 6, seed=21):
+                try:
+                    obs = tiny.render(pose)
+                except ObjnavError as exc:
+                    assert exc.code == SimError.RENDER_TIMEOUT
+                    continue
+                assert obs.rgb.shape == (480, 640, 3) and (obs.depth_m > 0).any()
+                rendered += 1
+            assert rendered >= 5
+        finally:
+            tiny.close()
