@@ -177,3 +177,6 @@ def register(subparsers: Any) -> None:
     d.add_argument("--val-fraction", type=float, default=0.1, help="share of houses (the last seeds) for val")
     d.add_argument("--out", required=True)
     d.set_defaults(handler=dataset)
+    from services.sim.gibson.cli import register as register_gibson  # objnav sim import-gibson
+
+    register_gibson(sub)
