@@ -39,6 +39,10 @@ class LocalSimClient:
         self._frames: OrderedDict[str, tuple[Observation, dict[str, Any]]] = OrderedDict()
         self._lock = threading.Lock()
 
+    def state(self, episode_id: str) -> EpisodeState:
+        """The episode's full simulator state (world frame: for tests and evaluation, not policies)."""
+        return self._state(episode_id)
+
     def _state(self, episode_id: str) -> EpisodeState:
         state = self._states.get(episode_id)
         if state is None:
