@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -93,6 +94,9 @@ class Scene:
     rooms: list[SceneRoom] = field(default_factory=list)
     floor_z_m: float = 0.0
     wall_polygons_xy: list[npt.NDArray[np.float64]] = field(default_factory=list)
+    task: Any = None
+    """A scene-specific protocol (e.g. :class:`services.sim.gibson.protocol.GibsonTask`): its own
+    navigation grid, goal fields, starts and metrics; None: the default ones."""
 
     def categories(self) -> dict[str, int]:
         counts: dict[str, int] = {}
