@@ -19,7 +19,10 @@ from objnav.contracts.common import Action, Camera, Pose
 from objnav.errors import register_codes
 
 MAX_EPISODE_INDEX = 1_000_000
-SCENE_ID_PATTERN = r"^(procgen:[0-9]{1,10}|file:[A-Za-z0-9][A-Za-z0-9._-]{0,120})$"
+SCENE_ID_PATTERN = (
+    r"^(procgen:[0-9]{1,10}|file:[A-Za-z0-9][A-Za-z0-9._-]{0,120}"
+    r"|gibson:[A-Za-z][A-Za-z0-9_-]{0,63}(/[0-9]{1,3})?)$"
+)
 
 
 class SimError(StrEnum):
@@ -95,6 +98,9 @@ class EpisodeMetrics(BaseModel):
     geodesic_start_m: float = Field(description="Shortest path from the start to the nearest view point.")
     path_length_m: float
     collisions: int
+    protocol: str = Field(
+        "objnav-procgen", description="Success rule in use: 'objnav-procgen' (Habitat's) or 'gibson-semexp'."
+    )
 
 
 class RoomInfo(BaseModel):
