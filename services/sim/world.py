@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from objnav.contracts.common import AGENT_HEIGHT_M, AGENT_RADIUS_M, GOAL_CATEGORIES, Action, Camera
+from objnav.contracts.gibson import GIBSON_PREFIX
 from objnav.contracts.sim import EpisodeMetrics, EpisodeStep, ObjectInfo, RoomInfo, SceneInfo, SimError
 from objnav.errors import ObjnavError
 from services.sim.core import episode as ep
@@ -87,9 +88,13 @@ def load_scene(scene_id: str, scene_dir: Path) -> Scene:
         from services.sim.core.meshfile import load_scene_file
 
         return load_scene_file(scene_id, scene_dir)
+    if scene_id.startswith(GIBSON_PREFIX):
+        from services.sim.gibson.scenes import load_gibson_scene
+
+        return load_gibson_scene(scene_id)
     raise ObjnavError(
         SimError.UNKNOWN_SCENE,
-        f"unknown scene {scene_id!r}: use procgen:<seed> or file:<name>",
+        f"unknown scene {scene_id!r}: use procgen:<seed>, file:<name> or gibson:<House>",
         scene=scene_id,
     )
 
@@ -118,6 +123,9 @@ class LoadedScene:
                     goal=goal,
                     categories=sorted(self.scene.categories()),
                 )
+            if self.scene.task is not None:  # a scene's own protocol (e.g. Gibson's goal regions)
+                self._fields[goal] = self.scene.task.goal_field(goal, instances)
+                return self._fields[goal]
             points = view_points(self.nav, instances)
             self._fields[goal] = (
                 points,
@@ -175,7 +183,10 @@ class World:
 
     def _load(self, scene_id: str) -> LoadedScene:
         scene = load_scene(scene_id, self.settings.scene_dir)
-        nav = build_navgrid(scene, AGENT_RADIUS_M, AGENT_HEIGHT_M)
+        if scene.task is not None:
+            nav = scene.task.navgrid
+        else:
+            nav = build_navgrid(scene, AGENT_RADIUS_M, AGENT_HEIGHT_M)
         asset_dir = Path(tempfile.mkdtemp(prefix="objnav-sim-"))
         assets = export_assets(scene, asset_dir)
         renderer: Renderer
@@ -219,13 +230,18 @@ class World:
         )
 
     # -- episodes -------------------------------------------------------------
-    def new_episode(self, episode_id: str, scene_id: str, goal: str, index: int) -> ep.EpisodeState:
+    def new_episode(
+        self, episode_id: str, scene_id: str, goal: str, index: int, start: AgentState | None = None
+    ) -> ep.EpisodeState:
         loaded = self.scene(scene_id)
         _, field_m = loaded.goal(goal)
         s = self.settings
-        start = ep.sample_start(
-            loaded.nav, field_m, scene_id, goal, index, s.min_start_distance_m, s.max_start_distance_m
-        )
+        if start is None and loaded.scene.task is not None:  # a given start (episode file) is kept
+            start = loaded.scene.task.sample_start(loaded.nav, field_m, scene_id, goal, index)
+        elif start is None:
+            start = ep.sample_start(
+                loaded.nav, field_m, scene_id, goal, index, s.min_start_distance_m, s.max_start_distance_m
+            )
         shortest = ep.distance_at(field_m, loaded.nav.frame, start.x_m, start.y_m)
         return ep.EpisodeState(
             episode_id, scene_id, goal, index, start, start, shortest, path_xy=((start.x_m, start.y_m),)
@@ -269,7 +285,9 @@ class World:
 
     def metrics(self, state: ep.EpisodeState) -> EpisodeMetrics:
         loaded = self.scene(state.scene_id)
-        m = ep.metrics(state, loaded.goal(state.goal)[1], loaded.nav)
+        task = loaded.scene.task
+        field_m = loaded.goal(state.goal)[1]
+        m = (task.metrics if task is not None else ep.metrics)(state, field_m, loaded.nav)
         return EpisodeMetrics(
             episode_id=state.episode_id,
             scene=state.scene_id,
@@ -284,6 +302,7 @@ class World:
             geodesic_start_m=state.geodesic_start_m,
             path_length_m=state.path_length_m,
             collisions=state.collisions,
+            **({"protocol": task.protocol} if task is not None else {}),
         )
 
     def topdown(self, state: ep.EpisodeState) -> npt.NDArray[np.uint8]:
