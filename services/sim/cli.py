@@ -89,6 +89,10 @@ def render(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
         scene, nav = loaded.scene, loaded.nav
         views = _preview_poses(scene, nav)
+        if not scene.rooms:  # e.g. gibson:<House>: no room labels, look at the objects instead
+            from services.sim.gibson.views import object_views
+
+            views = object_views(scene, nav)
         for i, (kind, state) in enumerate(views[: args.max_views]):
             obs = loaded.render(state)
             stem = f"view{i:02d}-{kind.replace(' ', '_')}"
