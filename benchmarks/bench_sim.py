@@ -3,10 +3,11 @@ pybullet ``getCameraImage`` of the same views, measured in the same run, for bot
 
     .venv/bin/python benchmarks/bench_sim.py [--actions 200] [--backends egl,tiny] [--http]
 
-An 8-room house at 640x480. "bare" renders the episode's own agent states with one in-process
-pybullet client and nothing else; "action" is ``LocalSimClient.act`` (the step, the render in the
-scene's renderer process, the lz4 encoding and the Redis write of the frame and the state is
-in memory); "http" adds uvicorn, the REST route and the episode state in Redis.
+An 8-room house at 640x480. "action" is ``LocalSimClient.act``: the step, the render in the scene's
+renderer process, the frame's post-processing, lz4 encoding and Redis write (the episode state stays
+in memory). "bare" is one in-process ``getCameraImage`` of the state that action reached, and nothing
+else; the two alternate, so both see the same load on a shared machine. "http" (``--http``) adds
+uvicorn, the REST route and the episode state in Redis.
 """
 
 from __future__ import annotations
@@ -27,7 +28,6 @@ from objnav.clients.sim import SimClient
 from objnav.contracts.common import Action, Camera
 from objnav.store import Store, connect
 from objnav.testing import RedisServer, ServiceProcess, free_port, wait_until
-from services.sim.core.agent import AgentState
 from services.sim.core.assets import export_assets
 from services.sim.core.procgen import generate_house, plan_house
 from services.sim.core.render import Backend, PybulletRenderer
@@ -52,31 +52,36 @@ def action_sequence(count: int, seed: int = 0) -> list[Action]:
     return [choices[int(i)] for i in rng.integers(len(choices), size=count)]
 
 
-def run_actions(client: object, scene: str, actions: list[Action]) -> tuple[list[float], str]:
-    first = client.create_episode(scene, "chair", 0)  # type: ignore[attr-defined]
+def interleaved(
+    local: LocalSimClient, bare: PybulletRenderer, scene: str, actions: list[Action]
+) -> tuple[list[float], list[float]]:
+    """Each action, then the bare render of the state it reached: both see the same machine load."""
+    first = local.create_episode(scene, "chair", 0)
+    bare.render_raw(local.state(first.episode_id).agent)  # warm-up
+    action_s, bare_s = [], []
+    for action in actions:
+        t0 = time.perf_counter()
+        step = local.act(first.episode_id, action)
+        action_s.append(time.perf_counter() - t0)
+        agent = local.state(first.episode_id).agent
+        t0 = time.perf_counter()
+        bare.render_raw(agent)
+        bare_s.append(time.perf_counter() - t0)
+        if step.done:
+            break
+    return action_s, bare_s
+
+
+def http_times(client: SimClient, scene: str, actions: list[Action]) -> list[float]:
+    first = client.create_episode(scene, "chair", 0)
     times = []
     for action in actions:
         t0 = time.perf_counter()
-        step = client.act(first.episode_id, action)  # type: ignore[attr-defined]
+        step = client.act(first.episode_id, action)
         times.append(time.perf_counter() - t0)
         if step.done:
             break
-    return times, first.episode_id
-
-
-def bare_times(scene_seed: int, states: list[AgentState], backend: Backend) -> list[float]:
-    scene = generate_house(scene_seed)
-    renderer = PybulletRenderer(export_assets(scene, Path(tempfile.mkdtemp())), Camera(), backend)
-    try:
-        renderer.render_raw(states[0])  # warm-up
-        times = []
-        for state in states:
-            t0 = time.perf_counter()
-            renderer.render_raw(state)
-            times.append(time.perf_counter() - t0)
-        return times
-    finally:
-        renderer.close()
+    return times
 
 
 def ms(values: list[float]) -> str:
@@ -95,55 +100,31 @@ def main() -> None:
     redis_server = RedisServer()
     redis_server.start()
     store = Store(connect(redis_server.url), ttl_s=600)
-    print(f"scene {scene} ({ROOMS} rooms), {args.actions} actions, 640x480, medians")
+    print(f"scene {scene} ({ROOMS} rooms), up to {args.actions} actions, 640x480, medians")
     try:
         for name in args.backends.split(","):
             backend = Backend(name)
-            settings = SimSettings(redis_url=redis_server.url, renderer=name)
-            local = LocalSimClient(settings, store=store)
+            local = LocalSimClient(SimSettings(redis_url=redis_server.url, renderer=name), store=store)
+            assets_dir = Path(tempfile.mkdtemp())
+            bare = PybulletRenderer(export_assets(generate_house(seed), assets_dir), Camera(), backend)
             try:
-                local.create_episode(scene, "chair", 1)  # warm-up: scene build, renderer process
-                times, episode_id = run_actions(local, scene, actions)
-                states = list(local._states[episode_id].path_xy)
-                replay = _replay_states(local, episode_id, actions[: len(times)])
+                action_s, bare_s = interleaved(local, bare, scene, actions)
             finally:
+                bare.close()
                 local.close()
-            bare = bare_times(seed, replay, backend)
-            ratio = statistics.median(times) / statistics.median(bare)
+            ratio = statistics.median(action_s) / statistics.median(bare_s)
             print(
-                f"[{name:4s}] bare getCameraImage {ms(bare)}   action (step+render+store) {ms(times)}"
-                f"   ratio {ratio:4.2f}   ({len(times)} actions, {len(states)} positions)"
+                f"[{name:4s}] bare getCameraImage {ms(bare_s)}   action (step+render+store) {ms(action_s)}"
+                f"   ratio {ratio:4.2f}   ({len(action_s)} actions)"
             )
             if args.http:
-                print(f"[{name:4s}] http action {ms(_http_times(redis_server.url, name, scene, actions))}")
+                print(f"[{name:4s}] http action {ms(_http(redis_server.url, name, scene, actions))}")
     finally:
         store.redis.close()
         redis_server.stop()
 
 
-def _replay_states(local: LocalSimClient, episode_id: str, actions: list[Action]) -> list[AgentState]:
-    """The agent states the episode went through (re-derived from its start and actions)."""
-    from services.sim.core import episode as ep
-
-    state = local._states[episode_id]
-    nav = local.world.scene(state.scene_id).nav
-    s = ep.EpisodeState(
-        state.episode_id,
-        state.scene_id,
-        state.goal,
-        state.episode_index,
-        state.start,
-        state.start,
-        state.geodesic_start_m,
-    )
-    out = []
-    for action in actions:
-        s, _ = ep.advance(s, action, nav)
-        out.append(s.agent)
-    return out
-
-
-def _http_times(redis_url: str, backend: str, scene: str, actions: list[Action]) -> list[float]:
+def _http(redis_url: str, backend: str, scene: str, actions: list[Action]) -> list[float]:
     env = {"OBJNAV_SIM_REDIS_URL": redis_url, "OBJNAV_SIM_RENDERER": backend}
     proc = ServiceProcess("sim", env, free_port(), Path(tempfile.mkdtemp()))
     try:
@@ -151,8 +132,8 @@ def _http_times(redis_url: str, backend: str, scene: str, actions: list[Action])
         with httpx.Client(base_url=proc.url, timeout=120) as http:
             client = SimClient(http)
             wait_until(lambda: client.readiness()["ready"], 120, "sim ready")
-            client.create_episode(scene, "chair", 1)
-            return run_actions(client, scene, actions)[0]
+            client.create_episode(scene, "chair", 1)  # warm-up: scene build, renderer process
+            return http_times(client, scene, actions)
     finally:
         proc.stop()
 
