@@ -147,6 +147,19 @@ def sentence_parts(objects: Sequence[str], label: str) -> tuple[str, str]:
     return prefix, f" {label}." if label else ""
 
 
+def object_phrase(objects: Sequence[str]) -> str:
+    """English list: "sink", "sink and towel", "sink, towel, and cup" (empty: "")."""
+    items = list(objects)
+    if len(items) <= 2:
+        return " and ".join(items)
+    return f"{', '.join(items[:-1])}, and {items[-1]}"
+
+
+def room_sentence(objects: Sequence[str]) -> str:
+    """The description alone (no label): "A room containing sink and towel." (empty: "A room.")."""
+    return f"{ROOM_PREFIX} {object_phrase(objects)}." if objects else "A room."
+
+
 def sentence(objects: Sequence[str], label: str) -> str:
     """The thesis's sentence: "A room containing o1, o2, ..., and L."."""
     prefix, continuation = sentence_parts(objects, label)

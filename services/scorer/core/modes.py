@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from objnav.contracts.scorer import ScoreMode
-from services.scorer.core.descriptions import Description, sentence, sentence_parts
+from services.scorer.core.descriptions import Description, room_sentence, sentence, sentence_parts
 from services.scorer.core.scoring import Strategy, score_continuations, softmax, tokenize
 
 LM_MODES = (ScoreMode.THESIS, ScoreMode.LABEL, ScoreMode.LABEL_CALIBRATED)
@@ -108,7 +108,7 @@ class EmbeddingScorer:
 
     @staticmethod
     def description_text(description: Description) -> str:
-        return sentence_parts(description.names, "")[0].removesuffix(" and").rstrip(",") + "."
+        return room_sentence(description.names)
 
     @staticmethod
     def label_text(label: str) -> str:

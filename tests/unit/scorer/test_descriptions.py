@@ -8,6 +8,8 @@ from services.scorer.core.descriptions import (
     describe,
     describe_words,
     normalise_word,
+    object_phrase,
+    room_sentence,
     sentence,
     sentence_parts,
 )
@@ -61,6 +63,14 @@ def test_thesis_template() -> None:
     prefix, label = sentence_parts(["bed", "lamp"], "potted plant")
     assert prefix + label == sentence(["bed", "lamp"], "potted plant")
     assert label == " potted plant."
+
+
+def test_object_phrase_and_room_sentence() -> None:
+    assert object_phrase(["sink"]) == "sink"
+    assert object_phrase(["sink", "towel"]) == "sink and towel"
+    assert object_phrase(["sink", "towel", "cup"]) == "sink, towel, and cup"
+    assert room_sentence(["sink", "towel"]) == "A room containing sink and towel."
+    assert room_sentence([]) == "A room."
 
 
 def test_words_repeat_counts_as_detections() -> None:
