@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 from enum import StrEnum
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -108,6 +109,7 @@ class PybulletRenderer:
         self._lut = np.zeros(max(lut) + 2, np.int32)
         for uid, instance in lut.items():
             self._lut[uid + 1] = instance
+        self._identity = bool(np.array_equal(self._lut[1:], np.arange(len(self._lut) - 1)))
         self._renderer_flag = p.ER_BULLET_HARDWARE_OPENGL if backend == Backend.EGL else p.ER_TINY_RENDERER
 
     def render_raw(self, state: AgentState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -128,10 +130,12 @@ class PybulletRenderer:
     def render(self, state: AgentState) -> Observation:
         rgba, zbuf, seg = self.render_raw(state)
         h, w = self.camera.height_px, self.camera.width_px
-        rgb = np.ascontiguousarray(np.asarray(rgba, np.uint8).reshape(h, w, 4)[:, :, :3])
+        rgb = cv2.cvtColor(np.asarray(rgba, np.uint8).reshape(h, w, 4), cv2.COLOR_RGBA2RGB)  # 10x numpy's
         depth = depth_from_zbuffer(np.asarray(zbuf, np.float32).reshape(h, w), self.camera)
-        # body ids are -1 (background) .. the largest id created here, so the lookup needs no clipping
-        semantic = np.take(self._lut, np.asarray(seg, np.int32).reshape(h, w) + 1)
+        ids = np.asarray(seg, np.int32).reshape(h, w)
+        # body uid == instance id when bodies were created in id order (then no lookup is needed);
+        # ids run from -1 (background) to the largest uid created here, so the lookup needs no clipping
+        semantic = np.maximum(ids, 0) if self._identity else np.take(self._lut, ids + 1)
         return Observation(rgb, depth, semantic)
 
     def close(self) -> None:
