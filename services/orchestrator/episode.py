@@ -112,7 +112,9 @@ class EpisodeRunner:
                     state.step.pose.x_m - previous.x_m, state.step.pose.y_m - previous.y_m
                 )
                 trajectory.actions.append(action.value)
-                if not state.step.done or action != Action.STOP:
+                if action == Action.STOP:  # nothing left to map: record where the agent stopped
+                    self._record_pose(state, trajectory)
+                else:
                     self._observe(state, trajectory, teleport=False)
                 step_times_ms.append((time.perf_counter() - tick) * 1000.0)
                 if self.on_step:
@@ -147,9 +149,13 @@ class EpisodeRunner:
             trajectory.detections[step.frame_key] = [d.model_dump() for d in detected.detections]
         if any(d.category == state.spec.goal for d in detected.detections) or state.goal_is_object:
             state.objects = self.caller("mapper", self.ports.mapper.objects, state.episode_id)
-        trajectory.poses.append(step.pose.model_dump())
-        trajectory.collided.append(step.collided)
-        trajectory.frame_keys.append(step.frame_key)
+        self._record_pose(state, trajectory)
+
+    @staticmethod
+    def _record_pose(state: LoopState, trajectory: Trajectory) -> None:
+        trajectory.poses.append(state.step.pose.model_dump())
+        trajectory.collided.append(state.step.collided)
+        trajectory.frame_keys.append(state.step.frame_key)
 
     def _decide(self, state: LoopState, trajectory: Trajectory) -> Action:
         instance = state.objects.nearest(state.spec.goal) if state.objects else None
