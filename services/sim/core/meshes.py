@@ -9,91 +9,38 @@ centre of the footprint on the floor, +x across the object, +y towards its front
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 import trimesh
 
-RGB = tuple[int, int, int]
-Size = tuple[float, float, float]
-
-
-@dataclass(frozen=True)
-class Part:
-    mesh: trimesh.Trimesh
-    rgb: RGB
-
-
-WOODS: tuple[RGB, ...] = ((150, 105, 65), (118, 80, 50), (190, 150, 100), (90, 60, 40), (205, 180, 140))
-FABRICS: tuple[RGB, ...] = (
-    (70, 90, 130),
-    (130, 60, 60),
-    (90, 110, 80),
-    (150, 140, 125),
-    (60, 60, 65),
-    (170, 120, 70),
-    (110, 85, 120),
-)
-WHITE: RGB = (236, 236, 232)
-STEEL: RGB = (180, 182, 186)
-BLACK: RGB = (22, 22, 26)
-DARK: RGB = (55, 55, 60)
-LEAVES: tuple[RGB, ...] = ((50, 120, 45), (70, 140, 60), (35, 95, 40), (95, 150, 55))
-POTS: tuple[RGB, ...] = ((175, 90, 55), (200, 195, 185), (60, 60, 70), (150, 110, 80))
-BRIGHT: tuple[RGB, ...] = (
-    (200, 50, 50),
-    (40, 90, 170),
-    (230, 190, 60),
-    (60, 150, 90),
-    (150, 60, 140),
-    (230, 120, 40),
-    (240, 240, 230),
+from services.sim.core.parts import (
+    BLACK,
+    BRIGHT,
+    DARK,
+    FABRICS,
+    LEAVES,
+    POTS,
+    RGB,
+    STEEL,
+    WHITE,
+    WOODS,
+    Part,
+    Size,
+    box,
+    cylinder,
+    legs,
+    pick,
+    sphere,
 )
 
-
-def _pick(rng: np.random.Generator, palette: tuple[RGB, ...]) -> RGB:
-    base = palette[int(rng.integers(len(palette)))]
-    jitter = rng.integers(-12, 13, size=3)
-    return tuple(int(np.clip(c + j, 0, 255)) for c, j in zip(base, jitter, strict=True))  # type: ignore[return-value]
-
-
-def box(size: Size, center: tuple[float, float, float], rgb: RGB) -> Part:
-    mesh = trimesh.creation.box(extents=size)
-    mesh.apply_translation(center)
-    return Part(mesh, rgb)
-
-
-def cylinder(
-    radius: float,
-    height: float,
-    center: tuple[float, float, float],
-    rgb: RGB,
-    axis: str = "z",
-    sections: int = 16,
-) -> Part:
-    mesh = trimesh.creation.cylinder(radius=radius, height=height, sections=sections)
-    if axis == "y":
-        mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (1, 0, 0)))
-    mesh.apply_translation(center)
-    return Part(mesh, rgb)
-
-
-def sphere(radius: float, center: tuple[float, float, float], rgb: RGB) -> Part:
-    mesh = trimesh.creation.icosphere(subdivisions=1, radius=radius)
-    mesh.apply_translation(center)
-    return Part(mesh, rgb)
-
-
-def _legs(w: float, d: float, h: float, thick: float, rgb: RGB, inset: float = 0.03) -> list[Part]:
-    xs, ys = w / 2 - inset - thick / 2, d / 2 - inset - thick / 2
-    return [box((thick, thick, h), (sx * xs, sy * ys, h / 2), rgb) for sx in (-1, 1) for sy in (-1, 1)]
+__all__ = ["BUILDERS", "RGB", "Builder", "Part", "Size", "box"]
 
 
 def chair(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    frame, seat = _pick(rng, WOODS), _pick(rng, FABRICS)
+    frame, seat = pick(rng, WOODS), pick(rng, FABRICS)
     seat_h = 0.45
-    parts = _legs(w, d, seat_h - 0.05, 0.04, frame)
+    parts = legs(w, d, seat_h - 0.05, 0.04, frame)
     parts.append(box((w, d, 0.06), (0, 0, seat_h - 0.03), seat))
     parts.append(box((w, 0.05, h - seat_h), (0, -d / 2 + 0.025, seat_h + (h - seat_h) / 2), frame))
     return parts
@@ -101,9 +48,9 @@ def chair(s: Size, rng: np.random.Generator) -> list[Part]:
 
 def couch(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    fabric, cushion, legs = _pick(rng, FABRICS), _pick(rng, FABRICS), _pick(rng, WOODS)
+    fabric, cushion, legs = pick(rng, FABRICS), pick(rng, FABRICS), pick(rng, WOODS)
     arm = 0.18
-    parts = _legs(w, d, 0.08, 0.05, legs, inset=0.05)
+    parts = legs(w, d, 0.08, 0.05, legs, inset=0.05)
     parts.append(box((w, d, 0.30), (0, 0, 0.23), fabric))
     parts.append(box((w, 0.22, h - 0.38), (0, -d / 2 + 0.11, 0.38 + (h - 0.38) / 2), fabric))
     for sx in (-1, 1):
@@ -116,7 +63,7 @@ def couch(s: Size, rng: np.random.Generator) -> list[Part]:
 
 def bed(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    frame, blanket = _pick(rng, WOODS), _pick(rng, FABRICS)
+    frame, blanket = pick(rng, WOODS), pick(rng, FABRICS)
     parts = [box((w, d, 0.30), (0, 0, 0.15), frame)]
     parts.append(box((w - 0.06, d - 0.1, 0.22), (0, 0.02, 0.41), WHITE))
     parts.append(box((w - 0.02, d * 0.66, 0.24), (0, d / 2 - d * 0.33 - 0.02, 0.44), blanket))
@@ -141,7 +88,7 @@ def toilet(s: Size, rng: np.random.Generator) -> list[Part]:
 
 def potted_plant(s: Size, rng: np.random.Generator) -> list[Part]:
     w, _, h = s
-    pot, leaf = _pick(rng, POTS), _pick(rng, LEAVES)
+    pot, leaf = pick(rng, POTS), pick(rng, LEAVES)
     pot_h = min(0.35, 0.3 * h)
     parts = [cylinder(w * 0.3, pot_h, (0, 0, pot_h / 2), pot)]
     parts.append(cylinder(0.02, h * 0.4, (0, 0, pot_h + h * 0.2), (90, 70, 40), sections=6))
@@ -149,7 +96,7 @@ def potted_plant(s: Size, rng: np.random.Generator) -> list[Part]:
         r = float(rng.uniform(0.25, 0.4)) * w
         cx, cy = rng.uniform(-0.25, 0.25, size=2) * w
         cz = float(rng.uniform(pot_h + (h - pot_h) * 0.35, h - r))
-        parts.append(sphere(r, (float(cx), float(cy), max(cz, pot_h + r * 0.5)), _pick(rng, (leaf,))))
+        parts.append(sphere(r, (float(cx), float(cy), max(cz, pot_h + r * 0.5)), pick(rng, (leaf,))))
     return parts
 
 
@@ -167,21 +114,21 @@ def tv(s: Size, rng: np.random.Generator, pedestal: bool = True) -> list[Part]:
 
 def table(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    wood = _pick(rng, WOODS)
-    return [*_legs(w, d, h - 0.04, 0.06, wood, inset=0.06), box((w, d, 0.04), (0, 0, h - 0.02), wood)]
+    wood = pick(rng, WOODS)
+    return [*legs(w, d, h - 0.04, 0.06, wood, inset=0.06), box((w, d, 0.04), (0, 0, h - 0.02), wood)]
 
 
 def coffee_table(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    wood = _pick(rng, WOODS)
-    parts = [*_legs(w, d, h - 0.04, 0.05, wood), box((w, d, 0.04), (0, 0, h - 0.02), wood)]
-    parts.append(box((w - 0.1, d - 0.1, 0.02), (0, 0, 0.12), _pick(rng, WOODS)))
+    wood = pick(rng, WOODS)
+    parts = [*legs(w, d, h - 0.04, 0.05, wood), box((w, d, 0.04), (0, 0, h - 0.02), wood)]
+    parts.append(box((w - 0.1, d - 0.1, 0.02), (0, 0, 0.12), pick(rng, WOODS)))
     return parts
 
 
 def desk(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    wood, panel = _pick(rng, WOODS), _pick(rng, (WHITE, DARK, *WOODS))
+    wood, panel = pick(rng, WOODS), pick(rng, (WHITE, DARK, *WOODS))
     parts = [box((w, d, 0.04), (0, 0, h - 0.02), wood)]
     parts.append(box((0.04, d - 0.04, h - 0.04), (-w / 2 + 0.02, 0, (h - 0.04) / 2), panel))
     drawer_w = 0.4
@@ -193,9 +140,9 @@ def desk(s: Size, rng: np.random.Generator) -> list[Part]:
 
 def cabinet(s: Size, rng: np.random.Generator, top: RGB | None = None) -> list[Part]:
     w, d, h = s
-    body = _pick(rng, (WHITE, *WOODS, DARK))
+    body = pick(rng, (WHITE, *WOODS, DARK))
     parts = [box((w, d - 0.02, h - 0.04), (0, -0.01, (h - 0.04) / 2), body)]
-    parts.append(box((w + 0.02, d + 0.02, 0.04), (0, 0, h - 0.02), top or _pick(rng, (DARK, *WOODS))))
+    parts.append(box((w + 0.02, d + 0.02, 0.04), (0, 0, h - 0.02), top or pick(rng, (DARK, *WOODS))))
     doors = max(1, round(w / 0.5))
     for i in range(doors):
         x = -w / 2 + (i + 0.5) * w / doors
@@ -208,7 +155,7 @@ def cabinet(s: Size, rng: np.random.Generator, top: RGB | None = None) -> list[P
 
 def sink(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    parts = cabinet((w, d, h), rng, top=_pick(rng, ((210, 205, 195), DARK, (120, 120, 125))))
+    parts = cabinet((w, d, h), rng, top=pick(rng, ((210, 205, 195), DARK, (120, 120, 125))))
     parts.append(box((min(0.5, w - 0.2), d * 0.55, 0.03), (0, 0.02, h + 0.005), (140, 150, 160)))
     parts.append(cylinder(0.02, 0.25, (0, -d / 2 + 0.08, h + 0.12), STEEL, sections=8))
     parts.append(box((0.03, 0.18, 0.03), (0, -d / 2 + 0.17, h + 0.23), STEEL))
@@ -217,7 +164,7 @@ def sink(s: Size, rng: np.random.Generator) -> list[Part]:
 
 def refrigerator(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    body = _pick(rng, (WHITE, STEEL, DARK))
+    body = pick(rng, (WHITE, STEEL, DARK))
     split = h * 0.62
     parts = [box((w, d, h), (0, 0, h / 2), body)]
     parts.append(box((w - 0.01, 0.01, 0.015), (0, d / 2 + 0.005, split), BLACK))
@@ -229,7 +176,7 @@ def refrigerator(s: Size, rng: np.random.Generator) -> list[Part]:
 
 def oven(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    body = _pick(rng, (WHITE, STEEL, DARK))
+    body = pick(rng, (WHITE, STEEL, DARK))
     parts = [box((w, d, h - 0.02), (0, 0, (h - 0.02) / 2), body), box((w, d, 0.02), (0, 0, h - 0.01), BLACK)]
     parts.append(box((w * 0.8, 0.01, h * 0.38), (0, d / 2 + 0.005, h * 0.42), BLACK))
     parts.append(box((w * 0.7, 0.04, 0.025), (0, d / 2 + 0.02, h * 0.68), STEEL))
@@ -242,7 +189,7 @@ def oven(s: Size, rng: np.random.Generator) -> list[Part]:
 
 def microwave(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    body = _pick(rng, (WHITE, STEEL, BLACK))
+    body = pick(rng, (WHITE, STEEL, BLACK))
     parts = [box((w, d, h), (0, 0, h / 2), body)]
     parts.append(box((w * 0.62, 0.01, h * 0.7), (-w * 0.12, d / 2 + 0.005, h / 2), (30, 30, 30)))
     parts.append(box((w * 0.18, 0.01, h * 0.7), (w * 0.34, d / 2 + 0.005, h / 2), DARK))
@@ -251,7 +198,7 @@ def microwave(s: Size, rng: np.random.Generator) -> list[Part]:
 
 def laptop(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, _h = s
-    shell = _pick(rng, (STEEL, DARK, (200, 200, 205)))
+    shell = pick(rng, (STEEL, DARK, (200, 200, 205)))
     parts = [box((w, d, 0.02), (0, 0, 0.01), shell), box((w * 0.85, d * 0.45, 0.002), (0, 0.03, 0.021), DARK)]
     lid = trimesh.creation.box(extents=(w, 0.012, d))
     lid.apply_transform(trimesh.transformations.rotation_matrix(-0.3, (1, 0, 0)))
@@ -264,7 +211,7 @@ def laptop(s: Size, rng: np.random.Generator) -> list[Part]:
 
 def book(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    cover = _pick(rng, BRIGHT)
+    cover = pick(rng, BRIGHT)
     return [
         box((w, d, h), (0, 0, h / 2), cover),
         box((w - 0.01, d - 0.012, h - 0.01), (0.006, 0, h / 2), WHITE),
@@ -274,7 +221,7 @@ def book(s: Size, rng: np.random.Generator) -> list[Part]:
 def clock(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, _ = s
     r = w / 2
-    parts = [cylinder(r, d, (0, 0, r), _pick(rng, (DARK, *WOODS, (180, 40, 40))), axis="y", sections=24)]
+    parts = [cylinder(r, d, (0, 0, r), pick(rng, (DARK, *WOODS, (180, 40, 40))), axis="y", sections=24)]
     parts.append(cylinder(r * 0.88, 0.01, (0, d / 2, r), WHITE, axis="y", sections=24))
     parts.append(box((0.012, 0.01, r * 0.7), (0, d / 2 + 0.01, r + r * 0.3), BLACK))
     parts.append(box((r * 0.5, 0.01, 0.012), (r * 0.22, d / 2 + 0.01, r), BLACK))
@@ -283,16 +230,16 @@ def clock(s: Size, rng: np.random.Generator) -> list[Part]:
 
 def vase(s: Size, rng: np.random.Generator) -> list[Part]:
     w, _, h = s
-    glaze = _pick(rng, BRIGHT)
+    glaze = pick(rng, BRIGHT)
     parts = [cylinder(w / 2, h * 0.65, (0, 0, h * 0.325), glaze, sections=16)]
     parts.append(cylinder(w * 0.25, h * 0.35, (0, 0, h * 0.825), glaze, sections=12))
-    parts.append(sphere(w * 0.22, (0, 0, h + w * 0.1), _pick(rng, ((220, 60, 90), (240, 200, 50), WHITE))))
+    parts.append(sphere(w * 0.22, (0, 0, h + w * 0.1), pick(rng, ((220, 60, 90), (240, 200, 50), WHITE))))
     return parts
 
 
 def bench(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    wood = _pick(rng, WOODS)
+    wood = pick(rng, WOODS)
     return [
         box((w, d, 0.05), (0, 0, h - 0.025), wood),
         *[box((0.05, d, h - 0.05), (sx * (w / 2 - 0.08), 0, (h - 0.05) / 2), DARK) for sx in (-1, 1)],
@@ -301,17 +248,17 @@ def bench(s: Size, rng: np.random.Generator) -> list[Part]:
 
 def nightstand(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    wood = _pick(rng, WOODS)
+    wood = pick(rng, WOODS)
     parts = [box((w, d, h), (0, 0, h / 2), wood)]
     for z in (h * 0.3, h * 0.7):
-        parts.append(box((w - 0.06, 0.01, h * 0.35), (0, d / 2 + 0.005, z), _pick(rng, (wood,))))
+        parts.append(box((w - 0.06, 0.01, h * 0.35), (0, d / 2 + 0.005, z), pick(rng, (wood,))))
         parts.append(sphere(0.018, (0, d / 2 + 0.02, z), STEEL))
     return parts
 
 
 def wardrobe(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    wood = _pick(rng, (*WOODS, WHITE))
+    wood = pick(rng, (*WOODS, WHITE))
     parts = [
         box((w, d, h), (0, 0, h / 2), wood),
         box((0.012, 0.01, h - 0.1), (0, d / 2 + 0.005, h / 2), DARK),
@@ -337,7 +284,7 @@ def bathtub(s: Size, rng: np.random.Generator) -> list[Part]:
 
 def bookshelf(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
-    wood = _pick(rng, WOODS)
+    wood = pick(rng, WOODS)
     parts = [box((0.03, d, h), (sx * (w / 2 - 0.015), 0, h / 2), wood) for sx in (-1, 1)]
     parts.append(box((w, 0.02, h), (0, -d / 2 + 0.01, h / 2), wood))
     shelves = max(3, round(h / 0.38))
@@ -349,9 +296,7 @@ def bookshelf(s: Size, rng: np.random.Generator) -> list[Part]:
         x = -w / 2 + 0.05
         while x < w / 2 - 0.1 and rng.random() < 0.92:
             bw, bh = float(rng.uniform(0.03, 0.07)), float(rng.uniform(0.6, 0.85)) * gap
-            parts.append(
-                box((bw, d * 0.8, bh), (x + bw / 2, 0, i * gap + 0.025 + bh / 2), _pick(rng, BRIGHT))
-            )
+            parts.append(box((bw, d * 0.8, bh), (x + bw / 2, 0, i * gap + 0.025 + bh / 2), pick(rng, BRIGHT)))
             x += bw + 0.004
     return parts
 
