@@ -28,7 +28,7 @@ from services.sim.core.parts import (
     Size,
     box,
     cylinder,
-    legs,
+    four_legs,
     pick,
     sphere,
 )
@@ -40,7 +40,7 @@ def chair(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
     frame, seat = pick(rng, WOODS), pick(rng, FABRICS)
     seat_h = 0.45
-    parts = legs(w, d, seat_h - 0.05, 0.04, frame)
+    parts = four_legs(w, d, seat_h - 0.05, 0.04, frame)
     parts.append(box((w, d, 0.06), (0, 0, seat_h - 0.03), seat))
     parts.append(box((w, 0.05, h - seat_h), (0, -d / 2 + 0.025, seat_h + (h - seat_h) / 2), frame))
     return parts
@@ -50,7 +50,7 @@ def couch(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
     fabric, cushion, legs = pick(rng, FABRICS), pick(rng, FABRICS), pick(rng, WOODS)
     arm = 0.18
-    parts = legs(w, d, 0.08, 0.05, legs, inset=0.05)
+    parts = four_legs(w, d, 0.08, 0.05, legs, inset=0.05)
     parts.append(box((w, d, 0.30), (0, 0, 0.23), fabric))
     parts.append(box((w, 0.22, h - 0.38), (0, -d / 2 + 0.11, 0.38 + (h - 0.38) / 2), fabric))
     for sx in (-1, 1):
@@ -115,13 +115,13 @@ def tv(s: Size, rng: np.random.Generator, pedestal: bool = True) -> list[Part]:
 def table(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
     wood = pick(rng, WOODS)
-    return [*legs(w, d, h - 0.04, 0.06, wood, inset=0.06), box((w, d, 0.04), (0, 0, h - 0.02), wood)]
+    return [*four_legs(w, d, h - 0.04, 0.06, wood, inset=0.06), box((w, d, 0.04), (0, 0, h - 0.02), wood)]
 
 
 def coffee_table(s: Size, rng: np.random.Generator) -> list[Part]:
     w, d, h = s
     wood = pick(rng, WOODS)
-    parts = [*legs(w, d, h - 0.04, 0.05, wood), box((w, d, 0.04), (0, 0, h - 0.02), wood)]
+    parts = [*four_legs(w, d, h - 0.04, 0.05, wood), box((w, d, 0.04), (0, 0, h - 0.02), wood)]
     parts.append(box((w - 0.1, d - 0.1, 0.02), (0, 0, 0.12), pick(rng, WOODS)))
     return parts
 

@@ -77,6 +77,6 @@ def sphere(radius: float, center: tuple[float, float, float], rgb: RGB) -> Part:
     return Part(mesh, rgb)
 
 
-def legs(w: float, d: float, h: float, thick: float, rgb: RGB, inset: float = 0.03) -> list[Part]:
+def four_legs(w: float, d: float, h: float, thick: float, rgb: RGB, inset: float = 0.03) -> list[Part]:
     xs, ys = w / 2 - inset - thick / 2, d / 2 - inset - thick / 2
     return [box((thick, thick, h), (sx * xs, sy * ys, h / 2), rgb) for sx in (-1, 1) for sy in (-1, 1)]
