@@ -1,0 +1,125 @@
+"""Gibson scenes from literal maps and real houses: walls, object instances, the protocol's rules."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from objnav.contracts.gibson import GIBSON_PROTOCOL, SEMEXP_CATEGORIES
+from services.sim.core.agent import AgentState
+from services.sim.core.episode import EpisodeState
+from services.sim.gibson.build import OBJNAV_NAMES, WALL_HEIGHT_M, build_scene, padded_grids
+from services.sim.gibson.housemap import HouseMap
+from services.sim.gibson.importer import load_house
+from services.sim.gibson.protocol import GibsonTask
+
+H, W = 40, 80
+CH = {name: i for i, name in enumerate(SEMEXP_CATEGORIES)}
+
+
+def _house() -> HouseMap:
+    nav = np.zeros((H, W), bool)
+    nav[5:35, 5:65] = True
+    objects = np.zeros((15, H, W), bool)
+    objects[CH["bed"], 10:30, 62:80] = True  # at the floor's end
+    objects[CH["chair"], 12:15, 20:23] = True  # two separate chairs ...
+    objects[CH["chair"], 25:28, 40:43] = True
+    objects[CH["couch"], 1:3, 10:14] = True  # ... one couch of two diagonal blobs (8-connected)
+    objects[CH["couch"], 3:5, 14:18] = True
+    objects[CH["dining-table"], 36:39, 30:40] = True
+    objects[CH["vase"], 37:38, 33:34] = True  # on the table
+    objects[CH["vase"], 37:38, 60:61] = True  # on nothing
+    nav &= ~objects.any(axis=0)
+    return HouseMap("Literal", 0, 0.0, (100, -200), nav, objects)
+
+
+def _state(x: float, y: float, stopped: bool, start_m: float = 3.0, path_m: float = 4.0) -> EpisodeState:
+    agent = AgentState(x, y, 0.0)
+    return EpisodeState(
+        "e", "gibson:Literal", "bed", 0, agent, agent, start_m, 1, path_m, 0, stopped, stopped
+    )
+
+
+def test_grid_and_goal_region_are_disk_dilations() -> None:
+    house = _house()
+    task = GibsonTask(padded_grids(house))
+    nav = task.grids.navigable
+    dist = ndimage.distance_transform_edt(~nav)
+    assert np.array_equal(task.geodesic_grid, dist <= 2)
+    bed = task.grids.objects[OBJNAV_NAMES.index("bed")]
+    rows, cols = np.nonzero(bed)
+    rr, cc = np.mgrid[: bed.shape[0], : bed.shape[1]]
+    naive = np.zeros_like(bed)
+    for r, c in zip(rows, cols, strict=True):
+        naive |= (rr - r) ** 2 + (cc - c) ** 2 <= 20**2
+    region, field = task.goal_field("bed")
+    assert np.array_equal(region, naive)
+    assert (field[region] == 0).all()
+    assert np.isfinite(field[task.start_cells]).all()
+    assert not task.goal_region("tv").any()
+
+
+def test_success_inside_the_region_only_and_spl() -> None:
+    task = GibsonTask(padded_grids(_house()))
+    region, field = task.goal_field("bed")
+    frame = task.navgrid.frame
+    inside = np.argwhere(region & task.start_cells)[0]
+    outside = np.argwhere(task.start_cells & ~region & np.isfinite(field))[0]
+    xi, yi = frame.xy_of(*inside)
+    xo, yo = frame.xy_of(*outside)
+    m = task.metrics(_state(xi, yi, stopped=True), field, task.navgrid)
+    assert m.success and m.distance_to_goal_m == 0.0 and m.spl == pytest.approx(3.0 / 4.0)
+    assert not task.metrics(_state(xi, yi, stopped=False), field, task.navgrid).success
+    far = task.metrics(_state(xo, yo, stopped=True), field, task.navgrid)
+    assert not far.success and far.spl == 0.0 and far.distance_to_goal_m > 0.0
+    assert task.protocol == GIBSON_PROTOCOL
+
+
+def test_walls_stay_off_the_grid_and_objects() -> None:
+    grids = padded_grids(_house())
+    task = GibsonTask(grids)
+    assert grids.walls.any()
+    assert not (grids.walls & task.geodesic_grid).any()
+    assert not (grids.walls & grids.objects.any(axis=0)).any()
+    assert (grids.floor | ~grids.walls).all()  # a wall stands on the floor
+
+
+def test_one_instance_per_connected_footprint() -> None:
+    scene = build_scene(_house())
+    assert scene.categories() == {"bed": 1, "chair": 2, "couch": 1, "dining table": 1, "vase": 2}
+    assert [o.instance_id for o in scene.objects] == list(range(1, len(scene.objects) + 1))
+    grids = padded_grids(_house())
+    for obj in scene.objects:
+        row, col = grids.frame.cell_of(*obj.box.center_xy)
+        channel = OBJNAV_NAMES.index(obj.category)
+        assert grids.objects[channel][row - 1 : row + 2, col - 1 : col + 2].any(), obj.category
+        assert obj.parts
+    vases = sorted(scene.instances_of("vase"), key=lambda o: o.box.center_xy[0])
+    table = scene.instances_of("dining table")[0]
+    assert vases[0].box.base_z_m == pytest.approx(table.box.top_z_m)  # stands on the table
+    assert vases[1].box.base_z_m == pytest.approx(0.75)  # on a plain support
+    bed = scene.instances_of("bed")[0]
+    assert {round(bed.box.size_m[0], 2), round(bed.box.size_m[1], 2)} == {0.9, 1.0}
+    # the bed's front (+y) faces the floor, which lies towards -x of it
+    assert -math.sin(bed.box.yaw_rad) < -0.9
+    top = max(float(p.mesh.vertices[:, 2].max()) for p in scene.structure)
+    assert top == pytest.approx(WALL_HEIGHT_M + 0.05)
+
+
+def test_real_house_instances_match_components(gibson_scene_dir: Path) -> None:
+    house = load_house(gibson_scene_dir, "Allensville")
+    scene = build_scene(house)
+    expected = {}
+    for i, name in enumerate(OBJNAV_NAMES):
+        _, count = ndimage.label(house.objects_map[i], structure=np.ones((3, 3)))
+        if count:
+            expected[name] = count
+    assert scene.categories() == expected
+    assert scene.scene_id == "gibson:Allensville" and not scene.rooms
+    x0, y0, x1, y1 = scene.bounds_xy()
+    assert x0 >= house.min_x_m - 1.0 and x1 <= house.min_x_m + house.shape[1] * 0.05 + 1.0
+    assert y0 >= house.min_y_m - 1.0 and y1 <= house.min_y_m + house.shape[0] * 0.05 + 1.0
