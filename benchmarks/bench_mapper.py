@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import sys
 import tempfile
@@ -62,13 +63,14 @@ def walk(steps: int) -> list[Pose]:
     return poses
 
 
-def median_ms(fn: Callable[[int], object], repeats: int) -> float:
+def timed_ms(fn: Callable[[int], object], repeats: int) -> tuple[float, float]:
+    """(median, minimum) wall time in ms; the minimum shows the cost without the shared machine's noise."""
     times = []
     for i in range(repeats):
         start = time.perf_counter()
         fn(i)
         times.append((time.perf_counter() - start) * 1000.0)
-    return statistics.median(times)
+    return statistics.median(times), min(times)
 
 
 def main() -> None:
@@ -138,28 +140,37 @@ def main() -> None:
         assert svc_result == local2.frontiers("f"), "service and in-process disagree"
         results = {
             "integrate": {
-                "core": median_ms(core_integrate, args.repeats),
-                "in-process": median_ms(local_integrate, args.repeats),
-                "service": median_ms(service_integrate, args.repeats),
+                "core": timed_ms(core_integrate, args.repeats),
+                "in-process": timed_ms(local_integrate, args.repeats),
+                "service": timed_ms(service_integrate, args.repeats),
             },
             "frontiers": {
-                "core": median_ms(core_frontiers_exact, args.repeats),
-                "in-process": median_ms(lambda _: local2.frontiers("f"), args.repeats),
-                "service": median_ms(lambda _: client.frontiers("f"), args.repeats),
+                "core": timed_ms(core_frontiers_exact, args.repeats),
+                "in-process": timed_ms(lambda _: local2.frontiers("f"), args.repeats),
+                "service": timed_ms(lambda _: client.frontiers("f"), args.repeats),
             },
         }
         targets = {"integrate": 10.0, "frontiers": 50.0}
-        print(f"mapper benchmark: {args.repeats} repeats, medians in ms, {n} stored observations")
+        load_1m = os.getloadavg()[0]
+        print(
+            f"mapper benchmark: {args.repeats} repeats, median (min) in ms, {n} stored observations, "
+            f"{os.cpu_count()} CPUs, load average {load_1m:.1f}"
+        )
         print(
             f"frontier query found {len(svc_result.frontiers)} frontiers, "
             f"{sum(len(f.observation_keys) for f in svc_result.frontiers)} attached frames"
         )
         for name, row in results.items():
-            ratio = row["service"] / row["core"]
+            (core, core_min), (local_ms, local_min), (svc, svc_min) = (
+                row["core"],
+                row["in-process"],
+                row["service"],
+            )
             print(
-                f"{name:10s} core {row['core']:7.2f}  in-process {row['in-process']:7.2f}  "
-                f"service {row['service']:7.2f}  service/core {ratio:4.2f}x  "
-                f"(target service < {targets[name]:.0f} ms, ratio <= 1.3x)"
+                f"{name:10s} core {core:6.2f} ({core_min:6.2f})  "
+                f"in-process {local_ms:6.2f} ({local_min:6.2f})  "
+                f"service {svc:6.2f} ({svc_min:6.2f})  service/core {svc / core:4.2f}x "
+                f"({svc_min / core_min:4.2f}x)  [target service < {targets[name]:.0f} ms, ratio <= 1.3x]"
             )
         http.close()
     finally:
