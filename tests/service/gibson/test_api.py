@@ -1,0 +1,75 @@
+"""Gibson scenes through the simulator's REST API in-process, against a real Redis."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+from fastapi.testclient import TestClient
+
+from objnav.contracts.gibson import GIBSON_PROTOCOL
+from objnav.contracts.sim import EpisodeMetrics, EpisodeStep
+from objnav.store import Store, connect
+from objnav.testing import RedisServer
+from services.sim.app import create_app
+from services.sim.settings import SimSettings
+
+SCENE = "gibson:Allensville"
+
+
+@pytest.fixture(scope="module")
+def client(redis_server: RedisServer) -> Iterator[TestClient]:
+    with TestClient(create_app(SimSettings(redis_url=redis_server.url))) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def store(redis_server: RedisServer) -> Iterator[Store]:
+    conn = connect(redis_server.url)
+    yield Store(conn, ttl_s=600)
+    conn.close()
+
+
+def _error(response: object, status: int, code: str) -> None:
+    assert response.status_code == status, response.text  # type: ignore[attr-defined]
+    assert response.json()["error"]["code"] == code  # type: ignore[attr-defined]
+
+
+def test_episode_over_http_reports_the_gibson_protocol(client: TestClient) -> None:
+    r = client.post("/v1/episodes", json={"scene": SCENE, "goal": "bed", "episode_index": 7})
+    assert r.status_code == 201, r.text
+    step = EpisodeStep.model_validate(r.json())
+    for action in ("turn_left", "move_forward", "stop"):
+        r = client.post(f"/v1/episodes/{step.episode_id}/actions", json={"action": action})
+        assert r.status_code == 200, r.text
+    m = EpisodeMetrics.model_validate(client.get(f"/v1/episodes/{step.episode_id}/metrics").json())
+    assert m.protocol == GIBSON_PROTOCOL and m.done and m.stopped
+    assert 1.5 <= m.geodesic_start_m <= 100.0
+    assert m.success == (m.distance_to_goal_m == 0.0)
+    info = client.get(f"/v1/scenes/{SCENE}").json()
+    assert info["kind"] == "gibson" and info["goal_categories"] == [
+        "chair",
+        "couch",
+        "potted plant",
+        "bed",
+        "toilet",
+    ]
+    png = client.get(f"/v1/episodes/{step.episode_id}/topdown.png")
+    assert png.status_code == 200 and png.content[:4] == b"\x89PNG"
+
+
+def test_procgen_metrics_keep_their_protocol(client: TestClient) -> None:
+    eid = client.post("/v1/episodes", json={"scene": "procgen:3", "goal": "bed"}).json()["episode_id"]
+    client.post(f"/v1/episodes/{eid}/actions", json={"action": "stop"})
+    assert client.get(f"/v1/episodes/{eid}/metrics").json()["protocol"] == "objnav-procgen"
+
+
+def test_bad_gibson_requests_are_typed_and_store_nothing(client: TestClient, store: Store) -> None:
+    before = sorted(store.redis.keys("objnav:*"))
+    post = lambda **body: client.post("/v1/episodes", json={"scene": SCENE, "goal": "bed", **body})  # noqa: E731
+    _error(post(scene="gibson:Atlantis"), 404, "UNKNOWN_SCENE")
+    _error(post(scene="gibson:Allensville/2"), 404, "UNKNOWN_SCENE")
+    _error(post(scene="gibson:../etc"), 422, "VALIDATION_ERROR")
+    _error(post(goal="tv"), 422, "GOAL_NOT_IN_SCENE")
+    _error(client.get("/v1/scenes/gibson:Atlantis"), 404, "UNKNOWN_SCENE")
+    assert sorted(store.redis.keys("objnav:*")) == before
