@@ -214,3 +214,18 @@ def test_a_deleted_and_restarted_episode_uses_only_its_new_observations(
     assert body["observations"] == 3
     attached = {k for f in body["frontiers"] for k in f["observation_keys"]}
     assert attached and attached <= set(keys_again) and not attached & set(first)
+
+
+def test_detections_use_the_frame_meta_pose_when_the_frame_was_not_integrated(
+    client: TestClient, put_frame: PutFrame
+) -> None:
+    integrate(client, "ep1", put_frame("f0", wall_depth(CAMERA, 2.0), EAST), EAST)
+    north = Pose(x_m=0.0, y_m=0.0, heading_rad=math.pi / 2)
+    key = put_frame("side", wall_depth(CAMERA, 2.0), north)  # detector saw it, mapper did not
+    chair = Detection(category="chair", confidence=0.92, box_xyxy_px=(300, 100, 340, 200), source="test")
+    response = client.post(
+        "/v1/episodes/ep1/detections", json={"frame_key": key, "detections": [chair.model_dump()]}
+    )
+    assert response.status_code == 200, response.text
+    nearest = ObjectsResponse.model_validate(client.get("/v1/episodes/ep1/objects").json()).nearest("chair")
+    assert nearest is not None and nearest.nearest_cell[0] == 480 - 40  # 2 m north

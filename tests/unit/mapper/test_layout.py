@@ -142,3 +142,14 @@ def test_without_collision_the_layer_stays_empty() -> None:
     layout = LayoutMap.empty()
     integrate_observation(layout, floor_depth(CAMERA), Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG)
     assert not layout.collision.any()
+
+
+def test_columns_without_readings_add_no_explored_area() -> None:
+    depth = wall_depth(CAMERA, 2.0)
+    depth[:, 240:400] = 0.0  # about +-12 degrees straight ahead: no reading at all
+    layout = LayoutMap.empty()
+    integrate_observation(layout, depth, Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG)
+    assert not layout.explored[480, 500]  # 1 m straight ahead: nothing seen there
+    assert not layout.obstacle[478:483, 520].any()
+    assert layout.explored[480 - 10, 500]  # 1 m ahead, 0.5 m left: inside the fan of seen columns
+    assert layout.obstacle[480 - 20, 520]
