@@ -52,13 +52,33 @@ def _eval(args: argparse.Namespace) -> int:
     if not weights.is_file():
         print(f"weights not found at {weights}", file=sys.stderr)
         return 2
+    imgsz = args.imgsz or settings.image_size_px
+    if args.sweep:
+        from services.detector.evaluation import sweep_thresholds
+
+        thresholds = [float(t) for t in args.sweep.split(",")]
+        with output_to_stderr():
+            sweep = sweep_thresholds(weights, [Path(d) for d in args.data], thresholds, imgsz, args.device,
+                                     settings.category_aliases)
+        if args.json:
+            print(json.dumps({str(t): v for t, v in sweep.items()}, indent=2))
+            return 0
+        for threshold, per in sweep.items():
+            cells = "  ".join(f"{c}: R {_f(r)} P {_f(p)}" for c, (r, p) in per.items())
+            print(f"conf {threshold:4.2f}  {cells}")
+        return 0
     with output_to_stderr():
         result = evaluate(
-            weights, Path(args.data), args.conf if args.conf is not None else settings.confidence_threshold,
-            args.imgsz or settings.image_size_px, device=args.device, aliases=settings.category_aliases,
+            weights, [Path(d) for d in args.data],
+            args.conf if args.conf is not None else settings.confidence_threshold, imgsz,
+            device=args.device, aliases=settings.category_aliases,
         )
     print(json.dumps(result.to_dict(), indent=2) if args.json else format_table(result))
     return 0
+
+
+def _f(value: float | None) -> str:
+    return "  -  " if value is None else f"{value:.3f}"
 
 
 def _export(args: argparse.Namespace) -> int:
@@ -98,12 +118,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     train.set_defaults(handler=_train)
 
     ev = sub.add_parser("eval", help="mAP per class; recall/precision per goal category")
-    ev.add_argument("--data", required=True, help="labelled folder with data.yaml (validation seeds)")
+    ev.add_argument("--data", required=True, nargs="+",
+                    help="labelled folder(s) with data.yaml (validation seeds); several are joined")
     ev.add_argument("--weights", default=None, help="weights file (default: the configured ones)")
     ev.add_argument("--conf", type=float, default=None,
                     help="threshold for recall/precision (default: settings)")
     ev.add_argument("--imgsz", type=int, default=None)
     ev.add_argument("--device", default="auto")
+    ev.add_argument("--sweep", default=None, metavar="C1,C2,...",
+                    help="instead: recall/precision per goal category at each of these thresholds")
     ev.add_argument("--json", action="store_true", help="machine-readable output")
     ev.set_defaults(handler=_eval)
 

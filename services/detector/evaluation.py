@@ -24,11 +24,11 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from objnav.contracts.common import GOAL_CATEGORIES
+from objnav.contracts.common import GOAL_CATEGORIES, Detection
 from services.detector.core.backend import FrameData
 from services.detector.core.vocabulary import build_aliases, to_category
 from services.detector.core.yolo import YoloBackend, import_ultralytics, resolve_device
-from services.detector.datasets import list_images, load_dataset, read_labels, write_training_yaml
+from services.detector.datasets import Dataset, list_images, load_dataset, read_labels, write_training_yaml
 
 MIN_OBJECT_SIDE_PX = 32
 MATCH_IOU = 0.5
@@ -110,19 +110,20 @@ def _ratio(num: int, den: int) -> float | None:
 
 
 def evaluate(
-    weights: Path, data: Path, confidence_threshold: float, image_size_px: int, device: str = "auto",
+    weights: Path, data: Path | Sequence[Path], confidence_threshold: float, image_size_px: int,
+    device: str = "auto",
     aliases: dict[str, str] | None = None,
 ) -> Evaluation:
-    dataset = load_dataset(data)
-    images = list_images(dataset.val)
+    datasets = _load_all(data)
+    images = list_images([p for d in datasets for p in d.val])
     table = build_aliases(aliases)
-    names = {i: to_category(n, table) or n for i, n in dataset.names.items()}
+    names = {i: to_category(n, table) or n for i, n in datasets[0].names.items()}
     result = Evaluation(
-        weights=str(weights), data=str(data), images=len(images),
+        weights=str(weights), data=" ".join(str(d.root) for d in datasets), images=len(images),
         confidence_threshold=confidence_threshold, image_size_px=image_size_px,
     )
     figures = {name: CategoryFigures() for name in names.values()}
-    _average_precision(weights, dataset, image_size_px, device, names, figures)
+    _average_precision(weights, datasets, image_size_px, device, names, figures)
     _recall_precision(weights, images, names, confidence_threshold, image_size_px, device, table, figures)
     result.classes = figures
     for key in ("ap50", "ap50_95", "recall", "precision"):
@@ -132,13 +133,22 @@ def evaluate(
     return result
 
 
+def _load_all(data: Path | Sequence[Path]) -> list[Dataset]:
+    """One or several labelled folders (their class tables must agree)."""
+    datasets = [load_dataset(d) for d in ([data] if isinstance(data, Path) else data)]
+    for other in datasets[1:]:
+        if other.names != datasets[0].names:
+            raise ValueError(f"class names differ between {datasets[0].root} and {other.root}")
+    return datasets
+
+
 def _average_precision(
-    weights: Path, dataset: Any, image_size_px: int, device: str, names: dict[int, str],
+    weights: Path, datasets: list[Dataset], image_size_px: int, device: str, names: dict[int, str],
     figures: dict[str, CategoryFigures],
 ) -> None:
     ultralytics = import_ultralytics()
     with tempfile.TemporaryDirectory(prefix="objnav-eval-") as tmp:
-        yaml_path = write_training_yaml(dataset, None, Path(tmp) / "data.yaml")
+        yaml_path = write_training_yaml(datasets, None, Path(tmp) / "data.yaml")
         model = ultralytics.YOLO(str(weights), task="detect")
         metrics = model.val(
             data=str(yaml_path), split="val", imgsz=image_size_px, batch=BATCH, device=resolve_device(device),
@@ -151,35 +161,84 @@ def _average_precision(
         figures[name].ap50_95 = round(float(box.ap[k]), 4)
 
 
-def _recall_precision(
+@dataclass(frozen=True)
+class _Image:
+    classes: list[str | None]
+    boxes: np.ndarray
+    detections: list[Detection]
+
+
+def _predict_all(
     weights: Path, images: Sequence[Path], names: dict[int, str], confidence_threshold: float,
-    image_size_px: int, device: str, aliases: dict[str, str], figures: dict[str, CategoryFigures],
-) -> None:
+    image_size_px: int, device: str, aliases: dict[str, str],
+) -> list[_Image]:
     backend = YoloBackend(weights, aliases, confidence_threshold, image_size_px, device)
     backend.load()
-    totals = {name: [0, 0, 0] for name in figures}
+    out: list[_Image] = []
     for start in range(0, len(images), BATCH):
         chunk = images[start : start + BATCH]
         rgbs = [np.asarray(Image.open(p).convert("RGB")) for p in chunk]
         detections = backend.detect_batch([FrameData(rgb=rgb) for rgb in rgbs])
         for path, rgb, dets in zip(chunk, rgbs, detections, strict=True):
             classes, boxes = read_labels(path, rgb.shape[1], rgb.shape[0])
-            for c in classes:
-                figures[names.get(int(c), str(c))].instances += 1
-            for name in figures:
-                gt = boxes[np.array([names.get(int(c)) == name for c in classes], bool)]
-                mine = [d for d in dets if d.category == name]
-                det_boxes = np.array([d.box_xyxy_px for d in mine]).reshape(-1, 4)
-                det_conf = np.array([d.confidence for d in mine])
-                tp, n_gt, n_det = match_counts(gt, det_boxes, det_conf)
-                totals[name][0] += tp
-                totals[name][1] += n_gt
-                totals[name][2] += n_det
-    for name, (tp, n_gt, n_det) in totals.items():
+            out.append(_Image([names.get(int(c)) for c in classes], boxes, dets))
+    return out
+
+
+def _counts(
+    predictions: Sequence[_Image], categories: Sequence[str], threshold: float
+) -> dict[str, list[int]]:
+    """category -> [true positives, objects >= 32 px, counted detections] at ``threshold``."""
+    totals = {name: [0, 0, 0] for name in categories}
+    for image in predictions:
+        for name in categories:
+            gt = image.boxes[np.array([c == name for c in image.classes], bool)]
+            mine = [d for d in image.detections if d.category == name and d.confidence >= threshold]
+            det_boxes = np.array([d.box_xyxy_px for d in mine]).reshape(-1, 4)
+            det_conf = np.array([d.confidence for d in mine])
+            tp, n_gt, n_det = match_counts(gt, det_boxes, det_conf)
+            totals[name][0] += tp
+            totals[name][1] += n_gt
+            totals[name][2] += n_det
+    return totals
+
+
+def _recall_precision(
+    weights: Path, images: Sequence[Path], names: dict[int, str], confidence_threshold: float,
+    image_size_px: int, device: str, aliases: dict[str, str], figures: dict[str, CategoryFigures],
+) -> None:
+    predictions = _predict_all(weights, images, names, confidence_threshold, image_size_px, device, aliases)
+    for image in predictions:
+        for name in image.classes:
+            if name is not None:
+                figures[name].instances += 1
+    for name, (tp, n_gt, n_det) in _counts(predictions, list(figures), confidence_threshold).items():
         figures[name].recall = _ratio(tp, n_gt)
         figures[name].precision = _ratio(tp, n_det)
         figures[name].objects_ge_32px = n_gt
         figures[name].detections_ge_32px = n_det
+
+
+def sweep_thresholds(
+    weights: Path, data: Path | Sequence[Path], thresholds: Sequence[float], image_size_px: int,
+    device: str = "auto",
+    aliases: dict[str, str] | None = None,
+) -> dict[float, dict[str, tuple[float | None, float | None]]]:
+    """Recall and precision (objects >= 32 px) per goal category at each threshold, from one pass
+    of the model at the lowest threshold (a higher threshold only removes detections)."""
+    datasets = _load_all(data)
+    table = build_aliases(aliases)
+    names = {i: to_category(n, table) or n for i, n in datasets[0].names.items()}
+    predictions = _predict_all(
+        weights, list_images([p for d in datasets for p in d.val]), names, min(thresholds), image_size_px,
+        device, table,
+    )
+    goal = [c for c in GOAL_CATEGORIES if c in names.values()]
+    out: dict[float, dict[str, tuple[float | None, float | None]]] = {}
+    for threshold in sorted(thresholds):
+        counts = _counts(predictions, goal, threshold)
+        out[threshold] = {c: (_ratio(tp, n_gt), _ratio(tp, n_det)) for c, (tp, n_gt, n_det) in counts.items()}
+    return out
 
 
 def format_table(result: Evaluation) -> str:

@@ -73,3 +73,18 @@ def test_eval_without_weights_says_where_it_looked(
     data = write_dataset(tmp_path / "ds", n_train=1, n_val=1)
     assert run(["detector", "eval", "--data", str(data), "--weights", str(tmp_path / "none.pt")]) == 2
     assert "none.pt" in capsys.readouterr().err
+
+
+def test_threshold_sweep_only_loses_detections_as_the_threshold_rises(
+    tmp_path: Path, request: pytest.FixtureRequest
+) -> None:
+    from services.detector.evaluation import sweep_thresholds
+    from tests.unit.detector.synthetic import trained_weights
+
+    weights = trained_weights(Path(request.config.cache.mkdir("objnav-detector-tiny")))
+    data = write_dataset(tmp_path / "ds", n_train=1, n_val=16)
+    sweep = sweep_thresholds(weights, data, [0.9, 0.05, 0.5], 64, "cpu")
+    assert list(sweep) == [0.05, 0.5, 0.9]
+    for category in ("chair", "couch"):
+        recalls = [sweep[t][category][0] or 0.0 for t in sweep]
+        assert recalls == sorted(recalls, reverse=True)
