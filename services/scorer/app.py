@@ -38,6 +38,30 @@ ERRORS: dict[int | str, dict[str, object]] = {
     code: {"model": ErrorResponse} for code in (400, 404, 413, 415, 422, 503)
 }
 MultipartBody = require_media_type("multipart/form-data")
+_FRAMES_BODY: dict[str, object] = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "multipart/form-data": {
+                "schema": {
+                    "type": "object",
+                    "required": ["goal"],
+                    "properties": {
+                        "goal": {"type": "string"},
+                        "mode": {"type": "string"},
+                        "model": {"type": "string"},
+                        "labels": {"type": "string", "description": "repeatable, or comma-separated"},
+                    },
+                    "additionalProperties": {
+                        "description": "a group: image files (PNG/JPEG) and/or frame keys (text)",
+                        "type": "array",
+                        "items": {"type": "string", "format": "binary"},
+                    },
+                }
+            }
+        },
+    }
+}
 
 
 def get_engine(request: Request) -> ScorerEngine:
@@ -104,7 +128,13 @@ async def _read_form(request: Request, max_files: int) -> tuple[ScoreOptions, di
     return parsed, groups
 
 
-@router.post("/frames", response_model=ScoreFramesResponse, responses=ERRORS, dependencies=[MultipartBody])
+@router.post(
+    "/frames",
+    response_model=ScoreFramesResponse,
+    responses=ERRORS,
+    dependencies=[MultipartBody],
+    openapi_extra=_FRAMES_BODY,
+)
 async def score_frames(request: Request, engine: EngineDep, detector: DetectorDep) -> ScoreFramesResponse:
     """Offline analysis: multipart image files (or frame keys as text fields), grouped by field name.
 

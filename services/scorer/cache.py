@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from typing import Protocol
 
 from objnav import keys
-from objnav.errors import KeyNotFoundError
+from objnav.errors import KeyNotFoundError, StoreUnavailableError
 from objnav.store import Store
+
+log = logging.getLogger("objnav.scorer.cache")
 
 LABEL_SEPARATOR = "\x1e"
 
@@ -40,7 +43,11 @@ class MemoryScoreCache:
 
 
 class RedisScoreCache:
-    """Shared by every replica: a JSON list of probabilities per key, with a time-to-live."""
+    """Shared by every replica: a JSON list of probabilities per key, with a time-to-live.
+
+    A cache that cannot be reached is a miss, not a failure: scoring goes on without it
+    (``/readyz`` still reports Redis as down).
+    """
 
     def __init__(self, store: Store, ttl_s: int) -> None:
         self.store = store
@@ -51,7 +58,13 @@ class RedisScoreCache:
             value = self.store.get_json(key)
         except KeyNotFoundError:
             return None
+        except StoreUnavailableError as exc:
+            log.warning("score cache unavailable: %s", exc.message)
+            return None
         return [float(v) for v in value] if isinstance(value, list) else None
 
     def put(self, key: str, probabilities: list[float]) -> None:
-        self.store.put_json(key, list(probabilities), ttl_s=self.ttl_s)
+        try:
+            self.store.put_json(key, list(probabilities), ttl_s=self.ttl_s)
+        except StoreUnavailableError as exc:
+            log.warning("score not cached: %s", exc.message)

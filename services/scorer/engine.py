@@ -29,6 +29,9 @@ from services.scorer.core.modes import LM_MODES, Scored, sentences_for, uniform
 from services.scorer.models import Models
 from services.scorer.settings import ScorerSettings
 
+FORBIDDEN_MARKS = (",", ".", ";")
+"""They would change the sentence's list structure."""
+
 
 @dataclass(frozen=True)
 class Resolved:
@@ -53,10 +56,16 @@ class ScorerEngine:
     # -- validation ------------------------------------------------------------
     def _word(self, word: str, what: str) -> str:
         clean = normalise_word(word)
-        if not clean or len(clean) > self.settings.max_word_chars or not clean.isprintable():
+        if (
+            not clean
+            or len(clean) > self.settings.max_word_chars
+            or not clean.isprintable()
+            or any(mark in clean for mark in FORBIDDEN_MARKS)
+        ):
             raise ObjnavError(
                 ScorerError.BAD_WORD,
-                f"{what} {word!r} must be 1..{self.settings.max_word_chars} printable characters",
+                f"{what} {word!r} must be 1..{self.settings.max_word_chars} printable characters "
+                f"without {' '.join(FORBIDDEN_MARKS)}",
                 field=what,
             )
         return clean

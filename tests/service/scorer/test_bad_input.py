@@ -43,6 +43,7 @@ def assert_error(response: Any, status: int, code: str) -> None:
         ),
         ({"goal": "bed", "labels": ["bed", "x" * 49], "frontiers": [OK]}, 422, "BAD_WORD"),
         ({"goal": "bed", "labels": ["bed", "bed"], "frontiers": [OK]}, 422, "BAD_WORD"),
+        ({"goal": "bed", "frontiers": [{"id": "a", "objects": ["sink, and bed"]}]}, 422, "BAD_WORD"),
         ({"goal": "bed", "labels": ["chair", "tv"], "frontiers": [OK]}, 422, "GOAL_NOT_IN_LABELS"),
         ({"goal": "bed", "frontiers": []}, 422, "NO_FRONTIERS"),
         (

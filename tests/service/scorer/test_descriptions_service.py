@@ -104,3 +104,16 @@ def test_the_description_cap_keeps_the_most_frequent(
     description = body["frontiers"][0]["description"]
     assert [o["name"] for o in description["objects"]] == ["book", "clock"]
     assert description["dropped"] == ["vase"]
+
+
+def test_scores_without_redis_are_not_cached_but_served(
+    make_client: Callable[[ScorerSettings], TestClient], scorer_settings: ScorerSettings
+) -> None:
+    from objnav.testing import free_port
+
+    down = scorer_settings.model_copy(update={"redis_url": f"redis://127.0.0.1:{free_port()}/0"})
+    client = make_client(down)
+    assert client.get("/readyz").status_code == 503  # Redis is reported down ...
+    response = client.post("/v1/score/descriptions", json={"goal": "bed", "frontiers": [BEDROOM]})
+    assert response.status_code == 200, response.text  # ... and scoring still works
+    assert response.json()["frontiers"][0]["cached"] is False
