@@ -83,9 +83,17 @@ def sample_start(
 
 
 def new_episode(
-    episode_id: str, scene_id: str, goal: str, index: int, nav: NavGrid, field_m: FloatGrid
+    episode_id: str,
+    scene_id: str,
+    goal: str,
+    index: int,
+    nav: NavGrid,
+    field_m: FloatGrid,
+    min_m: float = MIN_START_DISTANCE_M,
+    max_m: float = MAX_START_DISTANCE_M,
 ) -> EpisodeState:
-    start = sample_start(nav, field_m, scene_id, goal, index)
+    """Episode ``index`` of (scene, goal): its deterministic start and shortest path length."""
+    start = sample_start(nav, field_m, scene_id, goal, index, min_m, max_m)
     shortest = distance_at(field_m, nav.frame, start.x_m, start.y_m)
     return EpisodeState(
         episode_id, scene_id, goal, index, start, start, shortest, path_xy=((start.x_m, start.y_m),)
