@@ -32,3 +32,18 @@ def register(sim_subparsers: Any) -> None:
     g.add_argument("file", help="SemExp top-down semantic maps, e.g. train_info.pbz2")
     g.add_argument("--out", help="scene folder (default: OBJNAV_SIM_GIBSON_SCENE_DIR)")
     g.set_defaults(handler=import_gibson)
+
+
+def expand_scenes(text: str) -> list[str]:
+    """Comma-separated scene ids; ``gibson:*`` stands for every house of the data folder."""
+    out: list[str] = []
+    for item in (part.strip() for part in text.split(",")):
+        if item == "gibson:*":
+            from services.sim.gibson.importer import all_scene_ids
+            from services.sim.gibson.settings import get_gibson_settings
+
+            settings = get_gibson_settings()
+            out += all_scene_ids(settings.data, settings.scene_dir)
+        elif item:
+            out.append(item)
+    return out

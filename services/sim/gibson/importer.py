@@ -269,3 +269,16 @@ def ensure_house(data_dir: Path, out_dir: Path, house: str, floor: int = 0) -> H
             if (out_dir / house / "house.json").is_file():
                 break
     return load_house(out_dir, house, floor)
+
+
+def all_scene_ids(data_dir: Path, out_dir: Path) -> list[str]:
+    """Every floor of every house, after importing the data folder's files not yet imported."""
+    manifest = _read_manifest(out_dir)
+    for path in sorted(data_dir.glob(INFO_GLOB)) if data_dir.is_dir() else []:
+        if manifest.get(path.name, {}).get("sha256") != _sha256(path):
+            import_info(path, out_dir)
+    ids = []
+    for house in imported_houses(out_dir):
+        meta = json.loads((out_dir / house / "house.json").read_text())
+        ids += [scene_id_of(house, int(f)) for f in sorted(meta["floors"], key=int)]
+    return ids
