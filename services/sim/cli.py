@@ -115,11 +115,24 @@ def dataset(args: argparse.Namespace) -> int:
     import numpy as np
 
     from services.sim.core.dataset import CLASS_NAMES, boxes_from_mask, sample_poses
+    from services.sim.core.episode import stable_seed
+    from services.sim.gibson.cli import expand_scenes
 
     out = Path(args.out)
-    seeds = list(args.seeds)
+    seeds = list(args.seeds or [])
     n_val = max(1, round(len(seeds) * args.val_fraction)) if len(seeds) > 1 else 0
     val_seeds = set(seeds[len(seeds) - n_val :])
+    # other scenes (e.g. gibson:<House>): their own val share, file names prefixed by the scene
+    scenes = expand_scenes(args.scenes)
+    n_val_scenes = max(1, round(len(scenes) * args.val_fraction)) if len(scenes) > 1 else 0
+    val_scenes = set(scenes[len(scenes) - n_val_scenes :])
+    jobs = [(f"procgen:{s}", f"procgen{s:06d}", [s, 0xDA7A], s in val_seeds) for s in seeds] + [
+        (sc, sc.replace(":", "_").replace("/", "_"), stable_seed(sc, 0xDA7A), sc in val_scenes)
+        for sc in scenes
+    ]
+    frames_by_kind: dict[str, int] = {}
+    if not jobs:
+        raise SystemExit("objnav sim dataset: give --seeds and/or --scenes")
     for split in ("train", "val"):
         (out / "images" / split).mkdir(parents=True, exist_ok=True)
         (out / "labels" / split).mkdir(parents=True, exist_ok=True)
@@ -127,15 +140,14 @@ def dataset(args: argparse.Namespace) -> int:
     counts = np.zeros(len(CLASS_NAMES), int)
     frames = 0
     try:
-        for seed in seeds:
-            scene_id = f"procgen:{seed}"
+        for scene_id, prefix, rng_seed, is_val in jobs:
             loaded = world.scene(scene_id)
-            split = "val" if seed in val_seeds else "train"
-            rng = np.random.default_rng([seed, 0xDA7A])
+            split = "val" if is_val else "train"
+            rng = np.random.default_rng(rng_seed)
             for j, state in enumerate(sample_poses(loaded.scene, loaded.nav, args.frames, rng)):
                 obs = loaded.render(state)
                 boxes = boxes_from_mask(obs.semantic, loaded.scene, state, world.camera)
-                stem = f"procgen{seed:06d}_{j:04d}"
+                stem = f"{prefix}_{j:04d}"
                 cv2.imwrite(
                     str(out / "images" / split / f"{stem}.jpg"),
                     obs.rgb[:, :, ::-1],
@@ -146,18 +158,25 @@ def dataset(args: argparse.Namespace) -> int:
                 for b in boxes:
                     counts[b.class_id] += 1
                 frames += 1
+                kind = scene_id.split(":", 1)[0]
+                frames_by_kind[kind] = frames_by_kind.get(kind, 0) + 1
             print(f"{scene_id}: {args.frames} frames ({split})", flush=True)
     finally:
         world.close()
     names = "\n".join(f"  {i}: {name}" for i, name in enumerate(CLASS_NAMES))
-    val = "images/val" if val_seeds else "images/train"
+    val = "images/val" if val_seeds or val_scenes else "images/train"
+    houses = (f"seeds {seeds[0]}-{seeds[-1]} " if seeds else "") + (
+        f"scenes {','.join(scenes)}" if scenes else ""
+    )
     (out / "data.yaml").write_text(
-        f"# objnav sim dataset: seeds {seeds[0]}-{seeds[-1]}, {args.frames} frames per house\n"
+        f"# objnav sim dataset: {houses.strip()}, {args.frames} frames per house\n"
         f"path: {out.resolve()}\ntrain: images/train\nval: {val}\nnc: {len(CLASS_NAMES)}\nnames:\n{names}\n"
     )
     summary = {
         "frames": frames,
         "val_seeds": sorted(val_seeds),
+        "val_scenes": sorted(val_scenes),
+        "frames_by_kind": frames_by_kind,
         "boxes": dict(zip(CLASS_NAMES, counts.tolist(), strict=True)),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -176,7 +195,12 @@ def register(subparsers: Any) -> None:
     r.add_argument("--max-views", type=int, default=24)
     r.set_defaults(handler=render)
     d = sub.add_parser("dataset", help="YOLO-format labelled frames (images/, labels/, data.yaml)")
-    d.add_argument("--seeds", type=_seed_range, required=True, help="house seeds A-B, e.g. 0-199")
+    d.add_argument("--seeds", type=_seed_range, help="house seeds A-B, e.g. 0-199")
+    d.add_argument(
+        "--scenes",
+        default="",
+        help="more scenes, comma-separated (e.g. gibson:Allensville,gibson:Cosmos; gibson:* for all)",
+    )
     d.add_argument("--frames", type=int, default=50, help="frames per house")
     d.add_argument("--val-fraction", type=float, default=0.1, help="share of houses (the last seeds) for val")
     d.add_argument("--out", required=True)
