@@ -10,9 +10,12 @@ slide along walls. At every step the same input (map, pose, stuck state) is also
 - ``window``: FMM recomputed on the agent/goal window, no cache;
 - ``cached``: window and distance-field cache (the service's default),
 
-and the actions are compared with the baseline's.
+and the actions are compared with the baseline's. With ``--service`` the same steps
+also go through a real planner process (uvicorn) and a real redis-server: the map is
+written to Redis as the mapper would (not timed), then ``POST /v1/plan`` is timed end
+to end (map read and decode, stuck state read and write, HTTP).
 
-    .venv/bin/python benchmarks/bench_planner.py [--steps 300] [--repeats 3] [--seed 0]
+    .venv/bin/python benchmarks/bench_planner.py [--steps 300] [--repeats 3] [--seed 0] [--service]
 """
 
 from __future__ import annotations
@@ -20,15 +23,25 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
+import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 
+import httpx
 import numpy as np
 import numpy.typing as npt
 
+from objnav import keys
+from objnav.clients.planner import PlannerClient
 from objnav.contracts.common import AGENT_RADIUS_M, FORWARD_STEP_M, TURN_ANGLE_DEG, Action, Pose
-from objnav.contracts.planner import GoalKind, PlanOptions, PlanStatus
+from objnav.contracts.planner import Goal, GoalKind, PlanOptions, PlanRequest, PlanStatus
 from objnav.geometry import MapGeometry
+from objnav.layout_map import MAP_PART, LayoutMap
+from objnav.store import Store, connect
+from objnav.testing import RedisServer, ServiceProcess, free_port, wait_until
 from services.planner.core.cache import FieldCache
 from services.planner.core.planner import MapGrids, Planner
 from services.planner.core.stuck import EpisodeState
@@ -125,7 +138,33 @@ class Run:
     statuses: dict[str, int]
 
 
-def episode(steps: int, seed: int) -> Run:
+@dataclass
+class Service:
+    store: Store
+    client: PlannerClient
+
+
+@contextmanager
+def planner_service() -> Iterator[Service]:
+    """A redis-server and one planner process (uvicorn) on free ports."""
+    redis = RedisServer()
+    redis.start()
+    proc = ServiceProcess(
+        "planner", {"OBJNAV_PLANNER_REDIS_URL": redis.url}, free_port(), Path(tempfile.mkdtemp())
+    )
+    try:
+        proc.wait_responding(60.0)
+        with httpx.Client(base_url=proc.url, timeout=30.0) as http:
+            wait_until(lambda: http.get("/readyz").status_code == 200, 30.0, "planner ready")
+            client = connect(redis.url)
+            yield Service(Store(client, ttl_s=3600), PlannerClient(http))
+            client.close()
+    finally:
+        proc.stop()
+        redis.stop()
+
+
+def episode(steps: int, seed: int, service: Service | None = None) -> Run:
     rng = np.random.default_rng(seed)
     world, points, obj = house(rng)
     known = np.zeros_like(world)
@@ -135,8 +174,13 @@ def episode(steps: int, seed: int) -> Run:
         "window": (Planner(), PlanOptions(use_cache=False)),
         "cached": (Planner(FieldCache()), PlanOptions()),
     }
-    times: dict[str, list[float]] = {name: [] for name in variants}
-    same = {name: 0 for name in variants}
+    names = [*variants, "service"] if service else list(variants)
+    times: dict[str, list[float]] = {name: [] for name in names}
+    same = {name: 0 for name in names}
+    episode_id = f"bench-{seed}"
+    layout = LayoutMap(known, np.zeros_like(known), no_collision, GEO)
+    if service:
+        service.client.reset(episode_id)
     statuses: dict[str, int] = {}
     state, pose, collided = EpisodeState(), Pose(x_m=0.0, y_m=0.0, heading_rad=0.0), False
     goal_index, goal_steps, recomputed, goals_done, collisions = 0, 0, 0, 0, 0
@@ -155,6 +199,17 @@ def episode(steps: int, seed: int) -> Run:
             t0 = time.perf_counter()
             plans[name] = planner.plan(grids, pose, kind, goal, options, run_state, collided, "bench")
             times[name].append((time.perf_counter() - t0) * 1e3)
+        if service:
+            # The mapper's write (not timed), then the planner's whole HTTP step.
+            service.store.update_versioned(keys.episode(episode_id, MAP_PART), lambda _: layout.to_fields())
+            cells = [(int(r), int(c)) for r, c in goal]
+            request = PlanRequest(
+                episode_id=episode_id, pose=pose, goal=Goal(kind=kind, cells=cells), collided=collided
+            )
+            t0 = time.perf_counter()
+            answer = service.client.plan(request)
+            times["service"].append((time.perf_counter() - t0) * 1e3)
+            same["service"] += answer.action == plans["full"].action
         for name in variants:
             same[name] += plans[name].action == plans["full"].action
         plan = plans["cached"]
@@ -176,30 +231,35 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--repeats", type=int, default=3, help="episodes (seeds seed..seed+repeats-1)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--service", action="store_true", help="also time POST /v1/plan on a real process")
     args = parser.parse_args()
-    medians: dict[str, list[float]] = {"full": [], "window": [], "cached": []}
-    agree: dict[str, list[float]] = {"window": [], "cached": []}
-    for k in range(args.repeats):
-        run = episode(args.steps, args.seed + k)
-        for name, values in run.times_ms.items():
-            medians[name].append(statistics.median(values))
-        for name in agree:
-            agree[name].append(run.same_action[name] / run.steps)
+    with planner_service() if args.service else _nothing() as service:
+        runs = [episode(args.steps, args.seed + k, service) for k in range(args.repeats)]
+    names = list(runs[0].times_ms)
+    medians = {name: [statistics.median(run.times_ms[name]) for run in runs] for name in names}
+    agree = {name: [run.same_action[name] / run.steps for run in runs] for name in names if name != "full"}
+    for k, run in enumerate(runs):
         p90 = sorted(run.times_ms["cached"])[int(0.9 * run.steps)]
+        timing = ", ".join(f"{name} {medians[name][k]:.1f}" for name in names)
+        same = ", ".join(f"{name} {agree[name][k]:.3f}" for name in agree)
         print(
-            f"episode seed={args.seed + k}: median ms full {medians['full'][-1]:.1f}, "
-            f"window {medians['window'][-1]:.1f}, cached {medians['cached'][-1]:.1f} (p90 {p90:.1f}); "
-            f"field recomputed on {run.recomputed}/{run.steps} steps; identical actions "
-            f"window {agree['window'][-1]:.3f}, cached {agree['cached'][-1]:.3f}; "
-            f"statuses {run.statuses}; goals reached {run.goals_done}; collisions {run.collisions}"
+            f"episode seed={args.seed + k}: median ms {timing} (cached p90 {p90:.1f}); field recomputed "
+            f"on {run.recomputed}/{run.steps} steps; identical actions {same}; statuses {run.statuses}; "
+            f"goals reached {run.goals_done}; collisions {run.collisions}"
         )
-    full, window, cached = (statistics.median(medians[n]) for n in ("full", "window", "cached"))
-    print(f"\n{GEO.size_cells}x{GEO.size_cells} map, {args.steps} steps x {args.repeats} episodes")
-    print(f"median per-step planning time: full recompute {full:.1f} ms, window {window:.1f} ms, "
-          f"window+cache {cached:.1f} ms")
-    print(f"speed-up over full recompute: window {full / window:.1f}x, window+cache {full / cached:.1f}x")
-    print(f"identical actions vs full recompute: window {statistics.mean(agree['window']):.3f}, "
-          f"window+cache {statistics.mean(agree['cached']):.3f}")
+    overall = {name: statistics.median(values) for name, values in medians.items()}
+    print(f"\n{GEO.size_cells}x{GEO.size_cells} map, {args.steps} steps x {args.repeats} episodes "
+          "(median over episodes of the per-episode median)")
+    print("median per-step planning time: " + ", ".join(f"{n} {v:.1f} ms" for n, v in overall.items()))
+    print("speed-up over full recompute: " + ", ".join(
+        f"{n} {overall['full'] / overall[n]:.1f}x" for n in names if n != "full"))
+    print("identical actions vs full recompute: " + ", ".join(
+        f"{n} {statistics.mean(v):.3f}" for n, v in agree.items()))
+
+
+@contextmanager
+def _nothing() -> Iterator[None]:
+    yield None
 
 
 if __name__ == "__main__":

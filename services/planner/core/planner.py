@@ -43,6 +43,8 @@ PROGRESS_M = 0.05
 """Getting this much closer to the goal than ever before counts as progress."""
 REBASE_M = 1.0
 """The remaining distance growing by more than this means the map changed: progress restarts."""
+MAX_CHECKED_POINTS = 5000
+"""The cache's validity test follows the cached path this far (25 km at 5 cells a point)."""
 ESCAPE_CELLS = 20
 """From inside an obstacle, step to a free cell up to this far (1 m) that can reach the goal."""
 
@@ -273,7 +275,10 @@ class Planner:
         region = dilate(region, options.goal_dilation_cells)
         substitute: str | None = None
         new_entry: FieldEntry | None = None
-        if entry is not None and self._reuse(entry, trav, start, options, grids.version, state):
+        reused_path = None
+        if entry is not None:
+            reused_path = self._reuse(entry, trav, start, options, grids.version, state, pose.heading_rad)
+        if entry is not None and reused_path is not None:
             fld, goal_distance = entry.field, entry.goal_distance
             trav_used = entry.traversable
             seeds_count = int(((fld == 0) & trav_used).sum())
@@ -325,11 +330,13 @@ class Planner:
             notes.append(substitute)
         cell_m = grids.geometry.cell_size_m
         remaining_m = float(fld[start]) * cell_m
-        path_w = path_waypoints(fld, start, options.step_cells, max(options.max_path_points, 1))
-        to_map = [(r + r0, c + c0) for r, c in path_w]
+        path_w = reused_path or path_waypoints(
+            fld, start, options.step_cells, max(options.max_path_points, 1), pose.heading_rad
+        )
+        to_map = [(r + r0, c + c0) for r, c in path_w[: options.max_path_points]]
         plan = Plan(
             action=None, status=PlanStatus.MOVING, short_term_goal=None,
-            path=to_map[: options.max_path_points], remaining_m=remaining_m, agent_cell=agent,
+            path=to_map, remaining_m=remaining_m, agent_cell=agent,
             start_cell=(start[0] + r0, start[1] + c0), goal_cells_used=seeds_count, failed_moves=0,
             collision_cells_marked=0, recomputed=new_entry is not None, window=window, notes=notes,
             field=fld, traversable=trav_used,
@@ -342,7 +349,7 @@ class Planner:
                 plan.status = PlanStatus.REACHED
                 plan.action = Action.STOP if kind == GoalKind.OBJECT else None
             return plan, new_entry
-        stg = short_term_goal(fld, start, options.step_cells)
+        stg = short_term_goal(fld, start, options.step_cells, pose.heading_rad)
         plan.short_term_goal = (stg[0] + r0, stg[1] + c0)
         agent_rc = _fractional_cell(grids.geometry, pose)
         plan.action = action_toward(
@@ -358,14 +365,16 @@ class Planner:
         options: PlanOptions,
         version: int | None,
         state: EpisodeState,
-    ) -> bool:
+        heading_rad: float,
+    ) -> list[Cell] | None:
+        """The path on the cached field if that field still gives this step's plan, else None."""
         if not np.isfinite(entry.field[start]) or not entry.traversable[start]:
-            return False
+            return None
+        path = path_waypoints(entry.field, start, options.step_cells, MAX_CHECKED_POINTS, heading_rad)
         same_map = version is not None and version == entry.map_version
         if same_map and state.collisions_marked == entry.collision_count:
-            return True
-        path = path_waypoints(entry.field, start, options.step_cells, 10_000)
-        return field_still_valid(entry, trav, path, options.step_cells)
+            return path
+        return path if field_still_valid(entry, trav, path, options.step_cells) else None
 
     @staticmethod
     def _traversable(grids: MapGrids, state: EpisodeState, window: Window, dilation: int) -> BoolGrid:

@@ -22,13 +22,19 @@ def _disk_offsets(radius_cells: int) -> tuple[npt.NDArray[np.int64], npt.NDArray
     return d_row[inside], d_col[inside]
 
 
-def short_term_goal(field: FloatGrid, start: Cell, step_cells: int) -> Cell:
+TIE_CELLS = 1e-3
+"""Distances this close are equal: FMM on a window or an older map differs by float noise."""
+
+
+def short_term_goal(field: FloatGrid, start: Cell, step_cells: int, heading_rad: float | None = None) -> Cell:
     """The cell of least distance within a disk of ``step_cells`` around ``start`` (thesis: 5).
 
     Unlike the thesis's plain argmin, the straight segment from ``start`` to the chosen
     cell must stay on traversable (finite) cells, so that heading for it does not cut a
     corner of the agent-radius margin; the next best cell is taken when it does not.
-    Returns ``start`` itself when no cell in the disk is closer to the goal.
+    Cells within :data:`TIE_CELLS` of each other are ties, broken by the smallest turn
+    from ``heading_rad`` when given (else by position), so that equal routes give one
+    answer whatever grid the field came from. Returns ``start`` when no cell is closer.
     """
     d_row, d_col = _disk_offsets(step_cells)
     rows = d_row + start[0]
@@ -37,13 +43,25 @@ def short_term_goal(field: FloatGrid, start: Cell, step_cells: int) -> Cell:
     rows, cols = rows[inside], cols[inside]
     values = field[rows, cols]
     here = field[start]
-    for index in np.argsort(values, kind="stable"):
-        if not values[index] < here:
-            break
-        cell = int(rows[index]), int(cols[index])
-        if _clear(field, start, cell):
-            return cell
+    order = np.argsort(values, kind="stable")
+    k = 0
+    while k < len(order) and values[order[k]] < here:
+        # The block of ties starting at k, clear cells only, best first.
+        tied = [i for i in order[k:] if values[i] <= values[order[k]] + TIE_CELLS]
+        clear = [i for i in tied if _clear(field, start, (int(rows[i]), int(cols[i])))]
+        if clear:
+            best = (
+                min(clear, key=lambda i: _turn(start, rows[i], cols[i], heading_rad))
+                if heading_rad is not None
+                else clear[0]
+            )
+            return int(rows[best]), int(cols[best])
+        k += len(tied)
     return start
+
+
+def _turn(start: Cell, row: int, col: int, heading_rad: float) -> float:
+    return abs(wrap_angle_rad(grid_heading_rad(row - start[0], col - start[1]) - heading_rad))
 
 
 def _clear(field: FloatGrid, a: Cell, b: Cell) -> bool:
@@ -52,19 +70,28 @@ def _clear(field: FloatGrid, a: Cell, b: Cell) -> bool:
     if n <= 1:
         return True
     t = np.arange(n + 1) / n
-    rows = np.rint(a[0] + (b[0] - a[0]) * t).astype(np.int64)
-    cols = np.rint(a[1] + (b[1] - a[1]) * t).astype(np.int64)
+    # floor(x + 0.5), not rint: rint rounds halves to even, which depends on the cell's
+    # parity and so would change with the window's offset.
+    rows = np.floor(a[0] + (b[0] - a[0]) * t + 0.5).astype(np.int64)
+    cols = np.floor(a[1] + (b[1] - a[1]) * t + 0.5).astype(np.int64)
     return bool(np.isfinite(field[rows, cols]).all())
 
 
-def path_waypoints(field: FloatGrid, start: Cell, step_cells: int, max_points: int) -> list[Cell]:
-    """Repeated short-term goals from ``start`` down to the goal region (start included)."""
+def path_waypoints(
+    field: FloatGrid, start: Cell, step_cells: int, max_points: int, heading_rad: float | None = None
+) -> list[Cell]:
+    """Repeated short-term goals from ``start`` down to the goal region (start included).
+
+    Ties are broken by the agent's heading for the first step, then by the direction of
+    the previous step, so the path starts at the short-term goal the action heads for.
+    """
     path = [start]
-    cell = start
+    cell, heading = start, heading_rad
     while len(path) < max_points and field[cell] > 0.0:
-        nxt = short_term_goal(field, cell, step_cells)
+        nxt = short_term_goal(field, cell, step_cells, heading)
         if nxt == cell:
             break
+        heading = grid_heading_rad(nxt[0] - cell[0], nxt[1] - cell[1])
         path.append(nxt)
         cell = nxt
     return path

@@ -16,6 +16,7 @@ from objnav.geometry import MapGeometry
 from services.planner.core.cache import FieldCache
 from services.planner.core.grid import dilate, traversable_mask
 from services.planner.core.planner import MapGrids, Planner
+from services.planner.core.policy import short_term_goal
 from services.planner.core.stuck import EpisodeState
 from tests.unit.planner.kinematics import step
 
@@ -373,3 +374,43 @@ def test_no_progress_for_too_long_makes_the_goal_unreachable() -> None:
     assert [p.status for p in plans[:10]] == [PlanStatus.MOVING] * 10
     assert plans[-1].status == PlanStatus.UNREACHABLE and plans[-1].action is None
     assert state.failed_moves == 0 and any("no progress" in n for n in plans[-1].notes)
+
+
+def test_planning_on_any_window_gives_the_whole_map_action() -> None:
+    rng = np.random.default_rng(3)
+    obstacle = np.zeros((SIZE, SIZE), bool)
+    for row, col in rng.integers(10, SIZE - 10, size=(25, 2)):
+        obstacle[row : row + 3, col : col + 8] = True
+    free = np.argwhere(~dilate(obstacle, 4))
+    goal = np.array([[CENTRE + 25, CENTRE + 30]])
+    disagreements = []
+    for row, col in free[rng.choice(len(free), 60, replace=False)]:
+        x_m, y_m = GEO.xy_of(row, col)
+        pose = Pose(x_m=x_m, y_m=y_m, heading_rad=float(rng.uniform(-math.pi, math.pi)))
+        whole = Planner().plan(
+            grids_of(obstacle), pose, GoalKind.POINT, goal, PlanOptions(window_margin_cells=0)
+        )
+        for margin in (3, 7):
+            part = Planner().plan(
+                grids_of(obstacle), pose, GoalKind.POINT, goal, PlanOptions(window_margin_cells=margin)
+            )
+            if part.window != whole.window and part.remaining_m == pytest.approx(whole.remaining_m, abs=1e-3):
+                same = (part.action, part.short_term_goal) == (whole.action, whole.short_term_goal)
+                disagreements += [] if same else [(row, col, margin)]
+    assert not disagreements
+
+
+def test_short_term_goal_does_not_depend_on_where_the_window_starts() -> None:
+    # The best cell from (6, 6) lies at offset (3, 4); the segment's middle point is
+    # (7.5, 8). One blocked cell at (7, 8): whether the segment touches it must not depend
+    # on the parity of the window's offset (rounding halves to even would).
+    rows, cols = np.mgrid[0:13, 0:13]
+    field = np.hypot(rows - 36.0, cols - 46.0).astype(np.float32)  # toward a point along (3, 4)
+    field[7, 8] = np.inf
+    picks = set()
+    for d_row, d_col in ((0, 0), (0, 1), (1, 0), (1, 1)):
+        shifted = np.full((15, 15), np.float32(500.0))
+        shifted[d_row : d_row + 13, d_col : d_col + 13] = field
+        stg = short_term_goal(shifted, (6 + d_row, 6 + d_col), 5)
+        picks.add((stg[0] - d_row, stg[1] - d_col))
+    assert picks == {(9, 10)}
