@@ -93,6 +93,11 @@ def main() -> None:
     parser.add_argument("--actions", type=int, default=200)
     parser.add_argument("--backends", default="egl,tiny")
     parser.add_argument("--http", action="store_true", help="also time the REST route through uvicorn")
+    parser.add_argument(
+        "--in-process",
+        action="store_true",
+        help="also time OBJNAV_SIM_ISOLATE_RENDERER=never (EGL in the service process)",
+    )
     args = parser.parse_args()
     seed = eight_room_seed()
     scene = f"procgen:{seed}"
@@ -117,11 +122,32 @@ def main() -> None:
                 f"[{name:4s}] bare getCameraImage {ms(bare_s)}   action (step+render+store) {ms(action_s)}"
                 f"   ratio {ratio:4.2f}   ({len(action_s)} actions)"
             )
+            if name == "egl" and args.in_process:
+                action_s, bare_s = _in_process(redis_server.url, store, scene, actions)
+                ratio = statistics.median(action_s) / statistics.median(bare_s)
+                print(
+                    f"[egl, in process] bare {ms(bare_s)}   action {ms(action_s)}   ratio {ratio:4.2f}"
+                )
             if args.http:
                 print(f"[{name:4s}] http action {ms(_http(redis_server.url, name, scene, actions))}")
     finally:
         store.redis.close()
         redis_server.stop()
+
+
+def _in_process(
+    redis_url: str, store: Store, scene: str, actions: list[Action]
+) -> tuple[list[float], list[float]]:
+    """Renderer in this process (one EGL scene per process): the bare render uses the same client."""
+    settings = SimSettings(redis_url=redis_url, isolate_renderer="never", scene_cache_size=1)
+    local = LocalSimClient(settings, store=store)
+    try:
+        local.create_episode(scene, "chair", 1)
+        renderer = local.world.scene(scene).renderer
+        assert isinstance(renderer, PybulletRenderer)
+        return interleaved(local, renderer, scene, actions)
+    finally:
+        local.close()
 
 
 def _http(redis_url: str, backend: str, scene: str, actions: list[Action]) -> list[float]:
