@@ -22,9 +22,7 @@ import numpy as np
 
 from services.planner.core.field import FloatGrid
 from services.planner.core.grid import BoolGrid, Cell
-
-Window = tuple[int, int, int, int]
-"""row0, col0, row1, col1 (exclusive) of the planned region in map cells."""
+from services.planner.core.window import Window
 
 
 @dataclass

@@ -18,7 +18,6 @@ import hashlib
 import math
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -26,7 +25,7 @@ from objnav.contracts.common import Action, Pose
 from objnav.contracts.planner import GoalKind, PlannerError, PlanOptions, PlanStatus
 from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
-from services.planner.core.cache import FieldCache, FieldEntry, Window, field_still_valid
+from services.planner.core.cache import FieldCache, FieldEntry, field_still_valid
 from services.planner.core.field import FloatGrid, distance_field
 from services.planner.core.grid import (
     BoolGrid,
@@ -34,10 +33,17 @@ from services.planner.core.grid import (
     dilate,
     distance_to_mask_cells,
     nearest_cell,
-    traversable_mask,
 )
 from services.planner.core.policy import action_toward, path_waypoints, short_term_goal
 from services.planner.core.stuck import EpisodeState, forward_failed, mark_collision
+from services.planner.core.window import (
+    Window,
+    argmin_where,
+    keeps_agent_inside,
+    nearest_reachable,
+    plan_window,
+    traversable_in_window,
+)
 
 PROGRESS_M = 0.05
 """Getting this much closer to the goal than ever before counts as progress."""
@@ -108,28 +114,6 @@ def check_inputs(grids: MapGrids, pose: Pose, goal_cells: npt.NDArray[np.int64])
             cells_outside=int(outside.sum()),
         )
     return agent
-
-
-def plan_window(agent: Cell, goal_cells: npt.NDArray[np.int64], size: int, margin: int) -> Window:
-    rows = np.append(goal_cells[:, 0], agent[0])
-    cols = np.append(goal_cells[:, 1], agent[1])
-    return (
-        max(int(rows.min()) - margin, 0),
-        max(int(cols.min()) - margin, 0),
-        min(int(rows.max()) + margin + 1, size),
-        min(int(cols.max()) + margin + 1, size),
-    )
-
-
-def _keeps_agent_inside(window: Window, agent: Cell, size: int, inner: int) -> bool:
-    r0, c0, r1, c1 = window
-    row, col = agent
-    return (
-        (r0 == 0 or row - r0 >= inner)
-        and (c0 == 0 or col - c0 >= inner)
-        and (r1 == size or r1 - 1 - row >= inner)
-        and (c1 == size or c1 - 1 - col >= inner)
-    )
 
 
 class Planner:
@@ -216,7 +200,7 @@ class Planner:
             entry is not None
             and not entry.whole_map_fallback
             and margin > 0
-            and not _keeps_agent_inside(entry.window, agent, size, margin // 2)
+            and not keeps_agent_inside(entry.window, agent, size, margin // 2)
         ):
             entry = None
         if entry is not None:
@@ -253,7 +237,9 @@ class Planner:
         size = grids.geometry.size_cells
         whole = window == (0, 0, size, size)
         r0, c0 = window[:2]
-        trav = self._traversable(grids, state, window, options.obstacle_dilation_cells)
+        trav = traversable_in_window(
+            grids.obstacle, grids.collision, state.collision_cells, window, options.obstacle_dilation_cells
+        )
         if not trav.any():
             if whole:
                 raise ObjnavError(PlannerError.NO_TRAVERSABLE_AREA, "no traversable cell in the map")
@@ -286,7 +272,7 @@ class Planner:
             seeds = region & trav
             goal_distance = distance_to_mask_cells(region)
             if not seeds.any():
-                cell = _argmin_where(goal_distance, trav)
+                cell = argmin_where(goal_distance, trav)
                 seeds = np.zeros_like(trav)
                 seeds[cell] = True
                 substitute = (
@@ -309,7 +295,7 @@ class Planner:
             if not np.isfinite(fld[start]):
                 if not whole:
                     return None
-                cell = _nearest_reachable(trav, start, goal_distance)
+                cell = nearest_reachable(trav, start, goal_distance)
                 seeds = np.zeros_like(trav)
                 seeds[cell] = True
                 fld = distance_field(trav, seeds)
@@ -322,8 +308,13 @@ class Planner:
             seeds_count = int(seeds.sum())
             # A substituted goal is not the goal: its field is never reused for a later step.
             new_entry = FieldEntry(
-                field_key if substitute is None else f"{field_key}:substitute", window, trav, fld,
-                goal_distance, grids.version, state.collisions_marked,
+                field_key if substitute is None else f"{field_key}:substitute",
+                window,
+                trav,
+                fld,
+                goal_distance,
+                grids.version,
+                state.collisions_marked,
                 whole_map_fallback=whole and options.window_margin_cells > 0,
             )
         if substitute:
@@ -335,11 +326,21 @@ class Planner:
         )
         to_map = [(r + r0, c + c0) for r, c in path_w[: options.max_path_points]]
         plan = Plan(
-            action=None, status=PlanStatus.MOVING, short_term_goal=None,
-            path=to_map, remaining_m=remaining_m, agent_cell=agent,
-            start_cell=(start[0] + r0, start[1] + c0), goal_cells_used=seeds_count, failed_moves=0,
-            collision_cells_marked=0, recomputed=new_entry is not None, window=window, notes=notes,
-            field=fld, traversable=trav_used,
+            action=None,
+            status=PlanStatus.MOVING,
+            short_term_goal=None,
+            path=to_map,
+            remaining_m=remaining_m,
+            agent_cell=agent,
+            start_cell=(start[0] + r0, start[1] + c0),
+            goal_cells_used=seeds_count,
+            failed_moves=0,
+            collision_cells_marked=0,
+            recomputed=new_entry is not None,
+            window=window,
+            notes=notes,
+            field=fld,
+            traversable=trav_used,
         )
         if remaining_m < options.reach_m:
             if substitute:
@@ -376,35 +377,7 @@ class Planner:
             return path
         return path if field_still_valid(entry, trav, path, options.step_cells) else None
 
-    @staticmethod
-    def _traversable(grids: MapGrids, state: EpisodeState, window: Window, dilation: int) -> BoolGrid:
-        r0, c0, r1, c1 = window
-        size = grids.geometry.size_cells
-        # Dilate on a window grown by the radius, so obstacles just outside still count.
-        pr0, pc0 = max(r0 - dilation, 0), max(c0 - dilation, 0)
-        pr1, pc1 = min(r1 + dilation, size), min(c1 + dilation, size)
-        obstacle = grids.obstacle[pr0:pr1, pc0:pc1]
-        collision = grids.collision[pr0:pr1, pc0:pc1].copy()
-        if state.collision_cells:
-            cells = np.asarray(state.collision_cells, np.int64)
-            keep = (cells[:, 0] >= pr0) & (cells[:, 0] < pr1) & (cells[:, 1] >= pc0) & (cells[:, 1] < pc1)
-            collision[cells[keep, 0] - pr0, cells[keep, 1] - pc0] = True
-        trav = traversable_mask(obstacle, collision, dilation)
-        return np.ascontiguousarray(trav[r0 - pr0 : r1 - pr0, c0 - pc0 : c1 - pc0])
-
 
 def _fractional_cell(geometry: MapGeometry, pose: Pose) -> tuple[float, float]:
     row0, col0 = geometry.origin_cell
     return row0 - pose.y_m / geometry.cell_size_m, col0 + pose.x_m / geometry.cell_size_m
-
-
-def _argmin_where(values: FloatGrid, where: BoolGrid) -> Cell:
-    masked = np.where(where, values, np.inf)
-    flat = int(np.argmin(masked))
-    return int(flat // values.shape[1]), int(flat % values.shape[1])
-
-
-def _nearest_reachable(trav: BoolGrid, start: Cell, goal_distance: FloatGrid) -> Cell:
-    """The cell of the start's 4-connected component nearest (Euclidean) to the goal region."""
-    _, labels = cv2.connectedComponents(trav.view(np.uint8), connectivity=4)
-    return _argmin_where(goal_distance, labels == labels[start])
