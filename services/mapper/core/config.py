@@ -59,6 +59,11 @@ class MapperConfig:
     # -- goal localisation -------------------------------------------------------
     object_depth_band_m: float = 1.0
     """Box pixels farther than this from the box's median depth are background, not the object."""
+    object_min_height_m: float = 0.1
+    """Box pixels lower than this are the floor seen inside the box, around the object's outline.
+
+    Without this cut a bed seen from the doorway puts object cells on the floor in front of it,
+    and the agent stops short of it."""
     object_max_pixels: int = 4096
     """Box pixels are subsampled to at most about this many before projection."""
 

@@ -59,8 +59,9 @@ def detection_cells(
     """Flat map indices of the cells the box's object occupies (empty if no usable depth).
 
     The box's pixels with a reading are subsampled to at most ``object_max_pixels``;
-    those farther than ``object_depth_band_m`` from the box's median depth are
-    background seen past the object's outline and are dropped.
+    those lower than ``object_min_height_m`` are floor inside the box and those farther
+    than ``object_depth_band_m`` from the median depth of the rest are background seen
+    past the object's outline: both are dropped.
     """
     geo = config.geometry
     height, width = depth_m.shape
@@ -76,15 +77,14 @@ def detection_cells(
     if not valid.any():
         return np.zeros(0, np.int64)
     d = patch[valid]
-    keep = np.abs(d - np.median(d)) <= config.object_depth_band_m
-    x_m, y_m, _ = project_pixels(
-        d[keep],
-        rows_px[valid][keep].astype(np.float32),
-        cols_px[valid][keep].astype(np.float32),
-        pose,
-        camera,
+    x_m, y_m, z_m = project_pixels(
+        d, rows_px[valid].astype(np.float32), cols_px[valid].astype(np.float32), pose, camera
     )
-    rows, cols = geo.cells_of(x_m, y_m)
+    above_floor = z_m >= config.object_min_height_m
+    if not above_floor.any():
+        return np.zeros(0, np.int64)
+    keep = above_floor & (np.abs(d - np.median(d[above_floor])) <= config.object_depth_band_m)
+    rows, cols = geo.cells_of(x_m[keep], y_m[keep])
     inside = (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
     flat: npt.NDArray[np.int64] = rows[inside] * geo.size_cells + cols[inside]
     return flat

@@ -78,3 +78,22 @@ def test_two_chairs_are_two_instances_nearest_first() -> None:
     assert found[0].max_confidence == 0.8
     again = ObjectCells.from_json(objects["chair"].to_json())
     assert again.confidence == objects["chair"].confidence and again.frame == objects["chair"].frame
+
+
+def test_floor_inside_the_box_in_front_of_a_low_object_is_not_the_object() -> None:
+    # A bed-like object whose front face stands 2 m ahead, 0.5 m high, on a floor seen below it.
+    depth = np.zeros((480, 640), np.float32)
+    rows_px = np.arange(480, dtype=np.float32)[:, None]
+    cy = (CAMERA.height_px - 1) / 2.0
+    below_horizon = rows_px > cy
+    floor_m = np.where(
+        below_horizon, CAMERA.sensor_height_m * CAMERA.focal_px / np.maximum(rows_px - cy, 1e-3), 0
+    )
+    depth[:] = np.where(floor_m < CAMERA.max_depth_m, floor_m, 0).astype(np.float32)
+    top_px = int(cy + (CAMERA.sensor_height_m - 0.5) * CAMERA.focal_px / 2.0)
+    bottom_px = int(cy + CAMERA.sensor_height_m * CAMERA.focal_px / 2.0)
+    depth[top_px:bottom_px, 220:420] = 2.0
+    detection = box("bed", 210, top_px - 5, 430, 470)  # the box reaches down onto the floor in front
+    flat = detection_cells(depth, detection, Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG)
+    _, cols = np.divmod(flat, GEO.size_cells)
+    assert cols.size and cols.min() >= 480 + 40 - 1  # nothing nearer than the object's face
