@@ -237,12 +237,20 @@ def build_scene(house: HouseMap, grids: GibsonGrids | None = None) -> Scene:
     """The scene of one floor: same map, same scene, on any machine."""
     grids = grids or padded_grids(house)
     frame = grids.frame
-    floor_polys = mask_polygons(grids.floor, frame)
     wall_polys = mask_polygons(grids.walls, frame)
-    structure = [Part(_extrude(floor_polys, -FLOOR_THICKNESS_M, FLOOR_THICKNESS_M), FLOOR_RGB)]
+    # floor and ceiling: one slab each over the floor's bounding box (the walls enclose the
+    # house, and navigation reads the map, not these triangles): 12 triangles instead of thousands
+    rows, cols = np.nonzero(grids.floor)
+    x0, y1 = frame.x_min_m + cols.min() * frame.cell_size_m, frame.y_max_m - rows.min() * frame.cell_size_m
+    x1, y0 = (
+        frame.x_min_m + (cols.max() + 1) * frame.cell_size_m,
+        frame.y_max_m - (rows.max() + 1) * frame.cell_size_m,
+    )
+    slab = [shapely_box(x0, y0, x1, y1)]
+    structure = [Part(_extrude(slab, -FLOOR_THICKNESS_M, FLOOR_THICKNESS_M), FLOOR_RGB)]
     if wall_polys:
         structure.append(Part(_extrude(wall_polys, 0.0, WALL_HEIGHT_M), WALL_RGB))
-    structure.append(Part(_extrude(floor_polys, WALL_HEIGHT_M, CEILING_THICKNESS_M), CEILING_RGB))
+    structure.append(Part(_extrude(slab, WALL_HEIGHT_M, CEILING_THICKNESS_M), CEILING_RGB))
     objects, supports = _objects(house, grids)
     wall_xy = [np.asarray(p.exterior.coords) for p in wall_polys]
     return Scene(
