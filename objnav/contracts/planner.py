@@ -122,6 +122,11 @@ class PlanRequest(BaseModel):
     goal: Goal
     options: PlanOptions = Field(default_factory=PlanOptions)
     collided: bool = Field(False, description="The last action was a forward move that the sim blocked.")
+    step: int | None = Field(
+        None, ge=0,
+        description="Episode step this plan is for. A second plan for the same step (a retry, or a new "
+        "goal chosen within the step) does not count the last move twice.",
+    )
 
 
 class InlinePlanRequest(BaseModel):
@@ -134,6 +139,7 @@ class InlinePlanRequest(BaseModel):
     goal: Goal
     options: PlanOptions = Field(default_factory=PlanOptions)
     collided: bool = False
+    step: int | None = Field(None, ge=0, description="As in PlanRequest.")
     cell_size_m: float = Field(0.05, gt=0.0, le=1.0, description="Cell size of the inline map.")
 
 

@@ -96,7 +96,7 @@ def plan(body: PlanRequest, request: Request, store: StoreDep) -> PlanResponse:
     layout, version = load_map(store, body.episode_id)
     return plan_for_episode(
         _planner(request), layout, version, body.pose, body.goal, body.options, body.collided,
-        body.episode_id, RedisStates(store),
+        body.episode_id, RedisStates(store), body.step,
     )
 
 
@@ -149,7 +149,7 @@ async def plan_inline(request: Request, store: StoreDep) -> PlanResponse:
     layout = layout_of_array(decode_array(blob, name="map"), parsed.cell_size_m)
     return await run_in_threadpool(
         plan_for_episode, _planner(request), layout, None, parsed.pose, parsed.goal, parsed.options,
-        parsed.collided, parsed.episode_id, RedisStates(store),
+        parsed.collided, parsed.episode_id, RedisStates(store), parsed.step,
     )
 
 

@@ -68,7 +68,7 @@ def _plan(args: argparse.Namespace) -> int:
         cells = [tuple(int(v) for v in g.split(",")) for g in args.goal]
         request = InlinePlanRequest(
             pose=Pose(x_m=x_m, y_m=y_m, heading_rad=heading_rad),
-            goal=Goal(kind=GoalKind(args.kind), cells=cells),  # type: ignore[arg-type]
+            goal=Goal(kind=GoalKind(args.kind), cells=cells),
             cell_size_m=args.cell_size,
         )
         layout = layout_of_array(_load_map(args.map), args.cell_size)

@@ -53,7 +53,7 @@ class LocalPlannerClient:
         layout, version = self._map(request.episode_id)
         return plan_for_episode(
             self.planner, layout, version, request.pose, request.goal, request.options, request.collided,
-            request.episode_id, self.states,
+            request.episode_id, self.states, request.step,
         )
 
     def plan_inline(self, request: InlinePlanRequest, layout: LayoutMap) -> PlanResponse:
@@ -61,7 +61,7 @@ class LocalPlannerClient:
             keys.check_id(request.episode_id, "episode id")
         return plan_for_episode(
             self.planner, layout, None, request.pose, request.goal, request.options, request.collided,
-            request.episode_id, self.states,
+            request.episode_id, self.states, request.step,
         )
 
     def debug_png(self, episode_id: str) -> bytes:

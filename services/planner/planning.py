@@ -85,10 +85,11 @@ def plan_step(
     state: EpisodeState,
     collided: bool,
     cache_key: str | None,
+    step: int | None = None,
 ) -> tuple[PlanResponse, Plan]:
     """Plan one step; ``state`` is updated (and remembers the request, for debug pictures)."""
     cells = goal_cells_of(goal, grids.geometry)
-    plan = planner.plan(grids, pose, goal.kind, cells, options, state, collided, cache_key)
+    plan = planner.plan(grids, pose, goal.kind, cells, options, state, collided, cache_key, step)
     state.last_request = last_request(pose, goal, options)
     return response_of(plan, grids.version), plan
 
@@ -142,12 +143,13 @@ def plan_for_episode(
     collided: bool,
     episode_id: str | None,
     states: EpisodeStates,
+    step: int | None = None,
 ) -> PlanResponse:
     """One step: load the stuck state, plan, save the state (only if planning succeeded)."""
     state = states.load(episode_id) if episode_id else EpisodeState()
     grids = grids_of(layout, version)
     # Inline maps carry no version: the cache then compares the traversable cells itself.
-    response, _ = plan_step(planner, grids, pose, goal, options, state, collided, episode_id)
+    response, _ = plan_step(planner, grids, pose, goal, options, state, collided, episode_id, step)
     if episode_id:
         states.save(episode_id, state)
     return response

@@ -132,8 +132,14 @@ class Planner:
         state: EpisodeState | None = None,
         collided: bool = False,
         cache_key: str | None = None,
+        step: int | None = None,
     ) -> Plan:
-        """Plan one step. ``state`` (if given) is updated in place; errors leave it untouched."""
+        """Plan one step. ``state`` (if given) is updated in place; errors leave it untouched.
+
+        ``step`` (the episode's step index, optional): a plan for the step already planned
+        (a retried request, or a new goal chosen within the step) skips the stuck update,
+        which that step's first plan made.
+        """
         goal_cells = np.asarray(goal_cells, np.int64).reshape(-1, 2)
         agent = check_inputs(grids, pose, goal_cells)
         geo = grids.geometry
@@ -143,27 +149,31 @@ class Planner:
         notes: list[str] = []
         work.start_goal(goal_key)
         marked: list[Cell] = []
-        if forward_failed(work, pose, collided, options.collision_threshold_m):
+        repeat = step is not None and step == work.last_step
+        if not repeat and forward_failed(work, pose, collided, options.collision_threshold_m):
             marked = mark_collision(work, pose, geo)
             work.failed_moves += 1
             notes.append(f"forward move failed: marked {len(marked)} collision cell(s), replanning")
         plan = self._plan_field(grids, pose, agent, kind, goal_cells, goal_key, options, work, cache_key)
         plan.notes[:0] = notes
         plan.collision_cells_marked = len(marked)
-        self._apply_stuck_limits(plan, work, options)
+        self._apply_stuck_limits(plan, work, options, count_progress=not repeat)
         plan.failed_moves = work.failed_moves
         work.last_pose = (pose.x_m, pose.y_m, pose.heading_rad)
         work.last_action = plan.action.value if plan.action else None
         work.steps += 1
+        work.last_step = step
         state.__dict__.update(work.__dict__)
         return plan
 
     # -- stuck limits -----------------------------------------------------------
     @staticmethod
-    def _apply_stuck_limits(plan: Plan, state: EpisodeState, options: PlanOptions) -> None:
+    def _apply_stuck_limits(
+        plan: Plan, state: EpisodeState, options: PlanOptions, count_progress: bool
+    ) -> None:
         if plan.status != PlanStatus.MOVING:
             return
-        if plan.remaining_m is not None:
+        if plan.remaining_m is not None and count_progress:
             state.record_progress(plan.remaining_m, min_gain_m=PROGRESS_M, rebase_m=REBASE_M)
         why = None
         if state.failed_moves > options.max_replans:

@@ -39,6 +39,7 @@ class EpisodeState:
     best_remaining_m: float | None = None
     plans_without_progress: int = 0
     steps: int = 0
+    last_step: int | None = None
     last_request: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:

@@ -418,3 +418,19 @@ def test_short_term_goal_does_not_depend_on_where_the_window_starts() -> None:
         stg = short_term_goal(shifted, (6 + d_row, 6 + d_col), 5)
         picks.add((stg[0] - d_row, stg[1] - d_col))
     assert picks == {(9, 10)}
+
+
+def test_a_second_plan_for_the_same_step_does_not_count_the_failed_move_twice() -> None:
+    obstacle = corridor()
+    planner, state = Planner(), EpisodeState()
+    pose = Pose(x_m=0.0, y_m=0.0, heading_rad=0.0)
+    goal = np.array([[CENTRE, CENTRE + 40]])
+    first = planner.plan(grids_of(obstacle), pose, GoalKind.OBJECT, goal, PlanOptions(), state, False, step=0)
+    assert first.action == Action.MOVE_FORWARD
+    blocked = planner.plan(
+        grids_of(obstacle), pose, GoalKind.OBJECT, goal, PlanOptions(), state, True, step=1
+    )
+    marked = list(state.collision_cells)
+    retry = planner.plan(grids_of(obstacle), pose, GoalKind.OBJECT, goal, PlanOptions(), state, True, step=1)
+    assert blocked.failed_moves == retry.failed_moves == 1 and state.collision_cells == marked
+    assert (retry.action, retry.short_term_goal) == (blocked.action, blocked.short_term_goal)
