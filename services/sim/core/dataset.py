@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage
 
 from objnav.contracts.common import GOAL_CATEGORIES, Camera
 from services.sim.core.agent import AgentState
@@ -75,13 +76,14 @@ def boxes_from_mask(
 ) -> list[Box]:
     by_id = {o.instance_id: o for o in scene.objects}
     out = []
-    ids, counts = np.unique(semantic, return_counts=True)
-    for instance_id, count in zip(ids.tolist(), counts.tolist(), strict=True):
-        obj = by_id.get(instance_id)
-        if obj is None or obj.category not in CLASS_NAMES or count < min_pixels:
+    counts = np.bincount(semantic.ravel(), minlength=1)
+    extents = ndimage.find_objects(semantic)  # one pass for every instance's bounding slices
+    for instance_id in np.flatnonzero(counts[1:]) + 1:
+        obj = by_id.get(int(instance_id))
+        if obj is None or obj.category not in CLASS_NAMES or counts[instance_id] < min_pixels:
             continue
-        rows, cols = np.nonzero(semantic == instance_id)
-        x1, y1, x2, y2 = int(cols.min()), int(rows.min()), int(cols.max()) + 1, int(rows.max()) + 1
+        rows, cols = extents[instance_id - 1]
+        x1, y1, x2, y2 = int(cols.start), int(rows.start), int(cols.stop), int(rows.stop)
         if min(x2 - x1, y2 - y1) < min_side_px:
             continue
         at_border = x1 == 0 or y1 == 0 or x2 == camera.width_px or y2 == camera.height_px
@@ -94,7 +96,7 @@ def boxes_from_mask(
             inside_h = max(0.0, min(whole[3], camera.height_px) - max(whole[1], 0.0))
             if inside_w * inside_h / area < min_inside:
                 continue
-        out.append(Box(CLASS_NAMES.index(obj.category), instance_id, (x1, y1, x2, y2)))
+        out.append(Box(CLASS_NAMES.index(obj.category), int(instance_id), (x1, y1, x2, y2)))
     return out
 
 
