@@ -64,6 +64,9 @@ class MapperConfig:
 
     Without this cut a bed seen from the doorway puts object cells on the floor in front of it,
     and the agent stops short of it."""
+    object_box_core: float = 0.5
+    """Only the central part of a box (this fraction of its width and height) is projected: a box's
+    margins hold what stands around or in front of the object (door jambs, other furniture)."""
     object_max_pixels: int = 4096
     """Box pixels are subsampled to at most about this many before projection."""
 

@@ -53,19 +53,28 @@ class ObjectCells:
         )
 
 
+def _core_of_box(
+    box_xyxy_px: tuple[float, float, float, float], fraction: float
+) -> tuple[float, float, float, float]:
+    x1, y1, x2, y2 = box_xyxy_px
+    margin_x, margin_y = (x2 - x1) * (1 - fraction) / 2, (y2 - y1) * (1 - fraction) / 2
+    return x1 + margin_x, y1 + margin_y, x2 - margin_x, y2 - margin_y
+
+
 def detection_cells(
     depth_m: FloatArray, detection: Detection, pose: Pose, camera: Camera, config: MapperConfig
 ) -> npt.NDArray[np.int64]:
     """Flat map indices of the cells the box's object occupies (empty if no usable depth).
 
-    The box's pixels with a reading are subsampled to at most ``object_max_pixels``;
-    those lower than ``object_min_height_m`` are floor inside the box and those farther
-    than ``object_depth_band_m`` from the median depth of the rest are background seen
-    past the object's outline: both are dropped.
+    Only the box's central part (``object_box_core``) is used. Its pixels with a reading
+    are subsampled to at most ``object_max_pixels``; those lower than
+    ``object_min_height_m`` are floor inside the box and those farther than
+    ``object_depth_band_m`` from the median depth of the rest are background seen past
+    the object's outline: both are dropped.
     """
     geo = config.geometry
     height, width = depth_m.shape
-    x1, y1, x2, y2 = detection.box_xyxy_px
+    x1, y1, x2, y2 = _core_of_box(detection.box_xyxy_px, config.object_box_core)
     c0, c1 = max(math.floor(x1), 0), min(math.ceil(x2), width)
     r0, r1 = max(math.floor(y1), 0), min(math.ceil(y2), height)
     if c1 <= c0 or r1 <= r0:

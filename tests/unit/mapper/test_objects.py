@@ -97,3 +97,14 @@ def test_floor_inside_the_box_in_front_of_a_low_object_is_not_the_object() -> No
     flat = detection_cells(depth, detection, Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG)
     _, cols = np.divmod(flat, GEO.size_cells)
     assert cols.size and cols.min() >= 480 + 40 - 1  # nothing nearer than the object's face
+
+
+def test_what_stands_in_the_margin_of_a_box_is_not_the_object() -> None:
+    depth = wall_depth(CAMERA, 4.5)
+    depth[100:300, 200:440] = 3.0  # the object, 3 m ahead
+    depth[100:300, 200:240] = 2.3  # a door jamb nearer, inside the box's left margin
+    flat = detection_cells(
+        depth, box("bed", 200, 100, 440, 300), Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG
+    )
+    _, cols = np.divmod(flat, GEO.size_cells)
+    assert set(cols.tolist()) == {480 + 60}
