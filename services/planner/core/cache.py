@@ -20,6 +20,7 @@ from threading import Lock
 import cv2
 import numpy as np
 
+from objnav.geometry import MapGeometry
 from services.planner.core.field import FloatGrid
 from services.planner.core.grid import BoolGrid, Cell
 from services.planner.core.window import Window
@@ -36,6 +37,7 @@ class FieldEntry:
     goal_distance: FloatGrid
     """Euclidean distance (cells) to the goal region's seeds: the shortcut test's lower bound."""
     map_version: int | None
+    geometry: MapGeometry
     collision_count: int
     """``EpisodeState.collisions_marked`` when computed."""
     whole_map_fallback: bool = False

@@ -203,8 +203,8 @@ class Planner:
         size = grids.geometry.size_cells
         field_key = f"{goal_key}:{options.goal_dilation_cells}:{options.obstacle_dilation_cells}"
         entry = self.cache.get(cache_key) if (self.cache and cache_key and options.use_cache) else None
-        if entry is not None and entry.goal_key != field_key:
-            entry = None
+        if entry is not None and (entry.goal_key != field_key or entry.geometry != grids.geometry):
+            entry = None  # another goal, or another map (an inline map under the same episode id)
         margin = options.window_margin_cells
         if (
             entry is not None
@@ -324,6 +324,7 @@ class Planner:
                 fld,
                 goal_distance,
                 grids.version,
+                grids.geometry,
                 state.collisions_marked,
                 whole_map_fallback=whole and options.window_margin_cells > 0,
             )

@@ -434,3 +434,17 @@ def test_a_second_plan_for_the_same_step_does_not_count_the_failed_move_twice() 
     retry = planner.plan(grids_of(obstacle), pose, GoalKind.OBJECT, goal, PlanOptions(), state, True, step=1)
     assert blocked.failed_moves == retry.failed_moves == 1 and state.collision_cells == marked
     assert (retry.action, retry.short_term_goal) == (blocked.action, blocked.short_term_goal)
+
+
+def test_a_cached_field_of_another_map_size_is_not_reused() -> None:
+    cache, state = FieldCache(), EpisodeState()
+    goal = np.array([[CENTRE, CENTRE + 30]])
+    pose = Pose(x_m=0.0, y_m=0.0, heading_rad=0.0)
+    Planner(cache).plan(
+        grids_of(corridor()), pose, GoalKind.OBJECT, goal, PlanOptions(), state, cache_key="e"
+    )
+    small = MapGrids(np.zeros((80, 80), bool), np.zeros((80, 80), bool), MapGeometry(80, 0.05))
+    plan = Planner(cache).plan(
+        small, pose, GoalKind.OBJECT, np.array([[40, 70]]), PlanOptions(), EpisodeState(), cache_key="e"
+    )
+    assert plan.recomputed and plan.action == Action.MOVE_FORWARD
