@@ -2,7 +2,9 @@
 
 Episode state lives in Redis (``objnav:episode:{id}:sim``, a versioned hash with one JSON
 field ``state``), so any replica serves any episode and a failed request changes nothing:
-the new state is written last, by compare-and-set, after the frame is stored.
+the new state is written last, by compare-and-set, after the frame is stored, all under a
+short per-episode lock (``objnav:episode:{id}:sim-lock``) so concurrent requests cannot mix
+one's frame with the other's state.
 """
 
 from __future__ import annotations
@@ -10,9 +12,10 @@ from __future__ import annotations
 import json
 import uuid
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from typing import Annotated, Any
 
+import redis
 from fastapi import APIRouter, Depends, FastAPI, Request
 from fastapi.responses import Response
 
@@ -26,7 +29,7 @@ from objnav.contracts.sim import (
     SceneInfo,
     SimError,
 )
-from objnav.errors import ConflictError, ObjnavError
+from objnav.errors import ConflictError, ObjnavError, StoreUnavailableError
 from objnav.service.app import create_service_app
 from objnav.service.deps import JsonBody, StoreDep
 from objnav.store import Store
@@ -37,6 +40,8 @@ from services.sim.world import World, frame_id
 
 STATE_PART = "sim"
 STATE_FIELD = "state"
+LOCK_PART = "sim-lock"
+LOCK_MARGIN_S = 5.0
 ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorResponse} for code in (404, 409, 422, 503)}
 
 
@@ -65,6 +70,36 @@ def _save_state(store: Store, state: EpisodeState, expected_version: int) -> Non
     store.put_versioned(key, expected_version, {STATE_FIELD: json.dumps(state.to_json()).encode()})
 
 
+_RELEASE = "if redis.call('GET', KEYS[1]) == ARGV[1] then return redis.call('DEL', KEYS[1]) end return 0"
+
+
+@contextmanager
+def episode_lock(store: Store, episode_id: str, ttl_s: float) -> Iterator[None]:
+    """One writer per episode: a second action (or a second create of the same id) meanwhile is a 409.
+
+    The compare-and-set of the state alone would still let the loser overwrite the winner's frame
+    (frames are keyed by episode and step), so the whole step runs under this short-lived lock."""
+    key = keys.episode(episode_id, LOCK_PART)
+    token = uuid.uuid4().hex
+    try:
+        acquired = store.redis.set(key, token, nx=True, px=int(ttl_s * 1000))
+    except redis.RedisError as exc:
+        raise StoreUnavailableError(str(exc) or type(exc).__name__) from None
+    if not acquired:
+        raise ConflictError(
+            f"episode {episode_id!r} is busy with another request; retry", episode_id=episode_id
+        )
+    try:
+        yield
+    finally:
+        with suppress(redis.RedisError):  # expires by itself if Redis is gone
+            store.redis.eval(_RELEASE, 1, key, token)
+
+
+def _lock_ttl_s(world: World) -> float:
+    return 2 * world.settings.render_timeout_s + LOCK_MARGIN_S
+
+
 def _store_frame(world: World, store: Store, state: EpisodeState) -> str:
     obs = world.observe(state)
     arrays = {"rgb": obs.rgb, "depth": obs.depth_m, "semantic": obs.semantic}
@@ -78,13 +113,13 @@ def create_episode(body: CreateEpisodeRequest, world: WorldDep, store: StoreDep)
     if store.get_versioned(keys.episode(episode_id, STATE_PART)).version != 0:
         raise ObjnavError(SimError.EPISODE_EXISTS, f"episode {episode_id!r} exists", episode_id=episode_id)
     state = world.new_episode(episode_id, body.scene, body.goal, body.episode_index)
-    frame_key = _store_frame(world, store, state)
-    try:
+    with episode_lock(store, episode_id, _lock_ttl_s(world)):
+        if store.get_versioned(keys.episode(episode_id, STATE_PART)).version != 0:
+            raise ObjnavError(
+                SimError.EPISODE_EXISTS, f"episode {episode_id!r} exists", episode_id=episode_id
+            )
+        frame_key = _store_frame(world, store, state)
         _save_state(store, state, 0)
-    except ConflictError:
-        raise ObjnavError(
-            SimError.EPISODE_EXISTS, f"episode {episode_id!r} exists", episode_id=episode_id
-        ) from None
     return world.step_response(state, frame_key, None, False)
 
 
@@ -98,15 +133,11 @@ def get_episode(episode_id: str, world: WorldDep, store: StoreDep) -> EpisodeSte
 @router.post("/episodes/{episode_id}/actions", response_model=EpisodeStep, dependencies=[JsonBody])
 def act(episode_id: str, body: ActionRequest, world: WorldDep, store: StoreDep) -> EpisodeStep:
     """Take one action, render, store the frame, then commit the new state (compare-and-set)."""
-    version, state = load_state(store, episode_id)
-    new_state, collided = world.advance(state, body.action)
-    frame_key = _store_frame(world, store, new_state)
-    try:
-        _save_state(store, new_state, version)
-    except ConflictError:
-        raise ConflictError(
-            f"episode {episode_id!r} was advanced by a concurrent request; retry", episode_id=episode_id
-        ) from None
+    with episode_lock(store, episode_id, _lock_ttl_s(world)):
+        version, state = load_state(store, episode_id)
+        new_state, collided = world.advance(state, body.action)
+        frame_key = _store_frame(world, store, new_state)
+        _save_state(store, new_state, version)  # compare-and-set: a 409 if the lock had expired
     return world.step_response(new_state, frame_key, body.action, collided)
 
 

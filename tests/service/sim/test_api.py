@@ -203,3 +203,26 @@ def test_a_failed_render_leaves_the_episode_as_it_was(
     assert _raw_state(store, eid) == before
     r = client.post(f"/v1/episodes/{eid}/actions", json={"action": "turn_left"})
     assert r.status_code == 200 and r.json()["step"] == 1
+
+
+def test_concurrent_actions_on_one_episode_lose_no_update(
+    client: TestClient, store: Store, redis_server: RedisServer
+) -> None:
+    from concurrent.futures import ThreadPoolExecutor
+
+    eid = _create(client).episode_id
+    with TestClient(create_app(SimSettings(redis_url=redis_server.url))) as other:
+        jobs = [(client, "turn_left"), (other, "turn_left"), (client, "look_down"), (other, "turn_left")] * 2
+
+        def send(job: tuple[TestClient, str]) -> tuple[int, str]:
+            r = job[0].post(f"/v1/episodes/{eid}/actions", json={"action": job[1]})
+            return r.status_code, r.json().get("error", {}).get("code", "")
+
+        with ThreadPoolExecutor(4) as pool:
+            answers = list(pool.map(send, jobs))
+    assert {status for status, _ in answers} <= {200, 409} and (200, "") in answers
+    assert all(code == "CONFLICT" for status, code in answers if status == 409)
+    final = client.get(f"/v1/episodes/{eid}").json()
+    assert final["step"] == sum(status == 200 for status, _ in answers)  # no lost or doubled update
+    # the stored frame of every step shows that step's state, not a concurrent loser's
+    assert store.get_frame_meta(final["frame_key"])["pose"] == final["pose"]

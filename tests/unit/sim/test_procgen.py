@@ -77,7 +77,7 @@ def test_furniture_follows_room_kind() -> None:
 def test_every_room_reachable_and_floor_area_in_range(seed: int) -> None:
     scene = generate_house(seed)
     nav = build_navgrid(scene, AGENT_RADIUS_M, AGENT_HEIGHT_M)
-    assert 50.0 <= nav.navigable_area_m2() <= 250.0
+    assert 60.0 <= nav.navigable_area_m2() <= 250.0
     labels, _ = ndimage.label(nav.navigable)
     main = np.argmax(np.bincount(labels.ravel())[1:]) + 1
     for room in scene.rooms:
