@@ -38,6 +38,7 @@ class LocalSimClient:
         self._states: dict[str, EpisodeState] = {}
         self._frames: OrderedDict[str, tuple[Observation, dict[str, Any]]] = OrderedDict()
         self._lock = threading.Lock()
+        self._busy: dict[str, threading.Lock] = {}
 
     def state(self, episode_id: str) -> EpisodeState:
         """The episode's full simulator state (world frame: for tests and evaluation, not policies)."""
@@ -82,15 +83,20 @@ class LocalSimClient:
         return self.world.step_response(state, frame_key, None, False)
 
     def act(self, episode_id: str, action: Action) -> EpisodeStep:
+        """Same as the service: one action at a time per episode (a concurrent one is a CONFLICT)."""
         state = self._state(episode_id)
-        new_state, collided = self.world.advance(state, Action(action))
-        frame_key = self._frame(new_state)
         with self._lock:
-            if self._states.get(episode_id) is not state:
-                raise ConflictError(
-                    f"episode {episode_id!r} was advanced concurrently", episode_id=episode_id
-                )
-            self._states[episode_id] = new_state
+            busy = self._busy.setdefault(episode_id, threading.Lock())
+        if not busy.acquire(blocking=False):
+            raise ConflictError(f"episode {episode_id!r} is busy with another action", episode_id=episode_id)
+        try:
+            state = self._state(episode_id)
+            new_state, collided = self.world.advance(state, Action(action))
+            frame_key = self._frame(new_state)
+            with self._lock:
+                self._states[episode_id] = new_state
+        finally:
+            busy.release()
         return self.world.step_response(new_state, frame_key, action, collided)
 
     def episode(self, episode_id: str) -> EpisodeStep:
