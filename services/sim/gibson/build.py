@@ -140,7 +140,9 @@ def _extrude(polys: list[Polygon], z0: float, height: float) -> trimesh.Trimesh:
         mesh = trimesh.creation.extrude_polygon(poly, height)
         mesh.apply_translation((0, 0, z0))
         parts.append(mesh)
-    return trimesh.util.concatenate(parts)
+    merged = trimesh.util.concatenate(parts)
+    assert isinstance(merged, trimesh.Trimesh)
+    return merged
 
 
 def _fit_box(

@@ -142,7 +142,8 @@ def episode_from_habitat(raw: Any, houses: HouseTasks, where: str = "episode") -
         raise _invalid(
             where, f"object_id {object_id!r} disagrees with object_category {goal!r}", scene=scene_id
         )
-    position = _numbers(where, raw.get("start_position"), 3, "start_position")
+    px, py, pz = _numbers(where, raw.get("start_position"), 3, "start_position")
+    position = (px, py, pz)
     w, x, y, z = _numbers(where, raw.get("start_rotation"), 4, "start_rotation (w, x, y, z)")
     norm = math.sqrt(w * w + x * x + y * y + z * z)
     if norm < 0.5 or abs(x) / norm > ROTATION_TOLERANCE or abs(z) / norm > ROTATION_TOLERANCE:

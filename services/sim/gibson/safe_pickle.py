@@ -24,7 +24,7 @@ from objnav.errors import ObjnavError
 try:  # numpy >= 2
     from numpy._core.multiarray import _reconstruct as _np_reconstruct
 except ImportError:  # pragma: no cover - numpy 1.x
-    from numpy.core.multiarray import _reconstruct as _np_reconstruct
+    from numpy.core.multiarray import _reconstruct as _np_reconstruct  # type: ignore[no-redef]
 
 MAX_DECOMPRESSED_BYTES = 4 * 1024**3
 """SemExp's train file is 334 MB decompressed; anything past this is refused."""
@@ -36,7 +36,7 @@ def _invalid(path: Path, message: str, code: GibsonError = GibsonError.GIBSON_FI
 
 
 def _plain_dtype(*args: Any) -> np.dtype[Any]:
-    dtype = np.dtype(*args)
+    dtype: np.dtype[Any] = np.dtype(*args)
     if dtype.hasobject:
         raise pickle.UnpicklingError(f"object dtype {dtype!r} refused")
     return dtype
@@ -45,7 +45,9 @@ def _plain_dtype(*args: Any) -> np.dtype[Any]:
 def _reconstruct(subtype: Any, shape: Any, dtype: Any) -> np.ndarray:
     if subtype is not np.ndarray:
         raise pickle.UnpicklingError(f"array subtype {subtype!r} refused")
-    return _np_reconstruct(np.ndarray, shape, _plain_dtype(dtype))
+    array = _np_reconstruct(np.ndarray, shape, _plain_dtype(dtype))
+    assert isinstance(array, np.ndarray)
+    return array
 
 
 class ForeignGlobal(pickle.UnpicklingError):
