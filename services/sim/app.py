@@ -101,6 +101,8 @@ def _lock_ttl_s(world: World) -> float:
 
 
 def _store_frame(world: World, store: Store, state: EpisodeState) -> str:
+    if world.settings.frame_ttl_s is not None:
+        store = Store(store.redis, world.settings.frame_ttl_s)  # a view with the frames' TTL
     obs = world.observe(state)
     arrays = {"rgb": obs.rgb, "depth": obs.depth_m, "semantic": obs.semantic}
     return store.put_frame(frame_id(state.episode_id, state.step), arrays, world.frame_meta(state, obs))

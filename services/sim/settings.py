@@ -31,6 +31,9 @@ class SimSettings(ServiceSettings):
     scene_dir: Path = Field(
         Path("scenes"), description="Where `file:<name>` scenes live (<name>.glb|.obj + .json)."
     )
+    frame_ttl_s: int | None = Field(
+        None, gt=0, description="Time-to-live of frames in Redis (default: episode_ttl_s); about 35 kB each."
+    )
     max_episode_steps: int = Field(MAX_EPISODE_STEPS, ge=1, le=100_000)
     min_start_distance_m: float = Field(3.0, ge=0.0)
     max_start_distance_m: float = Field(30.0, gt=0.0)

@@ -226,3 +226,12 @@ def test_concurrent_actions_on_one_episode_lose_no_update(
     assert final["step"] == sum(status == 200 for status, _ in answers)  # no lost or doubled update
     # the stored frame of every step shows that step's state, not a concurrent loser's
     assert store.get_frame_meta(final["frame_key"])["pose"] == final["pose"]
+
+
+def test_frames_can_expire_before_the_episode(redis_server: RedisServer, store: Store) -> None:
+    settings = SimSettings(redis_url=redis_server.url, frame_ttl_s=120, episode_ttl_s=3600)
+    with TestClient(create_app(settings)) as c:
+        step = _create(c)
+    frame_ttl = store.redis.ttl(step.frame_key)
+    state_ttl = store.redis.ttl(keys.episode(step.episode_id, STATE_PART))
+    assert 0 < frame_ttl <= 120 < state_ttl <= 3600
