@@ -138,7 +138,8 @@ class LoadedScene:
             return self.renderer.render(state)
 
     def close(self) -> None:
-        self.renderer.close()
+        with self.lock:  # an evicted scene finishes the frame it is rendering first
+            self.renderer.close()
         shutil.rmtree(self.asset_dir, ignore_errors=True)
 
 
