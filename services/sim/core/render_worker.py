@@ -90,6 +90,7 @@ class IsolatedRenderer:
         self._shm = SharedMemory(create=True, size=frame_bytes(camera))
         self._proc: subprocess.Popen[bytes] | None = None
         self._log = log
+        self._closed = False
         self.restarts = 0
 
     def _start(self) -> None:
@@ -151,6 +152,8 @@ class IsolatedRenderer:
             raise ObjnavError(SimError.RENDERER_UNAVAILABLE, f"renderer answered {reply[0]!r} to {what}")
 
     def render(self, state: AgentState) -> Observation:
+        if self._closed:
+            raise ObjnavError(SimError.RENDERER_UNAVAILABLE, "the scene was unloaded meanwhile; retry")
         if self._proc is None or self._proc.poll() is not None:
             self._start()
         self._send([state.x_m, state.y_m, state.yaw_rad, state.tilt_rad])
@@ -171,6 +174,9 @@ class IsolatedRenderer:
         self._proc = None
 
     def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
         if self._proc is not None:
             if self._proc.stdin is not None:
                 self._proc.stdin.close()  # the child's loop ends at end of input
