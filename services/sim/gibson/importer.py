@@ -268,6 +268,13 @@ def ensure_house(data_dir: Path, out_dir: Path, house: str, floor: int = 0) -> H
             import_info(path, out_dir)
             if (out_dir / house / "house.json").is_file():
                 break
+        if not (out_dir / house / "house.json").is_file() and not any(data_dir.glob(INFO_GLOB)):
+            raise ObjnavError(
+                SimError.UNKNOWN_SCENE,
+                f"unknown Gibson house {house!r}: no SemExp {INFO_GLOB} in {data_dir} "
+                f"(set OBJNAV_SIM_GIBSON_DATA) and none imported into {out_dir}",
+                scene=scene_id_of(house, floor),
+            )
     return load_house(out_dir, house, floor)
 
 

@@ -15,7 +15,7 @@ from objnav.cli import main as objnav_main
 from objnav.contracts.gibson import GibsonError
 from objnav.contracts.sim import SimError
 from objnav.errors import ObjnavError
-from services.sim.gibson.importer import import_info, imported_houses, load_house, read_info
+from services.sim.gibson.importer import ensure_house, import_info, imported_houses, load_house, read_info
 from services.sim.gibson.safe_pickle import load_bz2_pickle
 
 TRAIN_HOUSES = 25
@@ -188,3 +188,16 @@ def test_cli_imports_and_reports_typed_errors(tmp_path: Path, capsys: pytest.Cap
         objnav_main(["sim", "import-gibson", str(bad), "--out", str(tmp_path / "out")])
     assert done.value.code == 2 and "GIBSON_FOREIGN_GLOBAL" in capsys.readouterr().err
     assert imported_houses(tmp_path / "out") == ["Gamma"]
+
+
+def test_first_use_imports_the_data_folder_once(gibson_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "scenes"
+    assert ensure_house(gibson_file.parent, out, "Cosmos").shape == (217, 371)
+    stamp = (out / "Cosmos" / "house.json").stat().st_mtime_ns
+    with pytest.raises(ObjnavError) as exc:
+        ensure_house(gibson_file.parent, out, "Atlantis")
+    assert _code(exc) == SimError.UNKNOWN_SCENE
+    assert (out / "Cosmos" / "house.json").stat().st_mtime_ns == stamp  # the pickle was not read again
+    with pytest.raises(ObjnavError) as exc:
+        ensure_house(tmp_path / "empty", tmp_path / "none", "Cosmos")
+    assert _code(exc) == SimError.UNKNOWN_SCENE and "OBJNAV_SIM_GIBSON_DATA" in exc.value.message
