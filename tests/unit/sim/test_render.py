@@ -194,3 +194,33 @@ def test_software_renderer_from_many_poses_of_both_scene_kinds(
             assert rendered >= 5
         finally:
             tiny.close()
+
+
+def test_pixels_follow_the_pinhole_camera_of_the_protocol(
+    house: tuple[Scene, NavGrid, RenderAssets], renderer: PybulletRenderer
+) -> None:
+    """Box-shaped furniture renders exactly where the 79-degree pinhole camera projects its box,
+    the intrinsics the mapper uses to turn depth into points."""
+    from services.sim.core.dataset import projected_box
+
+    scene, nav, _ = house
+    matched = 0
+    for obj in scene.objects:
+        if obj.category not in ("wardrobe", "bookshelf", "refrigerator", "nightstand"):
+            continue
+        fx, fy = -math.sin(obj.box.yaw_rad), math.cos(obj.box.yaw_rad)
+        x, y = obj.box.center_xy[0] + 2.5 * fx, obj.box.center_xy[1] + 2.5 * fy
+        if not nav.is_navigable_xy(x, y):
+            continue
+        state = AgentState(x, y, math.atan2(-fy, -fx) + 0.2, 0.0)
+        rows, cols = np.nonzero(renderer.render(state).semantic == obj.instance_id)
+        if rows.size < 1000:
+            continue
+        u0, v0, u1, v1 = projected_box(obj, state, renderer.camera, scene.floor_z_m)
+        # what hides part of the object only shrinks its pixels' box; nothing lies outside the projection
+        assert (
+            u0 - 4 <= cols.min() and cols.max() + 1 <= u1 + 4 and v0 - 4 <= rows.min() <= rows.max() < v1 + 4
+        )
+        edges = (cols.min(), rows.min(), cols.max() + 1)
+        matched += edges == pytest.approx((u0, v0, u1), abs=3)  # left, top, right when unoccluded
+    assert matched >= 1
