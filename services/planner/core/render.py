@@ -19,6 +19,7 @@ COLLISION = (0, 0, 230)
 GOAL = (60, 200, 60)
 PATH = (255, 255, 255)
 AGENT = (255, 120, 0)
+HEADING = (255, 0, 255)
 STG = (0, 220, 255)
 
 
@@ -53,10 +54,10 @@ def render_plan(plan: Plan, obstacle: BoolGrid, collision: BoolGrid, heading_rad
         cv2.circle(image, px(plan.short_term_goal), max(2, scale), STG, -1)
     centre = px(plan.agent_cell)
     radius = max(3, 2 * scale)
-    cv2.circle(image, centre, radius, AGENT, -1)
     reach = 3 * radius
     tip = (int(centre[0] + reach * math.cos(heading_rad)), int(centre[1] - reach * math.sin(heading_rad)))
-    cv2.line(image, centre, tip, AGENT, max(1, scale // 2))
+    cv2.line(image, centre, tip, HEADING, max(2, scale // 2))
+    cv2.circle(image, centre, radius, AGENT, -1)
     ok, png = cv2.imencode(".png", image)
     assert ok
     return png.tobytes()
