@@ -81,11 +81,13 @@ def naive_padded_batch(model: Any, tokenizer: Any, sentences: list[str]) -> Any:
         return tok.sum(-1) / (mask[:, 1:].sum(-1))
 
 
-def core_strategies(repeats: int) -> None:
+def core_strategies(repeats: int, threads: int) -> None:
     import copy
 
     import torch
 
+    if threads:
+        torch.set_num_threads(threads)
     from services.scorer.core.descriptions import describe_words, sentence
     from services.scorer.core.lm import PACKAGED_SMOLLM2, load_causal_lm
     from services.scorer.core.modes import LanguageScorer
@@ -124,6 +126,12 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--starts", type=int, default=3)
     parser.add_argument("--mode", default="label")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=0,
+        help="OBJNAV_SCORER_TORCH_THREADS for both sides (0: torch's default)",
+    )
     args = parser.parse_args()
     print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
 
@@ -134,7 +142,8 @@ def main() -> None:
     redis = RedisServer()
     redis.start()
     logs = Path(tempfile.mkdtemp(prefix="bench-scorer-"))
-    settings = ScorerSettings(redis_url=redis.url, load_in_background=False)
+    settings = ScorerSettings(redis_url=redis.url, load_in_background=False, torch_threads=args.threads)
+    service_env = {"OBJNAV_SCORER_REDIS_URL": redis.url, "OBJNAV_SCORER_TORCH_THREADS": str(args.threads)}
     try:
         # Warm start: weights already converted (the first load here converts them if needed).
         Models(settings).load()
@@ -148,7 +157,7 @@ def main() -> None:
         for i in range(args.starts):
             port = free_port()
             began = time.perf_counter()
-            proc = ServiceProcess("scorer", {"OBJNAV_SCORER_REDIS_URL": redis.url}, port, logs)
+            proc = ServiceProcess("scorer", service_env, port, logs)
             proc.wait_responding(60)
             wait_until(
                 lambda p=proc: httpx.get(f"{p.url}/readyz", timeout=5).status_code == 200,
@@ -178,9 +187,12 @@ def main() -> None:
             http_cached = [timed(lambda: client.score_descriptions(hot)) for _ in range(args.repeats * 4)]
             local_cached = [timed(lambda: local.score_descriptions(hot)) for _ in range(args.repeats * 4)]
         proc.stop()
+        import torch
+
         print(
-            f"\nscorer ({settings.model}, {settings.dtype}, strategy {settings.strategy}, mode {args.mode}); "
-            f"median over {args.repeats} requests of 4 frontiers x 6 labels"
+            f"\nscorer ({settings.model}, {settings.dtype}, strategy {settings.strategy}, mode {args.mode}, "
+            f"torch threads {torch.get_num_threads()}); median over {args.repeats} requests"
+            " of 4 frontiers x 6 labels"
         )
         print(f"{'':<28} {'service (HTTP+Redis)':>21} {'in-process':>11} {'target':>9}")
         print(
@@ -199,7 +211,7 @@ def main() -> None:
             "  (service start: process spawn to /readyz 200, embedding model included; "
             "in-process: Models.load())"
         )
-        core_strategies(args.repeats)
+        core_strategies(args.repeats, args.threads)
     finally:
         redis.stop()
     print(f"\nload average at end: {os.getloadavg()[0]:.2f}")

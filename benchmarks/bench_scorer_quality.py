@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT))
 from objnav.contracts.scorer import ScoreMode  # noqa: E402
 from services.scorer.core.descriptions import describe_words  # noqa: E402
 from services.scorer.core.lm import PACKAGED_SMOLLM2, load_causal_lm  # noqa: E402
-from services.scorer.core.modes import EmbeddingScorer, LanguageScorer  # noqa: E402
+from services.scorer.core.modes import EmbeddingScorer, LanguageScorer, ensemble  # noqa: E402
 from services.scorer.models import load_embedding  # noqa: E402
 from services.scorer.settings import PACKAGED_MINILM  # noqa: E402
 
@@ -142,6 +142,12 @@ def main() -> None:
         embedder.score([describe_words(["sink"])], labels)
         results[f"embedding ({PACKAGED_MINILM}, T=0.05)"] = evaluate(
             lambda ds: embedder.score(ds, labels), contexts, labels
+        )
+        lm = LanguageScorer(loaded.model, loaded.tokenizer)
+        results["ensemble (label float32 x embedding)"] = evaluate(
+            lambda ds: ensemble(lm.score(ds, labels, ScoreMode.LABEL), embedder.score(ds, labels)),
+            contexts,
+            labels,
         )
     n = next(iter(results.values()))["contexts"]
     kinds = {k: sum(c["kind"] == k for c in contexts) for k in ("clear", "ambiguous", "empty")}

@@ -28,6 +28,8 @@ class ScoreMode(StrEnum):
     """``label`` minus the label's log-probability after the object-free prefix (its prior)."""
     EMBEDDING = "embedding"
     """Cosine similarity of the description and each label (all-MiniLM-L6-v2), softmax with a temperature."""
+    ENSEMBLE = "ensemble"
+    """Product of experts: softmax of the mean of ``label``'s and ``embedding``'s log-probabilities."""
 
 
 class ScorerError(StrEnum):
@@ -79,7 +81,9 @@ class ScoreOptions(BaseModel):
     """
 
     goal: str = Field(min_length=1, max_length=64, examples=["bed"])
-    mode: str | None = Field(None, description="thesis, label, label-calibrated or embedding.")
+    mode: str | None = Field(
+        None, description="thesis, label, label-calibrated, embedding or ensemble (unset: the default)."
+    )
     model: str | None = Field(None, description="Must name the loaded model if given.")
     labels: list[str] | None = None
 

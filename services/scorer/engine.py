@@ -25,7 +25,7 @@ from objnav.contracts.scorer import (
 from objnav.errors import ObjnavError
 from services.scorer.cache import ScoreCache, score_key
 from services.scorer.core.descriptions import Description, describe, describe_words, normalise_word
-from services.scorer.core.modes import LM_MODES, Scored, sentences_for, uniform
+from services.scorer.core.modes import LM_MODES, Scored, ensemble, sentences_for, uniform
 from services.scorer.models import Models
 from services.scorer.settings import ScorerSettings
 
@@ -70,10 +70,21 @@ class ScorerEngine:
             )
         return clean
 
+    def default_mode(self) -> ScoreMode:
+        """The configured default; ``label`` when it needs the embedding model and that is missing."""
+        mode = self.settings.default_mode
+        if (
+            mode == ScoreMode.ENSEMBLE
+            and not self.models.available(mode)
+            and self.models.available(ScoreMode.LABEL)
+        ):
+            return ScoreMode.LABEL
+        return mode
+
     def resolve(self, options: ScoreOptions) -> Resolved:
         """Check mode, model, goal and labels against the settings; the model must be loaded."""
         try:
-            mode = ScoreMode(options.mode) if options.mode else self.settings.default_mode
+            mode = ScoreMode(options.mode) if options.mode else self.default_mode()
         except ValueError:
             known = ", ".join(m.value for m in ScoreMode)
             raise ObjnavError(
@@ -164,12 +175,18 @@ class ScorerEngine:
                 todo.append(i)
         if todo:
             batch = [descriptions[i] for i in todo]
+            language, embedding = self.models.language, self.models.embedding
             if resolved.mode in LM_MODES:
-                assert self.models.language is not None
-                scored = self.models.language.score(batch, labels, resolved.mode)
+                assert language is not None
+                scored = language.score(batch, labels, resolved.mode)
+            elif resolved.mode == ScoreMode.EMBEDDING:
+                assert embedding is not None
+                scored = embedding.score(batch, labels)
             else:
-                assert self.models.embedding is not None
-                scored = self.models.embedding.score(batch, labels)
+                assert language is not None and embedding is not None
+                scored = ensemble(
+                    language.score(batch, labels, ScoreMode.LABEL), embedding.score(batch, labels)
+                )
             for i, s in zip(todo, scored, strict=True):
                 out[i] = (s, False)
                 key = score_key(resolved.model, resolved.mode, descriptions[i].context, labels)

@@ -119,15 +119,23 @@ class Models:
                 f"language model not ready ({self.state}: {self.reason})",
                 state=str(self.state),
             )
-        if mode == ScoreMode.EMBEDDING and self.embedding is None:
+        if mode in (ScoreMode.EMBEDDING, ScoreMode.ENSEMBLE) and self.embedding is None:
             raise ObjnavError(
                 ScorerError.MODEL_NOT_LOADED,
                 f"embedding mode unavailable: {self.embedding_reason}",
                 mode=str(mode),
             )
 
+    def available(self, mode: ScoreMode) -> bool:
+        needs_embedding = mode in (ScoreMode.EMBEDDING, ScoreMode.ENSEMBLE)
+        return self.state == LoadState.READY and (self.embedding is not None or not needs_embedding)
+
     def model_name(self, mode: ScoreMode) -> str:
-        return self.model_id if mode in LM_MODES else self.settings.embedding_model
+        if mode in LM_MODES:
+            return self.model_id
+        if mode == ScoreMode.EMBEDDING:
+            return self.settings.embedding_model
+        return f"{self.model_id}+{self.settings.embedding_model}"
 
     def info(self) -> dict[str, Any]:
         return {

@@ -41,7 +41,9 @@ class ScorerSettings(ServiceSettings):
     hf_offline: bool = Field(True, description="Set HF_HUB_OFFLINE=1 before loading: never contact a hub.")
     dtype: Literal["float32", "bfloat16"] = Field("float32", description="Weights' dtype on the CPU.")
     strategy: Strategy = Field(Strategy.TREE, description="How a frontier's prefix is shared by its labels.")
-    torch_threads: int = Field(0, ge=0, description="torch intra-op threads (0: torch's default).")
+    torch_threads: int = Field(
+        0, ge=0, description="torch intra-op threads (0: torch's default; 1 on a busy shared machine)."
+    )
     load_in_background: bool = Field(
         True, description="Load models after start-up; /readyz says 503 'loading' meanwhile."
     )
@@ -51,7 +53,11 @@ class ScorerSettings(ServiceSettings):
     embedding_temperature: float = Field(0.05, gt=0, description="Softmax temperature on cosine similarity.")
 
     # -- scoring -------------------------------------------------------------
-    default_mode: ScoreMode = Field(ScoreMode.LABEL, description="Mode of requests that name none.")
+    default_mode: ScoreMode = Field(
+        ScoreMode.ENSEMBLE,
+        description="Mode of requests that name none (chosen by benchmarks/bench_scorer_quality.py; "
+        "ensemble falls back to label when the embedding model is off).",
+    )
     object_order: ObjectOrder = Field(ObjectOrder.FREQUENCY, description="Which objects come first.")
     max_description_objects: int = Field(12, ge=1, le=64, description="Objects kept in a sentence.")
     min_confidence: float = Field(0.0, ge=0.0, le=1.0, description="Detections below it are ignored.")

@@ -133,3 +133,27 @@ class EmbeddingScorer:
             out.append(Scored(probs[row], label_texts, empty=False))
             row += 1
         return out
+
+
+def product_of_experts(
+    first: npt.NDArray[np.float64], second: npt.NDArray[np.float64], weight: float = 0.5
+) -> npt.NDArray[np.float64]:
+    """softmax(weight * log first + (1 - weight) * log second), along the last axis.
+
+    The ``ensemble`` mode: the LM and the embedding model fail on different goals (on the
+    quality benchmark, ``label`` ranks bedrooms poorly and ``embedding`` living rooms), and a
+    label both find likely wins.
+    """
+    tiny = np.finfo(np.float64).tiny
+    logits = weight * np.log(np.maximum(first, tiny)) + (1 - weight) * np.log(np.maximum(second, tiny))
+    return softmax(logits)
+
+
+def ensemble(language: Sequence[Scored], embedding: Sequence[Scored]) -> list[Scored]:
+    """Combine each description's ``label`` and ``embedding`` results (same descriptions, same labels)."""
+    return [
+        a
+        if a.empty
+        else Scored(product_of_experts(a.probabilities, b.probabilities), a.sentences, empty=False)
+        for a, b in zip(language, embedding, strict=True)
+    ]

@@ -129,3 +129,13 @@ def test_embedding_mode_without_its_model_is_503(client: TestClient) -> None:
     )
     assert_error(response, 503, "MODEL_NOT_LOADED")
     assert "not configured" in response.json()["error"]["message"]
+
+
+def test_ensemble_without_the_embedding_model(client: TestClient) -> None:
+    response = client.post(
+        "/v1/score/descriptions", json={"goal": "bed", "mode": "ensemble", "frontiers": [OK]}
+    )
+    assert_error(response, 503, "MODEL_NOT_LOADED")
+    # the default (ensemble) falls back to label, and says so
+    default = client.post("/v1/score/descriptions", json={"goal": "bed", "frontiers": [OK]})
+    assert default.status_code == 200 and default.json()["mode"] == "label"

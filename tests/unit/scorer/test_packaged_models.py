@@ -6,6 +6,8 @@ cached copy under the default cache dir (~/.cache/objnav/models) in about a seco
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -61,3 +63,24 @@ def test_embedding_mode_with_minilm() -> None:
     assert results[1].empty
     np.testing.assert_allclose(results[1].probabilities, 1 / 6)
     assert results[0].sentences[4] == "A room containing sink and toothbrush. | A room containing toilet."
+
+
+def test_ensemble_mode_is_the_product_of_label_and_embedding(tiny_gpt2_dir: Path, tmp_path: Path) -> None:
+    from objnav.contracts.scorer import FrontierObjects, ScoreDescriptionsRequest
+    from services.scorer.core.modes import product_of_experts
+    from services.scorer.local import LocalScorer
+
+    scorer = LocalScorer(ScorerSettings(model=str(tiny_gpt2_dir), model_cache_dir=tmp_path))
+    frontiers = [FrontierObjects(id="a", objects=["sink", "toothbrush"]), FrontierObjects(id="b", objects=[])]
+
+    def probs(mode: str) -> list[list[float]]:
+        response = scorer.score_descriptions(
+            ScoreDescriptionsRequest(goal="toilet", mode=mode, frontiers=frontiers)
+        )
+        return [list(f.distribution.values()) for f in response.frontiers]
+
+    default = scorer.score_descriptions(ScoreDescriptionsRequest(goal="toilet", frontiers=frontiers))
+    assert default.mode == "ensemble" and default.model.endswith("+all-minilm-l6-v2")
+    label, embedding, both = probs("label"), probs("embedding"), probs("ensemble")
+    np.testing.assert_allclose(both[0], product_of_experts(np.array(label[0]), np.array(embedding[0])))
+    np.testing.assert_allclose(both[1], 1 / 6)  # empty stays uniform

@@ -97,3 +97,16 @@ def test_label_modes_follow_their_definitions(tiny: LoadedModel) -> None:
     # a batch result does not depend on what else is in the batch
     alone = scorer.logits(contexts[1:2], LABELS, ScoreMode.THESIS)
     np.testing.assert_allclose(scorer.logits(contexts, LABELS, ScoreMode.THESIS)[1:2], alone, atol=1e-5)
+
+
+def test_product_of_experts() -> None:
+    from services.scorer.core.modes import product_of_experts
+
+    a = np.array([0.7, 0.2, 0.1])
+    b = np.array([0.1, 0.6, 0.3])
+    got = product_of_experts(a, b)
+    expected = np.sqrt(a * b) / np.sqrt(a * b).sum()
+    np.testing.assert_allclose(got, expected)
+    np.testing.assert_allclose(product_of_experts(a, a), a)
+    zero = product_of_experts(np.array([1.0, 0.0]), np.array([0.5, 0.5]))
+    assert zero.sum() == pytest.approx(1.0) and zero[0] > 0.999
