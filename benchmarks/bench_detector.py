@@ -1,6 +1,8 @@
 """Detector latency: one 640x480 frame through the service vs the in-process model, batches of 8,
 PyTorch vs ONNX (onnxruntime), all measured in the same run.
 
+Service and in-process calls alternate in rounds of short phases, so machine noise hits both alike.
+
 * service: ``DetectorClient.detect(frame_key)`` against a real uvicorn process and a real
   redis-server; every request uses a new frame key, so nothing is answered from the cache
   (the cached answer is measured on its own line).
@@ -44,17 +46,6 @@ WIDTH_PX, HEIGHT_PX = 640, 480
 BATCH = 8
 
 
-def median_ms(fn: Callable[[], object], repeats: int, warmup: int = 2) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - start) * 1000.0)
-    return statistics.median(times)
-
-
 def load_frames(folder: Path | None, count: int) -> list[np.ndarray]:
     """640x480 RGB frames: rendered ones from ``folder`` (resized if needed), else noise."""
     if folder is not None:
@@ -91,6 +82,12 @@ def agreement(a: list[list[Detection]], b: list[list[Detection]]) -> tuple[int, 
     return matched, total
 
 
+def timed_ms(fn: Callable[[], object]) -> float:
+    start = time.perf_counter()
+    fn()
+    return (time.perf_counter() - start) * 1000.0
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=Path, default=None, help="folder of rendered frames")
@@ -105,27 +102,13 @@ def main() -> None:
     frames = load_frames(args.frames, 16)
     source = "rendered" if args.frames else "noise"
     print(f"{len(frames)} {source} frames of {WIDTH_PX}x{HEIGHT_PX}, imgsz {args.imgsz}, conf {args.conf}, "
-          f"{args.repeats} repeats (medians)")
+          f"{args.repeats} repeats, in 3 rounds (medians, ms)")
     backends = {name: make_backend(path, args.conf, args.imgsz) for name, path in
                 (("pt", args.pt), ("onnx", args.onnx)) if path.is_file()}
-    cycle = itertools.cycle(frames)
-    model_ms: dict[str, float] = {}
-    batch_ms: dict[str, float] = {}
-    batch_repeats = max(5, args.repeats // 3)
-    for name, backend in backends.items():
-        single = backend.detect_batch
-        model_ms[name] = median_ms(lambda f=single: f([FrameData(rgb=next(cycle))]), args.repeats)
-        batch = [FrameData(rgb=f) for f in frames[:BATCH]]
-        batch_ms[name] = median_ms(lambda b=backend, x=batch: b.detect_batch(x), batch_repeats)
-        print(f"in-process {name:>4}: {model_ms[name]:7.1f} ms/frame   batch of {BATCH}: "
-              f"{batch_ms[name]:7.1f} ms = {BATCH * 1000 / batch_ms[name]:5.1f} frames/s")
-    if {"pt", "onnx"} <= backends.keys():
-        inputs = [FrameData(rgb=f) for f in frames]
-        matched, total = agreement(backends["pt"].detect_batch(inputs), backends["onnx"].detect_batch(inputs))
-        print(f"PyTorch vs ONNX: {matched}/{total} detections agree; ONNX/PyTorch time "
-              f"{model_ms['onnx'] / model_ms['pt']:.2f}x")
-
     service_weights = args.onnx if args.service_weights == "onnx" else args.pt
+    batch_repeats = max(5, args.repeats // 3)
+    single: dict[str, list[float]] = {name: [] for name in [*backends, "service", "cached"]}
+    batched: dict[str, list[float]] = {name: [] for name in [*backends, "service"]}
     with redis_server() as redis, tempfile.TemporaryDirectory() as logs:
         store = Store(connect(redis.url), ttl_s=3600)
         env = {"OBJNAV_DETECTOR_REDIS_URL": redis.url, "OBJNAV_DETECTOR_WEIGHTS": str(service_weights),
@@ -137,28 +120,58 @@ def main() -> None:
             wait_until(lambda: httpx.get(f"{proc.url}/readyz").status_code == 200, 120, "detector ready")
             counter = itertools.count()
 
-            def new_key() -> str:
-                return store.put_frame(f"bench-{next(counter)}", {"rgb": next(cycle)})
+            def new_key(rgb: np.ndarray) -> str:
+                return store.put_frame(f"bench-{next(counter)}", {"rgb": rgb})
 
             with httpx.Client(base_url=proc.url, timeout=30.0) as http:
                 client = DetectorClient(http)
-                keys_single = [new_key() for _ in range(args.repeats + 2)]
-                it = iter(keys_single)
-                service_ms = median_ms(lambda: client.detect(next(it)), args.repeats)
-                cached_ms = median_ms(lambda: client.detect(keys_single[0]), args.repeats)
-                batches = [[new_key() for _ in range(BATCH)] for _ in range(batch_repeats + 2)]
-                itb = iter(batches)
-                service_batch_ms = median_ms(lambda: client.detect_batch(next(itb)), batch_repeats)
+                warm = new_key(frames[0])
+                client.detect(warm)
+                for b in backends.values():
+                    b.detect_batch([FrameData(rgb=frames[0])])
+                # Rounds of short phases (each runtime alone, then the service alone), so machine
+                # noise is shared while two runtimes' worker threads never compete with each other.
+                rounds = 3
+                per_round = max(1, args.repeats // rounds)
+                frame_no = itertools.count()
+                for _ in range(rounds):
+                    for name, b in backends.items():
+                        for _ in range(per_round):
+                            one = [FrameData(rgb=frames[next(frame_no) % len(frames)])]
+                            single[name].append(timed_ms(lambda b=b, x=one: b.detect_batch(x)))
+                        for _ in range(max(1, batch_repeats // rounds)):
+                            inputs = [FrameData(rgb=frames[next(frame_no) % len(frames)])
+                                      for _ in range(BATCH)]
+                            batched[name].append(timed_ms(lambda b=b, x=inputs: b.detect_batch(x)))
+                    for _ in range(per_round):
+                        key = new_key(frames[next(frame_no) % len(frames)])
+                        single["service"].append(timed_ms(lambda k=key: client.detect(k)))
+                        single["cached"].append(timed_ms(lambda k=key: client.detect(k)))
+                    for _ in range(max(1, batch_repeats // rounds)):
+                        keys = [new_key(frames[next(frame_no) % len(frames)]) for _ in range(BATCH)]
+                        batched["service"].append(timed_ms(lambda k=keys: client.detect_batch(k)))
         finally:
             proc.stop()
-    base = model_ms[args.service_weights]
-    print(f"service ({args.service_weights}): {service_ms:7.1f} ms/frame "
-          f"({service_ms / base:.2f}x in-process)   "
-          f"batch of {BATCH}: {service_batch_ms:7.1f} ms = {BATCH * 1000 / service_batch_ms:5.1f} frames/s "
-          f"({service_batch_ms / batch_ms[args.service_weights]:.2f}x)")
-    print(f"service, cached frame: {cached_ms:7.2f} ms")
-    print(f"targets: <= 40 ms/frame: {'met' if service_ms <= 40 else 'MISSED'} ({service_ms:.1f} ms); "
-          f"service <= 1.2x in-process: {'met' if service_ms <= 1.2 * base else 'MISSED'}")
+
+    med = {name: statistics.median(v) for name, v in single.items()}
+    med_batch = {name: statistics.median(v) for name, v in batched.items()}
+    for name in [*backends, "service"]:
+        label = f"service ({args.service_weights})" if name == "service" else f"in-process {name}"
+        print(f"{label:<18} {med[name]:7.1f} ms/frame   batch of {BATCH}: {med_batch[name]:7.1f} ms = "
+              f"{BATCH * 1000 / med_batch[name]:5.1f} frames/s")
+    base = med[args.service_weights]
+    print(f"service / in-process {args.service_weights}: {med['service'] / base:.2f}x per frame, "
+          f"{med_batch['service'] / med_batch[args.service_weights]:.2f}x per batch of {BATCH}")
+    print(f"service, cached frame: {med['cached']:.2f} ms")
+    if {"pt", "onnx"} <= backends.keys():
+        inputs = [FrameData(rgb=f) for f in frames]
+        matched, total = agreement(backends["pt"].detect_batch(inputs), backends["onnx"].detect_batch(inputs))
+        print(f"PyTorch vs ONNX: {matched}/{total} detections agree (same category, IoU >= 0.9, "
+              f"confidence within 0.02); ONNX / PyTorch time {med['onnx'] / med['pt']:.2f}x per frame, "
+              f"{med_batch['onnx'] / med_batch['pt']:.2f}x per batch")
+    print(f"targets: <= 40 ms/frame through the service: {'met' if med['service'] <= 40 else 'MISSED'} "
+          f"({med['service']:.1f} ms); service <= 1.2x in-process: "
+          f"{'met' if med['service'] <= 1.2 * base else 'MISSED'} ({med['service'] / base:.2f}x)")
 
 
 if __name__ == "__main__":
