@@ -242,3 +242,23 @@ def test_bad_inline_request_part_is_a_validation_error(client: TestClient) -> No
     answer = _inline(client, blob, {"pose": {"x_m": 0.0}})
     assert answer["http_status"] == 422 and answer["error"]["code"] == "VALIDATION_ERROR"
     assert "invalid request part" in answer["error"]["message"]
+
+
+def test_redis_down_is_a_typed_503_not_a_hang() -> None:
+    from objnav.testing import RedisServer
+
+    server = RedisServer()
+    server.start()
+    try:
+        settings = PlannerSettings(redis_url=server.url, redis_timeout_s=0.5)
+        with TestClient(create_app(settings)) as client:
+            server.kill()
+            body = {
+                "episode_id": EPISODE,
+                "pose": {"x_m": 0.0, "y_m": 0.0, "heading_rad": 0.0},
+                "goal": {"kind": "object", "cells": [[C, C + 40]]},
+            }
+            response = client.post("/v1/plan", json=body)
+            assert response.status_code == 503 and response.json()["error"]["code"] == "STORE_UNAVAILABLE"
+    finally:
+        server.stop()
