@@ -1,6 +1,7 @@
 """The Gibson ObjectNav protocol of SemExp / L3MVN / the thesis, as a scene's task.
 
-- geodesic grid: the navigable channel dilated by a disk of 2 cells (the agent moves on it);
+- geodesic grid: the navigable channel dilated by a disk of 2 cells (the agent moves on it,
+  less object footprints and the cells next to them);
 - goal region: the goal category's channel dilated by a disk of 1.0 m (20 cells);
 - distance to goal: geodesic distance to that region (FMM on grid | region, as SemExp's
   ``FMMPlanner.set_multi_goal`` unmasks the goal cells);
@@ -55,10 +56,11 @@ class GibsonTask:
     def __post_init__(self) -> None:
         frame = self.grids.frame
         self.geodesic_grid = dilate_disk(self.grids.navigable, GEODESIC_DILATION_CELLS)
-        self.start_cells = self.grids.navigable.copy()
-        self.navgrid = NavGrid(
-            frame, self.grids.floor, self.geodesic_grid, self.geodesic_grid, AGENT_RADIUS_M
-        )
+        # the agent moves on the geodesic grid but not onto object footprints or the cells
+        # beside them (SemExp's grid may reach into a footprint; Habitat's mesh stops the agent)
+        self.motion_grid = self.geodesic_grid & ~dilate_disk(self.grids.objects.any(axis=0), 1)
+        self.start_cells = self.grids.navigable & self.motion_grid
+        self.navgrid = NavGrid(frame, self.grids.floor, self.geodesic_grid, self.motion_grid, AGENT_RADIUS_M)
 
     def goal_region(self, category: str) -> BoolGrid:
         if category not in OBJNAV_NAMES:

@@ -12,9 +12,10 @@ from scipy import ndimage
 from objnav.contracts.gibson import GIBSON_PROTOCOL, SEMEXP_CATEGORIES
 from services.sim.core.agent import AgentState
 from services.sim.core.episode import EpisodeState
+from services.sim.core.render import NEAR_CLIP_M
 from services.sim.gibson.build import OBJNAV_NAMES, WALL_HEIGHT_M, build_scene, padded_grids
 from services.sim.gibson.housemap import HouseMap
-from services.sim.gibson.importer import load_house
+from services.sim.gibson.importer import imported_houses, load_house
 from services.sim.gibson.protocol import GibsonTask
 
 H, W = 40, 80
@@ -85,6 +86,12 @@ def test_walls_stay_off_the_grid_and_objects() -> None:
     assert grids.walls.any()
     assert not (grids.walls & task.geodesic_grid).any()
     assert not (grids.walls & grids.objects.any(axis=0)).any()
+    assert not (task.navgrid.navigable & grids.objects.any(axis=0)).any()  # the agent never enters furniture
+    # wherever the agent stands, a wall's surface lies beyond the camera's near plane
+    to_wall_m = (
+        ndimage.distance_transform_edt(~grids.walls) * grids.frame.cell_size_m - grids.frame.cell_size_m / 2
+    )
+    assert to_wall_m[task.navgrid.navigable].min() > NEAR_CLIP_M
     assert (grids.floor | ~grids.walls).all()  # a wall stands on the floor
 
 
@@ -123,3 +130,15 @@ def test_real_house_instances_match_components(gibson_scene_dir: Path) -> None:
     x0, y0, x1, y1 = scene.bounds_xy()
     assert x0 >= house.min_x_m - 1.0 and x1 <= house.min_x_m + house.shape[1] * 0.05 + 1.0
     assert y0 >= house.min_y_m - 1.0 and y1 <= house.min_y_m + house.shape[0] * 0.05 + 1.0
+
+
+def test_every_training_house_keeps_the_agent_off_walls_and_furniture(gibson_scene_dir: Path) -> None:
+
+    for house in imported_houses(gibson_scene_dir):
+        grids = padded_grids(load_house(gibson_scene_dir, house))
+        task = GibsonTask(grids)
+        cs = grids.frame.cell_size_m
+        to_wall_m = ndimage.distance_transform_edt(~grids.walls) * cs - cs / 2
+        assert to_wall_m[task.navgrid.navigable].min() > NEAR_CLIP_M, house
+        assert not (task.navgrid.navigable & grids.objects.any(axis=0)).any(), house
+        assert task.start_cells.sum() > 0.95 * grids.navigable.sum(), house  # starts: nearly all of channel 0
