@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -32,7 +32,7 @@ def media_type_of(request: Request) -> str:
     return request.headers.get("content-type", "").split(";")[0].strip().lower()
 
 
-def require_media_type(*accepted: str) -> object:
+def require_media_type(*accepted: str) -> Any:
     """Dependency: the request body must be one of ``accepted`` media types (else 415)."""
 
     def check(request: Request) -> None:

@@ -189,7 +189,11 @@ class EpisodeRunner:
         # The collision is reported once per step, not once per replan within the step.
         assert state.goal is not None
         request = PlanRequest(
-            episode_id=state.episode_id, pose=state.step.pose, goal=state.goal, collided=collided
+            episode_id=state.episode_id,
+            pose=state.step.pose,
+            goal=state.goal,
+            collided=collided,
+            step=state.step.step,
         )
         plan: PlanResponse = self.caller("planner", self.ports.planner.plan, request)
         return plan
