@@ -51,7 +51,8 @@ def connect(url: str, timeout_s: float = 2.0) -> redis.Redis:
 
 
 @contextmanager
-def _guard() -> Iterator[None]:
+def redis_errors() -> Iterator[None]:
+    """Any Redis failure inside the block becomes a typed StoreUnavailableError (503)."""
     try:
         yield
     except (redis.ConnectionError, redis.TimeoutError) as exc:
@@ -85,7 +86,7 @@ class Store:
 
     # -- health ---------------------------------------------------------------
     def ping(self) -> None:
-        with _guard():
+        with redis_errors():
             self.redis.ping()
 
     # -- frames ---------------------------------------------------------------
@@ -99,7 +100,7 @@ class Store:
         key = keys.frame(frame_id)
         mapping: dict[str, bytes] = {name: encode_array(arr) for name, arr in arrays.items()}
         mapping[META_FIELD] = json.dumps(dict(meta or {})).encode()
-        with _guard():
+        with redis_errors():
             pipe = self.redis.pipeline(transaction=True)
             pipe.delete(key)
             pipe.hset(key, mapping=mapping)  # type: ignore[arg-type]
@@ -115,7 +116,7 @@ class Store:
     ) -> dict[str, npt.NDArray[np.generic]]:
         """Read the given channels of a frame; a missing frame or channel is a 404."""
         key = keys.frame(keys.frame_id_of(frame_key))
-        with _guard():
+        with redis_errors():
             values = self.redis.hmget(key, list(channels))
         out: dict[str, npt.NDArray[np.generic]] = {}
         for name, blob in zip(channels, values, strict=True):
@@ -130,14 +131,14 @@ class Store:
     def get_frame_fields(self, frame_key: str) -> dict[str, bytes]:
         """All raw fields of a frame (encoded channels and ``meta``); empty if absent."""
         key = keys.frame(keys.frame_id_of(frame_key))
-        with _guard():
+        with redis_errors():
             raw: dict[bytes, bytes] = self.redis.hgetall(key)  # type: ignore[assignment]
         return {k.decode(): v for k, v in raw.items()}
 
     def put_frame_channel(self, frame_key: str, channel: str, array: npt.NDArray[np.generic]) -> None:
         """Add or replace one channel of a frame, creating the frame if needed."""
         key = keys.frame(keys.frame_id_of(frame_key))
-        with _guard():
+        with redis_errors():
             pipe = self.redis.pipeline(transaction=True)
             pipe.hset(key, channel, encode_array(array))
             pipe.hsetnx(key, META_FIELD, b"{}")
@@ -146,7 +147,7 @@ class Store:
 
     def get_frame_meta(self, frame_key: str) -> dict[str, Any]:
         key = keys.frame(keys.frame_id_of(frame_key))
-        with _guard():
+        with redis_errors():
             blob = self.redis.hget(key, META_FIELD)
         if blob is None:
             raise KeyNotFoundError(frame_key, "frame")
@@ -155,15 +156,15 @@ class Store:
 
     # -- plain values ---------------------------------------------------------
     def exists(self, key: str) -> bool:
-        with _guard():
+        with redis_errors():
             return bool(self.redis.exists(key))
 
     def put_array(self, key: str, array: npt.NDArray[np.generic], ttl_s: int | None = None) -> None:
-        with _guard():
+        with redis_errors():
             self.redis.set(key, encode_array(array), ex=ttl_s if ttl_s is not None else self.ttl_s)
 
     def get_array(self, key: str, spec: ArraySpec | None = None) -> npt.NDArray[np.generic]:
-        with _guard():
+        with redis_errors():
             blob = self.redis.get(key)
         if blob is None:
             raise KeyNotFoundError(key)
@@ -172,24 +173,24 @@ class Store:
     def put_json(self, key: str, value: Any, ttl_s: int | None = None) -> None:
         """Store JSON; ``ttl_s=0`` stores without expiry (run records)."""
         ttl = self.ttl_s if ttl_s is None else ttl_s
-        with _guard():
+        with redis_errors():
             self.redis.set(key, json.dumps(value), ex=ttl or None)
 
     def get_json(self, key: str) -> Any:
-        with _guard():
+        with redis_errors():
             blob = self.redis.get(key)
         if blob is None:
             raise KeyNotFoundError(key)
         return json.loads(blob)
 
     def delete(self, *keys_: str) -> None:
-        with _guard():
+        with redis_errors():
             if keys_:
                 self.redis.delete(*keys_)
 
     # -- versioned values -------------------------------------------------------
     def get_versioned(self, key: str) -> Versioned:
-        with _guard():
+        with redis_errors():
             raw: dict[bytes, bytes] = self.redis.hgetall(key)  # type: ignore[assignment]
         fields = {k.decode(): v for k, v in raw.items()}
         version = int(fields.pop(VERSION_FIELD, b"0"))
@@ -203,7 +204,7 @@ class Store:
         args: list[Any] = [str(expected_version), str(ttl)]
         for name, value in fields.items():
             args += [name, value]
-        with _guard():
+        with redis_errors():
             new_version = int(self._cas(keys=[key], args=args))
         if new_version < 0:
             raise ConflictError(f"{key} changed concurrently", key=key, expected=expected_version)

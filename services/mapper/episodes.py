@@ -25,18 +25,15 @@ from __future__ import annotations
 import json
 import threading
 from collections import OrderedDict
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol, TypeVar
 
-import redis
-
 from objnav import keys
 from objnav.encoding import encode_array
-from objnav.errors import ConflictError, StoreUnavailableError
+from objnav.errors import ConflictError
 from objnav.layout_map import CHANNELS, MAP_PART, META_FIELD, LayoutMap
-from objnav.store import Store, Versioned
+from objnav.store import Store, Versioned, redis_errors
 from services.mapper.core.episode import ObservationRecord
 from services.mapper.core.objects import ObjectCells
 
@@ -104,16 +101,6 @@ def _objects_of(fields: dict[str, bytes]) -> tuple[dict[str, ObjectCells], list[
     return objects, frames
 
 
-@contextmanager
-def _redis_errors() -> Iterator[None]:
-    try:
-        yield
-    except (redis.ConnectionError, redis.TimeoutError) as exc:
-        raise StoreUnavailableError(str(exc) or type(exc).__name__) from None
-    except redis.ResponseError as exc:
-        raise StoreUnavailableError(f"Redis refused the command: {exc}") from None
-
-
 RECORD_CACHE_EPISODES = 64
 """Episodes whose parsed observation records a replica keeps (about 200 KB each at 500 steps)."""
 
@@ -161,7 +148,7 @@ class RedisEpisodes:
         args: list[bytes | str] = [str(expected_version), str(self.store.ttl_s), json.dumps(record.to_json())]
         for name, value in map_fields(layout, channels).items():
             args += [name, value]
-        with _redis_errors():
+        with redis_errors():
             new_version = int(self._commit(keys=[map_key, obs_key], args=args))
         if new_version < 0:
             raise ConflictError(f"{map_key} changed concurrently", key=map_key, expected=expected_version)
@@ -178,7 +165,7 @@ class RedisEpisodes:
         key = keys.episode(episode_id, OBSERVATIONS_PART)
         cached = self._records.get(key)
         start = len(cached.records) if cached else 0
-        with _redis_errors():
+        with redis_errors():
             pipe = self.store.redis.pipeline(transaction=True)
             pipe.lindex(key, 0)
             pipe.lindex(key, max(start - 1, 0))
@@ -194,7 +181,7 @@ class RedisEpisodes:
 
     def _reload(self, key: str) -> list[ObservationRecord]:
         self._records.pop(key, None)
-        with _redis_errors():
+        with redis_errors():
             raw: list[bytes] = self.store.redis.lrange(key, 0, -1)  # type: ignore[assignment]
         records = [ObservationRecord.from_json(json.loads(item)) for item in raw]
         if raw:
