@@ -3,11 +3,11 @@
 - floor: one slab under every cell inside the wall outline;
 - walls: one merged mesh of room height on the cells that are neither navigable nor
   object footprints, within :data:`WALL_BAND_M` of the floor; set back from the
-  navigable floor by the agent's radius (channel 0 holds the agent's centre positions,
-  so real walls stand at least that far from it; the agent, which may walk 2 cells off
-  the channel, stays farther from a wall than the camera's near plane) and from
-  objects by :data:`OBJECT_CLEARANCE_M` (so the ring the agent's radius leaves round
-  each object stays open);
+  navigable floor by :data:`WALL_SETBACK_M` (2 cells: Gibson's navmesh was eroded by
+  less than our agent's radius, and partitions between rooms leave gaps of only a few
+  cells; at 0.18 m they vanished and agents saw goals through them) and from objects
+  by :data:`OBJECT_CLEARANCE_M` (so the ring the agent's radius leaves round each
+  object stays open);
 - objects: every 8-connected footprint of a category channel -> one instance of that
   category's procedural mesh, fitted to the footprint's minimum-area rectangle, its
   front (+y of :mod:`~services.sim.core.meshes`) turned towards the open floor, with a
@@ -31,7 +31,6 @@ from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry import box as shapely_box
 from shapely.ops import unary_union
 
-from objnav.contracts.common import AGENT_RADIUS_M
 from objnav.contracts.gibson import OBJNAV_CATEGORY, SEMEXP_CATEGORIES, scene_id_of
 from services.sim.core import meshes
 from services.sim.core.episode import stable_seed
@@ -41,7 +40,7 @@ from services.sim.core.scene import OrientedBox, Scene, SceneObject, merge_parts
 from services.sim.gibson.housemap import HouseMap
 
 WALL_HEIGHT_M = 2.6
-WALL_SETBACK_M = AGENT_RADIUS_M
+WALL_SETBACK_M = 0.10
 OBJECT_CLEARANCE_M = 0.25
 WALL_BAND_M = 0.5
 PAD_CELLS = 14

@@ -1,7 +1,8 @@
 """The Gibson ObjectNav protocol of SemExp / L3MVN / the thesis, as a scene's task.
 
 - geodesic grid: the navigable channel dilated by a disk of 2 cells (the agent moves on it,
-  less object footprints and the cells next to them);
+  less object footprints, the cells next to them and cells nearer a wall than the camera's
+  near plane);
 - goal region: the goal category's channel dilated by a disk of 1.0 m (20 cells);
 - distance to goal: geodesic distance to that region (FMM on grid | region, as SemExp's
   ``FMMPlanner.set_multi_goal`` unmasks the goal cells);
@@ -28,6 +29,7 @@ from services.sim.core import episode as ep
 from services.sim.core.agent import AgentState
 from services.sim.core.geodesic import FloatGrid, distance_at, geodesic_field
 from services.sim.core.navgrid import NavGrid
+from services.sim.core.render import NEAR_CLIP_M
 from services.sim.core.scene import SceneObject
 from services.sim.gibson.build import OBJNAV_NAMES, GibsonGrids
 
@@ -58,7 +60,12 @@ class GibsonTask:
         self.geodesic_grid = dilate_disk(self.grids.navigable, GEODESIC_DILATION_CELLS)
         # the agent moves on the geodesic grid but not onto object footprints or the cells
         # beside them (SemExp's grid may reach into a footprint; Habitat's mesh stops the agent)
-        self.motion_grid = self.geodesic_grid & ~dilate_disk(self.grids.objects.any(axis=0), 1)
+        # and keeps the camera beyond its near plane from every wall surface
+        cs = frame.cell_size_m
+        to_wall_m = ndimage.distance_transform_edt(~self.grids.walls) * cs - cs / 2
+        self.motion_grid = (
+            self.geodesic_grid & ~dilate_disk(self.grids.objects.any(axis=0), 1) & (to_wall_m > NEAR_CLIP_M)
+        )
         self.start_cells = self.grids.navigable & self.motion_grid
         self.navgrid = NavGrid(frame, self.grids.floor, self.geodesic_grid, self.motion_grid, AGENT_RADIUS_M)
 
