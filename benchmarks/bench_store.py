@@ -33,7 +33,7 @@ def _median_ms(fn: Callable[[], object], repeats: int) -> float:
 
 def _room_depth_m() -> np.ndarray:
     """A plausible depth frame: floor plane, back wall at 4 m, a box, sensor noise."""
-    rows, cols = np.mgrid[0:480, 0:640].astype(np.float32)
+    rows, _ = np.mgrid[0:480, 0:640].astype(np.float32)
     floor = np.where(rows > 240, 0.88 * 554.0 / np.maximum(rows - 240, 1), 4.0)
     depth = np.minimum(floor, 4.0)
     depth[200:330, 250:420] = 2.1
@@ -55,8 +55,9 @@ def main() -> None:
     args = parser.parse_args()
     arrays = {
         "depth 480x640 float32 (room)": _room_depth_m(),
-        "depth 480x640 float32 (white noise, worst case)": np.random.default_rng(1)
-        .random((480, 640), dtype=np.float32),
+        "depth 480x640 float32 (white noise, worst case)": np.random.default_rng(1).random(
+            (480, 640), dtype=np.float32
+        ),
         "map 960x960 uint8": _map_uint8(),
     }
     with redis_server() as server:

@@ -38,7 +38,9 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[dict[str, 
     try:
         for proc in procs:
             proc.wait_responding(300)
-            wait_until(lambda p=proc: httpx.get(f"{p.url}/readyz").status_code == 200, 300, f"{proc.name} ready")
+            wait_until(
+                lambda p=proc: httpx.get(f"{p.url}/readyz").status_code == 200, 300, f"{proc.name} ready"
+            )
         yield urls, env
     finally:
         for proc in procs:
@@ -46,13 +48,30 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[dict[str, 
         redis.stop()
 
 
-def test_objnav_run_through_the_services(stack: tuple[dict[str, str], dict[str, str]], tmp_path: Path) -> None:
+def test_objnav_run_through_the_services(
+    stack: tuple[dict[str, str], dict[str, str]], tmp_path: Path
+) -> None:
     urls, env = stack
     out = tmp_path / "run"
     done = subprocess.run(
-        [sys.executable, "-m", "objnav", "run", "--scene", SCENE, "--goal", "bed", "--max-steps", "40",
-         "--out", str(out)],
-        env={**os.environ, **env}, capture_output=True, text=True, timeout=900,
+        [
+            sys.executable,
+            "-m",
+            "objnav",
+            "run",
+            "--scene",
+            SCENE,
+            "--goal",
+            "bed",
+            "--max-steps",
+            "40",
+            "--out",
+            str(out),
+        ],
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+        timeout=900,
     )
     assert done.returncode == 0, done.stdout + done.stderr
     result = json.loads((out / "result.json").read_text())
@@ -69,8 +88,14 @@ def test_objnav_run_through_the_services(stack: tuple[dict[str, str], dict[str, 
 def test_runs_api_queues_works_and_reports(stack: tuple[dict[str, str], dict[str, str]]) -> None:
     urls, _ = stack
     api = urls["orchestrator"]
-    body = {"scenes": SCENE, "goals": "tv", "policies": ["nearest-frontier"], "max_steps": 10,
-            "detector": "ground-truth", "run_id": "api-run"}
+    body = {
+        "scenes": SCENE,
+        "goals": "tv",
+        "policies": ["nearest-frontier"],
+        "max_steps": 10,
+        "detector": "ground-truth",
+        "run_id": "api-run",
+    }
     created = httpx.post(f"{api}/v1/runs", json=body, timeout=60)
     assert created.status_code == 202, created.text
     assert created.json()["total"] == 1
@@ -81,10 +106,14 @@ def test_runs_api_queues_works_and_reports(stack: tuple[dict[str, str], dict[str
     wait_until(finished, 600, "the run finishing", poll_s=1.0)
     status = httpx.get(f"{api}/v1/runs/api-run").json()
     assert "nearest-frontier (ground-truth)" in status["table_md"]
-    assert httpx.post(f"{api}/v1/runs", json=body, timeout=60).json()["finished"] == 1  # resumes: nothing redone
+    assert (
+        httpx.post(f"{api}/v1/runs", json=body, timeout=60).json()["finished"] == 1
+    )  # resumes: nothing redone
 
 
-def test_runs_api_refuses_bad_requests_before_anything_starts(stack: tuple[dict[str, str], dict[str, str]]) -> None:
+def test_runs_api_refuses_bad_requests_before_anything_starts(
+    stack: tuple[dict[str, str], dict[str, str]],
+) -> None:
     api = stack[0]["orchestrator"]
     bad_goal = httpx.post(f"{api}/v1/runs", json={"scenes": SCENE, "goals": "giraffe"}, timeout=30)
     assert bad_goal.status_code == 422 and bad_goal.json()["error"]["code"] == "UNKNOWN_GOAL"

@@ -19,9 +19,24 @@ from objnav.testing import RedisServer, wait_until
 
 pytestmark = pytest.mark.integration
 ARGS = [
-    "eval", "--scenes", "procgen:100000-100001", "--goals", "bed,tv", "--episodes-per-goal", "1",
-    "--policy", "nearest-frontier", "--detector", "ground-truth", "--max-steps", "15", "--in-process",
-    "--claim-idle-s", "3", "--run-id", "kill-test",
+    "eval",
+    "--scenes",
+    "procgen:100000-100001",
+    "--goals",
+    "bed,tv",
+    "--episodes-per-goal",
+    "1",
+    "--policy",
+    "nearest-frontier",
+    "--detector",
+    "ground-truth",
+    "--max-steps",
+    "15",
+    "--in-process",
+    "--claim-idle-s",
+    "3",
+    "--run-id",
+    "kill-test",
 ]
 
 
@@ -41,7 +56,10 @@ def test_killed_worker_loses_nothing_and_nothing_counts_twice(tmp_path: Path) ->
     try:
         proc = subprocess.Popen(
             [sys.executable, "-m", "objnav", *ARGS, "--workers", "2", "--out", str(out)],
-            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
         )
         wait_until(lambda: len(_results(server.url)) >= 1 or proc.poll() is not None, 600, "a first result")
         workers = [c for c in psutil.Process(proc.pid).children() if "worker" in " ".join(c.cmdline())]
@@ -55,14 +73,20 @@ def test_killed_worker_loses_nothing_and_nothing_counts_twice(tmp_path: Path) ->
         assert total >= 2 and len(set(keys)) == total
         assert len(_results(server.url)) == total
         summary = json.loads((out / "summary.json").read_text())
-        assert summary["nearest-frontier (ground-truth)"]["all"]["episodes"] + summary[
-            "nearest-frontier (ground-truth)"]["all"]["system_failures"] == total
+        assert (
+            summary["nearest-frontier (ground-truth)"]["all"]["episodes"]
+            + summary["nearest-frontier (ground-truth)"]["all"]["system_failures"]
+            == total
+        )
         assert (out / "table.md").read_text().startswith("## run kill-test")
 
         started = time.monotonic()
         again = subprocess.run(
             [sys.executable, "-m", "objnav", *ARGS, "--workers", "1", "--out", str(out)],
-            env=env, capture_output=True, text=True, timeout=600,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
         )
         assert again.returncode == 0, again.stdout + again.stderr
         assert f"{total} already finished, 0 queued" in again.stderr

@@ -33,7 +33,9 @@ def _ready(url: str) -> bool:
 
 
 @pytest.fixture(scope="module")
-def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[RedisServer, dict[str, ServiceProcess]]]:
+def stack(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> Iterator[tuple[RedisServer, dict[str, ServiceProcess]]]:
     redis = RedisServer()
     redis.start()
     log_dir = tmp_path_factory.mktemp("stack-logs")
@@ -90,7 +92,9 @@ def test_up_status_down_leave_nothing_behind(tmp_path: Path) -> None:
     try:
         up = subprocess.run([*run, "up"], env=env, capture_output=True, text=True, timeout=600)
         assert up.returncode == 0, up.stdout + up.stderr
-        status = subprocess.run([*run, "status", "--json"], env=env, capture_output=True, text=True, timeout=60)
+        status = subprocess.run(
+            [*run, "status", "--json"], env=env, capture_output=True, text=True, timeout=60
+        )
         rows = json.loads(status.stdout)
         assert {r["name"] for r in rows} == {"redis", *(s.value for s in SERVICES)}
         assert all(r["ready"] and r["alive"] for r in rows), rows
@@ -98,13 +102,18 @@ def test_up_status_down_leave_nothing_behind(tmp_path: Path) -> None:
         # A second `up` reuses what runs instead of starting duplicates.
         again = subprocess.run([*run, "up"], env=env, capture_output=True, text=True, timeout=600)
         assert again.returncode == 0
-        assert [r["pid"] for r in json.loads(
-            subprocess.run([*run, "status", "--json"], env=env, capture_output=True, text=True).stdout
-        )] == pids
+        assert [
+            r["pid"]
+            for r in json.loads(
+                subprocess.run([*run, "status", "--json"], env=env, capture_output=True, text=True).stdout
+            )
+        ] == pids
     finally:
         down = subprocess.run([*run, "down"], env=env, capture_output=True, text=True, timeout=120)
     assert down.returncode == 0
-    assert not [p for p in pids if psutil.pid_exists(p) and psutil.Process(p).status() != psutil.STATUS_ZOMBIE]
+    assert not [
+        p for p in pids if psutil.pid_exists(p) and psutil.Process(p).status() != psutil.STATUS_ZOMBIE
+    ]
     assert not list((tmp_path / "run").glob("*.pid.json"))
     after = subprocess.run([*run, "status", "--json"], env=env, capture_output=True, text=True, timeout=60)
     assert after.returncode == 1 and not any(r["ready"] for r in json.loads(after.stdout))

@@ -37,7 +37,9 @@ def test_health_ready_and_metrics(client: TestClient) -> None:
     assert ready.json()["checks"]["redis"] == "ok"
     client.get("/nope")
     metrics = client.get("/metrics").text
-    assert 'objnav_requests_total{method="GET",route="/healthz",service="orchestrator",status="200"}' in metrics
+    assert (
+        'objnav_requests_total{method="GET",route="/healthz",service="orchestrator",status="200"}' in metrics
+    )
     assert "objnav_request_duration_seconds_bucket" in metrics
 
 
@@ -81,8 +83,11 @@ def test_frame_channels_round_trip(client: TestClient) -> None:
         (encode_array(np.zeros((8, 8, 2), np.float32)), ARRAY, (422, "ARRAY_SPEC_MISMATCH")),  # wrong ndim
         (encode_array(np.zeros((8, 8), np.float32))[:-3], ARRAY, (400, "MALFORMED_ARRAY")),  # truncated
         (b"\x89PNG not an array", ARRAY, (400, "MALFORMED_ARRAY")),
-        (encode_array(np.zeros((8, 8), np.float32)), {"content-type": "application/json"},
-         (415, "UNSUPPORTED_MEDIA_TYPE")),
+        (
+            encode_array(np.zeros((8, 8), np.float32)),
+            {"content-type": "application/json"},
+            (415, "UNSUPPORTED_MEDIA_TYPE"),
+        ),
         (encode_array(np.zeros((8, 8), np.float32)), {}, (415, "UNSUPPORTED_MEDIA_TYPE")),
     ],
 )
@@ -95,7 +100,9 @@ def test_bad_array_bodies_are_typed_4xx_and_store_nothing(
 
 def test_mismatched_channel_sizes_are_refused_and_keep_the_frame(client: TestClient) -> None:
     client.put("/v1/frames/f3/rgb", content=encode_array(np.zeros((10, 10, 3), np.uint8)), headers=ARRAY)
-    bad = client.put("/v1/frames/f3/depth", content=encode_array(np.zeros((12, 10), np.float32)), headers=ARRAY)
+    bad = client.put(
+        "/v1/frames/f3/depth", content=encode_array(np.zeros((12, 10), np.float32)), headers=ARRAY
+    )
     assert _error(bad) == (422, "ARRAY_SPEC_MISMATCH")
     assert client.get("/v1/frames/f3").json()["channels"] == {"rgb": [10, 10, 3]}
 
@@ -104,7 +111,8 @@ def test_unknown_channel_and_bad_ids_are_validation_errors(client: TestClient) -
     body = encode_array(np.zeros((4, 4), np.float32))
     assert _error(client.put("/v1/frames/f1/thermal", content=body, headers=ARRAY))[0] == 422
     assert _error(client.put("/v1/frames/bad%20id/depth", content=body, headers=ARRAY)) == (
-        422, "VALIDATION_ERROR",
+        422,
+        "VALIDATION_ERROR",
     )
 
 

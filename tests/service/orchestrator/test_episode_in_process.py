@@ -29,8 +29,9 @@ def wired() -> Iterator[Wired]:
 
 
 def test_llm_frontier_episode_records_decisions_and_writes_outputs(wired: Wired, tmp_path: Path) -> None:
-    spec = EpisodeSpec(scene=SCENE, goal="bed", policy=Policy.LLM_FRONTIER,
-                       detector=DetectorKind.GROUND_TRUTH, max_steps=25)
+    spec = EpisodeSpec(
+        scene=SCENE, goal="bed", policy=Policy.LLM_FRONTIER, detector=DetectorKind.GROUND_TRUTH, max_steps=25
+    )
     result = run_episode(wired, spec, tmp_path, animate=True)
     assert result.failure_reason is None
     assert 0 < result.steps <= 25 and result.geodesic_start_m >= 3.0
@@ -48,10 +49,20 @@ def test_llm_frontier_episode_records_decisions_and_writes_outputs(wired: Wired,
         assert (tmp_path / name).stat().st_size > 0
 
 
-@pytest.mark.parametrize("policy", [Policy.NEAREST_FRONTIER, Policy.RANDOM_WALK, Policy.RANDOM_MAP_SAMPLE,
-                                    Policy.RANDOM_RGB, Policy.ITEM_LLM])
+@pytest.mark.parametrize(
+    "policy",
+    [
+        Policy.NEAREST_FRONTIER,
+        Policy.RANDOM_WALK,
+        Policy.RANDOM_MAP_SAMPLE,
+        Policy.RANDOM_RGB,
+        Policy.ITEM_LLM,
+    ],
+)
 def test_every_policy_runs(wired: Wired, policy: Policy) -> None:
-    spec = EpisodeSpec(scene=SCENE, goal="tv", policy=policy, detector=DetectorKind.GROUND_TRUTH, max_steps=12)
+    spec = EpisodeSpec(
+        scene=SCENE, goal="tv", policy=policy, detector=DetectorKind.GROUND_TRUTH, max_steps=12
+    )
     result, trajectory = EpisodeRunner(wired.ports).run(spec)
     assert result.failure_reason is None and result.steps == 12
     if policy == Policy.RANDOM_WALK:
@@ -69,10 +80,13 @@ def test_unknown_goal_is_refused_before_any_step(wired: Wired) -> None:
 
 def test_a_service_that_stays_down_fails_the_episode_with_a_reason(wired: Wired) -> None:
     with httpx.Client(base_url=f"http://127.0.0.1:{free_port()}", timeout=1.0) as dead:
-        ports = Ports(wired.ports.sim, wired.ports.mapper, wired.ports.detector, wired.ports.scorer,
-                      PlannerClient(dead))
+        ports = Ports(
+            wired.ports.sim, wired.ports.mapper, wired.ports.detector, wired.ports.scorer, PlannerClient(dead)
+        )
         runner = EpisodeRunner(ports, caller=Caller(backoff_s=(0.01, 0.01)))
         spec = EpisodeSpec(scene=SCENE, goal="bed", max_steps=10, detector=DetectorKind.GROUND_TRUTH)
         result, _ = runner.run(spec)
-    assert result.failure_reason is not None and result.failure_reason.startswith("planner: UPSTREAM_UNAVAILABLE")
+    assert result.failure_reason is not None and result.failure_reason.startswith(
+        "planner: UPSTREAM_UNAVAILABLE"
+    )
     assert result.success is False

@@ -43,7 +43,7 @@ def test_service_matches_its_settings(compose: dict[str, Any], name: str) -> Non
     env: dict[str, str] = service["environment"]
     for key in env:
         assert key.startswith(prefix), f"{key} lacks the prefix {prefix}"
-        assert key[len(prefix):].lower() in cls.model_fields, f"{key} is not a setting of {cls.__name__}"
+        assert key[len(prefix) :].lower() in cls.model_fields, f"{key} is not a setting of {cls.__name__}"
     assert env[f"{prefix}HOST"] == "0.0.0.0"
     assert int(env[f"{prefix}PORT"]) == port
     assert env[f"{prefix}REDIS_URL"].startswith("redis://redis:")
@@ -52,7 +52,7 @@ def test_service_matches_its_settings(compose: dict[str, Any], name: str) -> Non
     assert service["depends_on"]["redis"]["condition"] == "service_healthy"
     for key, value in env.items():
         if key.endswith("_URL") and not key.endswith("REDIS_URL"):
-            peer = key[len(prefix):-len("_URL")].lower()
+            peer = key[len(prefix) : -len("_URL")].lower()
             assert value == f"http://{peer}:{SERVICES[peer].default_port}"  # type: ignore[index]
             assert service["depends_on"].get(peer, {}).get("condition") in (None, "service_healthy")
 

@@ -16,13 +16,21 @@ def test_best_score_above_high_wins_even_with_low_utility() -> None:
 
 
 def test_otherwise_first_in_utility_order_above_low() -> None:
-    frontiers = [ScoredFrontier("f1", 10, 0.15), ScoredFrontier("f2", 40, 0.05), ScoredFrontier("f3", 20, 0.25)]
+    frontiers = [
+        ScoredFrontier("f1", 10, 0.15),
+        ScoredFrontier("f2", 40, 0.05),
+        ScoredFrontier("f3", 20, 0.25),
+    ]
     chosen = select_frontier(frontiers)
     assert (chosen.frontier_id, chosen.rule) == ("f3", "first score>low")
 
 
 def test_otherwise_the_cost_utility_best() -> None:
-    frontiers = [ScoredFrontier("f1", 10, 0.05), ScoredFrontier("f2", 40, 0.08), ScoredFrontier("f3", 20, None)]
+    frontiers = [
+        ScoredFrontier("f1", 10, 0.05),
+        ScoredFrontier("f2", 40, 0.08),
+        ScoredFrontier("f3", 20, None),
+    ]
     chosen = select_frontier(frontiers)
     assert (chosen.frontier_id, chosen.rule) == ("f2", "utility")
 
@@ -32,7 +40,9 @@ def test_no_frontier_is_an_error() -> None:
         select_frontier([])
 
 
-def _record(policy: str, goal: str, success: bool, spl: float, dtg: float, **extra: object) -> dict[str, object]:
+def _record(
+    policy: str, goal: str, success: bool, spl: float, dtg: float, **extra: object
+) -> dict[str, object]:
     return {"policy": policy, "goal": goal, "success": success, "spl": spl, "dtg_m": dtg, **extra}
 
 
