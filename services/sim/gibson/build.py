@@ -6,8 +6,10 @@
   navigable floor by :data:`WALL_SETBACK_M` (2 cells: Gibson's navmesh was eroded by
   less than our agent's radius, and partitions between rooms leave gaps of only a few
   cells; at 0.18 m they vanished and agents saw goals through them) and from objects
-  by :data:`OBJECT_CLEARANCE_M` (so the ring the agent's radius leaves round each
-  object stays open);
+  by :data:`OBJECT_CLEARANCE_M` where they lie within :data:`OBJECT_RING_M` of the
+  floor (the ring the agent's radius leaves round each object stays open, but the
+  partition behind a bed stays: removing every wall cell near an object opened holes
+  through which agents saw goals in the next room);
 - objects: every 8-connected footprint of a category channel -> one instance of that
   category's procedural mesh, fitted to the footprint's minimum-area rectangle, its
   front (+y of :mod:`~services.sim.core.meshes`) turned towards the open floor, with a
@@ -42,6 +44,7 @@ from services.sim.gibson.housemap import HouseMap
 WALL_HEIGHT_M = 2.6
 WALL_SETBACK_M = 0.10
 OBJECT_CLEARANCE_M = 0.25
+OBJECT_RING_M = 0.25
 WALL_BAND_M = 0.5
 PAD_CELLS = 14
 """Cells added round the map so walls at its border fit in the grid."""
@@ -111,9 +114,10 @@ def padded_grids(house: HouseMap) -> GibsonGrids:
     dist_nav = ndimage.distance_transform_edt(~nav) * cs
     dist_obj = ndimage.distance_transform_edt(~any_obj) * cs if any_obj.any() else np.full(nav.shape, np.inf)
     dist_occ = np.minimum(dist_nav, dist_obj)
-    walls = (
-        ~occupied & (dist_nav > WALL_SETBACK_M) & (dist_obj > OBJECT_CLEARANCE_M) & (dist_occ <= WALL_BAND_M)
-    )
+    # the ring the agent's radius leaves between the floor and an object stays open; farther
+    # from the floor (a partition behind a bed, say) a cell near an object is still wall
+    object_ring = (dist_obj <= OBJECT_CLEARANCE_M) & (dist_nav <= OBJECT_RING_M)
+    walls = ~occupied & (dist_nav > WALL_SETBACK_M) & ~object_ring & (dist_occ <= WALL_BAND_M)
     floor = dist_occ <= WALL_BAND_M + cs
     return GibsonGrids(frame, nav, objects, walls, floor)
 
