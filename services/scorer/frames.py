@@ -72,18 +72,22 @@ def _detector_call(what: str, call: object) -> object:
         raise
 
 
-def detect_keys(detector: Detector, frame_keys: Sequence[str]) -> dict[str, DetectResponse]:
-    """Detections of each distinct frame key, in one detector batch call."""
+def detect_keys(
+    detector: Detector, frame_keys: Sequence[str], batch_size: int = 32
+) -> dict[str, DetectResponse]:
+    """Detections of each distinct frame key, in detector batch calls of at most ``batch_size`` keys."""
     unique = list(dict.fromkeys(frame_keys))
-    if not unique:
-        return {}
-    results = _detector_call("detect_batch", lambda: detector.detect_batch(unique))
-    assert isinstance(results, list)
-    if len(results) != len(unique):
-        raise UpstreamUnavailableError(
-            "detector", f"answered {len(results)} results for {len(unique)} frames"
-        )
-    return dict(zip(unique, results, strict=True))
+    found: dict[str, DetectResponse] = {}
+    for start in range(0, len(unique), batch_size):
+        chunk = unique[start : start + batch_size]
+        results = _detector_call("detect_batch", lambda c=chunk: detector.detect_batch(c))
+        assert isinstance(results, list)
+        if len(results) != len(chunk):
+            raise UpstreamUnavailableError(
+                "detector", f"answered {len(results)} results for {len(chunk)} frames"
+            )
+        found.update(zip(chunk, results, strict=True))
+    return found
 
 
 def _check_keys(engine: ScorerEngine, frame_keys: Sequence[str]) -> list[str]:
@@ -104,7 +108,9 @@ def score_frontiers(
     engine.check_ids([f.id for f in request.frontiers])
     frontier_keys = [_check_keys(engine, f.frame_keys) for f in request.frontiers]
     resolved = engine.resolve(request)
-    detected = detect_keys(detector, [k for ks in frontier_keys for k in ks])
+    detected = detect_keys(
+        detector, [k for ks in frontier_keys for k in ks], engine.settings.detector_batch_size
+    )
     inputs = [
         FrontierInput(id=f.id, frames=[detected[k].detections for k in ks])
         for f, ks in zip(request.frontiers, frontier_keys, strict=True)
@@ -141,7 +147,11 @@ def score_frames(
             for f in frames
         ]
     resolved = engine.resolve(options)
-    by_key = detect_keys(detector, [f for frames in checked.values() for f in frames if isinstance(f, str)])
+    by_key = detect_keys(
+        detector,
+        [f for frames in checked.values() for f in frames if isinstance(f, str)],
+        engine.settings.detector_batch_size,
+    )
     detected: dict[str, list[tuple[str, DetectResponse]]] = {}
     for name, frames in checked.items():
         detected[name] = []

@@ -28,6 +28,9 @@ class ScorerSettings(ServiceSettings):
         description="Detector used for frames whose detections are not cached.",
     )
     detector_timeout_s: float = Field(10.0, gt=0, description="Timeout of one detector call.")
+    detector_batch_size: int = Field(
+        32, ge=1, description="Most frame keys per detector batch call (the detector's max_batch)."
+    )
 
     # -- language model ------------------------------------------------------
     model: str = Field(

@@ -8,7 +8,7 @@ here: those tests use FakeDetectorTransport (conftest) for the detector only.
 from __future__ import annotations
 
 import socket
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import httpx
 import numpy as np
@@ -166,3 +166,20 @@ def test_background_loading_becomes_ready(scorer_settings: ScorerSettings) -> No
     with TestClient(create_app(settings, detector_http=http)) as client:
         client.app.state.models.wait(30)  # type: ignore[attr-defined]
         assert client.get("/readyz").status_code == 200
+
+
+def test_many_frames_go_to_the_detector_in_batches(
+    make_client: Callable[[ScorerSettings], TestClient],
+    scorer_settings: ScorerSettings,
+    fake_detector: FakeDetectorTransport,
+) -> None:
+    client = make_client(scorer_settings.model_copy(update={"detector_batch_size": 2}))
+    frontiers = [
+        {"id": "a", "frame_keys": ["ep1-1", "ep1-2", "ep1-3"]},
+        {"id": "b", "frame_keys": ["ep1-3", "ep1-4", "objnav:frame:ep1-1"]},  # repeats are asked once
+    ]
+    response = client.post("/v1/score/frontiers", json={"goal": "bed", "frontiers": frontiers})
+    assert response.status_code == 200, response.text
+    assert fake_detector.calls == ["/v1/detect/batch"] * 2  # 4 distinct keys, 2 per call
+    b = response.json()["frontiers"][1]
+    assert b["description"]["per_frame"] == [["sink", "toilet"], [], ["bed", "lamp"]]
