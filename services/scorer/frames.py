@@ -90,13 +90,18 @@ def detect_keys(
     return found
 
 
-def _check_keys(engine: ScorerEngine, frame_keys: Sequence[str]) -> list[str]:
-    if len(frame_keys) > engine.settings.max_frames_per_frontier:
+def _check_frame_count(engine: ScorerEngine, count: int) -> None:
+    if count > engine.settings.max_frames_per_frontier:
         raise ObjnavError(
             ScorerError.TOO_MANY_FRAMES,
-            f"{len(frame_keys)} frames exceed the limit of {engine.settings.max_frames_per_frontier}",
+            f"{count} frames exceed the limit of {engine.settings.max_frames_per_frontier}",
             limit=engine.settings.max_frames_per_frontier,
         )
+
+
+def _check_keys(engine: ScorerEngine, frame_keys: Sequence[str]) -> list[str]:
+    """Full frame keys (ids accepted); a malformed one is a 422."""
+    _check_frame_count(engine, len(frame_keys))
     return [keys.frame(keys.frame_id_of(k)) for k in frame_keys]
 
 
@@ -137,9 +142,7 @@ def score_frames(
     for name, frames in groups.items():
         if not frames:
             raise ObjnavError(ScorerError.BAD_UPLOAD, f"group {name!r} has no frames", group=name)
-        _check_keys(engine, [f for f in frames if isinstance(f, str)])
-        if len(frames) > engine.settings.max_frames_per_frontier:
-            _check_keys(engine, [""] * len(frames))  # raises TOO_MANY_FRAMES
+        _check_frame_count(engine, len(frames))
         checked[name] = [
             UploadedImage(f.name, f.data, check_upload(engine, f))
             if isinstance(f, UploadedImage)
