@@ -17,6 +17,7 @@ from typing import Any
 
 from objnav.contracts.scorer import ScoreMode, ScorerError
 from objnav.errors import ObjnavError
+from services.scorer.core.embedding import MeanPoolingEncoder, is_mean_pooled
 from services.scorer.core.lm import load_causal_lm
 from services.scorer.core.modes import LM_MODES, EmbeddingScorer, LanguageScorer
 from services.scorer.settings import PACKAGED_MINILM, ScorerSettings
@@ -41,10 +42,13 @@ def packaged_minilm_path() -> Path:
 
 
 def load_embedding(name: str, offline: bool) -> Any:
+    """A mean-pooled model folder loads on plain transformers; anything else via sentence-transformers."""
+    path = packaged_minilm_path() if name == PACKAGED_MINILM else Path(name).expanduser()
+    if path.is_dir() and is_mean_pooled(path):
+        return MeanPoolingEncoder(path, offline=offline)
     from sentence_transformers import SentenceTransformer
 
-    path = str(packaged_minilm_path()) if name == PACKAGED_MINILM else name
-    return SentenceTransformer(path, device="cpu", local_files_only=offline)
+    return SentenceTransformer(str(path) if path.is_dir() else name, device="cpu", local_files_only=offline)
 
 
 class Models:

@@ -84,3 +84,19 @@ def test_ensemble_mode_is_the_product_of_label_and_embedding(tiny_gpt2_dir: Path
     label, embedding, both = probs("label"), probs("embedding"), probs("ensemble")
     np.testing.assert_allclose(both[0], product_of_experts(np.array(label[0]), np.array(embedding[0])))
     np.testing.assert_allclose(both[1], 1 / 6)  # empty stays uniform
+
+
+def test_mean_pooling_encoder_equals_sentence_transformers() -> None:
+    from sentence_transformers import SentenceTransformer
+
+    from services.scorer.core.embedding import MeanPoolingEncoder, is_mean_pooled
+    from services.scorer.models import packaged_minilm_path
+
+    folder = packaged_minilm_path()
+    assert is_mean_pooled(folder)
+    texts = ["A room containing sink and toothbrush.", "A room containing bed.", "A room."]
+    ours = MeanPoolingEncoder(folder).encode(texts, normalize_embeddings=True)
+    reference = SentenceTransformer(str(folder), device="cpu", local_files_only=True).encode(
+        texts, normalize_embeddings=True
+    )
+    np.testing.assert_allclose(ours, reference, atol=1e-5)
