@@ -53,6 +53,9 @@ def register(subparsers: Any) -> None:
         "--claim-idle-s", type=float, default=120.0, help="workers redo episodes idle this long"
     )
     evaluate.add_argument("--out", type=Path, required=True)
+    evaluate.add_argument(
+        "--report", action="store_true", help="queue and run nothing: write the outputs of what has finished"
+    )
     _add_common(evaluate)
     evaluate.set_defaults(handler=_eval)
 

@@ -79,6 +79,8 @@ def run_evaluation(args: argparse.Namespace) -> int:
     request = _request(args)
     store = _store(settings)
     detector = request.detector
+    if args.report:
+        return _report(RunQueue(store, run_id_of(request)), args.out)
     try:
         with local_ports(detector) if args.in_process else http_ports(settings, detector) as wired:
             queue, total, added = queue_run(request, wired, store, args.out)
@@ -116,6 +118,21 @@ def run_evaluation(args: argparse.Namespace) -> int:
     print((args.out / "table.md").read_text())
     print(f"results: {args.out.resolve()}/ (results.jsonl, summary.json, table.md, sr_spl.png)")
     return 0 if len(results) >= total else 1
+
+
+def _report(queue: RunQueue, out: Path) -> int:
+    if not store_has_run(queue):
+        print(f"objnav eval: run {queue.run_id} not found", file=sys.stderr)
+        return 2
+    config = queue.store.get_json(queue.config_key)
+    results = [EpisodeResult.model_validate(r) for r in queue.results()]
+    write_run_outputs(out, results, f"run {queue.run_id} ({len(results)} of {config.get('total')} episodes)")
+    print((out / "table.md").read_text())
+    return 0
+
+
+def store_has_run(queue: RunQueue) -> bool:
+    return queue.store.exists(queue.config_key)
 
 
 def _running_sr(results: list[EpisodeResult]) -> str:
