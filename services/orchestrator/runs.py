@@ -121,7 +121,7 @@ def run_evaluation(args: argparse.Namespace) -> int:
 
 
 def _report(queue: RunQueue, out: Path) -> int:
-    if not store_has_run(queue):
+    if not queue.store.exists(queue.config_key):
         print(f"objnav eval: run {queue.run_id} not found", file=sys.stderr)
         return 2
     config = queue.store.get_json(queue.config_key)
@@ -129,10 +129,6 @@ def _report(queue: RunQueue, out: Path) -> int:
     write_run_outputs(out, results, f"run {queue.run_id} ({len(results)} of {config.get('total')} episodes)")
     print((out / "table.md").read_text())
     return 0
-
-
-def store_has_run(queue: RunQueue) -> bool:
-    return queue.store.exists(queue.config_key)
 
 
 def _running_sr(results: list[EpisodeResult]) -> str:
