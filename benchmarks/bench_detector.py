@@ -15,7 +15,7 @@ Targets (issue 6): <= 40 ms median per frame at the default image size; the serv
 the in-process model.
 
     .venv/bin/python benchmarks/bench_detector.py [--frames DIR] [--repeats 30]
-        [--pt services/detector/weights/yolov8n-objnav.pt] [--onnx .../yolov8n-objnav.onnx]
+        [--pt services/detector/weights/yolov8n-objnav.pt] [--onnx FILE] [--service-weights pt|onnx]
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ from services.detector.core.vocabulary import build_aliases
 from services.detector.core.yolo import YoloBackend
 from services.detector.evaluation import iou_matrix
 from services.detector.settings import DEFAULT_CONFIDENCE, DEFAULT_IMAGE_SIZE_PX, WEIGHTS_DIR
+from services.detector.training import export_onnx
 
 WIDTH_PX, HEIGHT_PX = 640, 480
 BATCH = 8
@@ -93,18 +94,22 @@ def main() -> None:
     parser.add_argument("--frames", type=Path, default=None, help="folder of rendered frames")
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--pt", type=Path, default=WEIGHTS_DIR / "yolov8n-objnav.pt")
-    parser.add_argument("--onnx", type=Path, default=WEIGHTS_DIR / "yolov8n-objnav.onnx")
-    parser.add_argument("--service-weights", choices=["pt", "onnx"], default="onnx")
+    parser.add_argument("--onnx", type=Path, default=None,
+                        help="ONNX weights (default: exported from --pt into a temporary folder)")
+    parser.add_argument("--service-weights", choices=["pt", "onnx"], default="pt")
     parser.add_argument("--conf", type=float, default=DEFAULT_CONFIDENCE)
     parser.add_argument("--imgsz", type=int, default=DEFAULT_IMAGE_SIZE_PX)
     args = parser.parse_args()
 
+    exported = tempfile.TemporaryDirectory()
+    if args.onnx is None and args.pt.is_file():
+        args.onnx = export_onnx(args.pt, Path(exported.name) / f"{args.pt.stem}.onnx", args.imgsz)
     frames = load_frames(args.frames, 16)
     source = "rendered" if args.frames else "noise"
     print(f"{len(frames)} {source} frames of {WIDTH_PX}x{HEIGHT_PX}, imgsz {args.imgsz}, conf {args.conf}, "
           f"{args.repeats} repeats, in 3 rounds (medians, ms)")
     backends = {name: make_backend(path, args.conf, args.imgsz) for name, path in
-                (("pt", args.pt), ("onnx", args.onnx)) if path.is_file()}
+                (("pt", args.pt), ("onnx", args.onnx)) if path is not None and path.is_file()}
     service_weights = args.onnx if args.service_weights == "onnx" else args.pt
     batch_repeats = max(5, args.repeats // 3)
     single: dict[str, list[float]] = {name: [] for name in [*backends, "service", "cached"]}

@@ -12,10 +12,12 @@ from pydantic_settings import SettingsConfigDict
 from objnav.settings import ServiceName, ServiceSettings
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
-DEFAULT_WEIGHTS = WEIGHTS_DIR / "yolov8n-objnav.onnx"
-"""The shipped weights, trained on the embedded world (see weights/PROVENANCE.md)."""
+DEFAULT_WEIGHTS = WEIGHTS_DIR / "yolov8n-objnav.pt"
+"""The shipped weights, trained on the embedded world (see weights/PROVENANCE.md). PyTorch, not
+ONNX: on this machine's CPU the ONNX export gave the same detections but ran 1.2-1.7x slower
+(benchmarks/bench_detector.py); `objnav detector export` makes the .onnx for machines where it wins."""
 
-DEFAULT_CONFIDENCE = 0.5
+DEFAULT_CONFIDENCE = 0.25
 """Chosen on the validation frames (docs/detector.md). The thesis's 0.9 was for COCO yolov8x;
 this small model trained on rendered frames loses most of its recall at 0.9."""
 
