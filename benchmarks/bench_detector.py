@@ -45,6 +45,9 @@ from services.detector.training import export_onnx
 
 WIDTH_PX, HEIGHT_PX = 640, 480
 BATCH = 8
+PHASE_PAUSE_S = 1.0
+"""Between phases, so the previous runtime's worker threads (which spin for a while after a call)
+are idle before the next phase starts on the same 2 cores."""
 
 
 def load_frames(folder: Path | None, count: int) -> list[np.ndarray]:
@@ -141,6 +144,7 @@ def main() -> None:
                 frame_no = itertools.count()
                 for _ in range(rounds):
                     for name, b in backends.items():
+                        time.sleep(PHASE_PAUSE_S)
                         for _ in range(per_round):
                             one = [FrameData(rgb=frames[next(frame_no) % len(frames)])]
                             single[name].append(timed_ms(lambda b=b, x=one: b.detect_batch(x)))
@@ -148,6 +152,7 @@ def main() -> None:
                             inputs = [FrameData(rgb=frames[next(frame_no) % len(frames)])
                                       for _ in range(BATCH)]
                             batched[name].append(timed_ms(lambda b=b, x=inputs: b.detect_batch(x)))
+                    time.sleep(PHASE_PAUSE_S)
                     for _ in range(per_round):
                         key = new_key(frames[next(frame_no) % len(frames)])
                         single["service"].append(timed_ms(lambda k=key: client.detect(k)))

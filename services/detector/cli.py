@@ -33,6 +33,7 @@ def _train(args: argparse.Namespace) -> int:
             val=[Path(v) for v in args.val] if args.val else None,
             run_dir=Path(args.run_dir) if args.run_dir else None, batch=args.batch, workers=args.workers,
             device=args.device, seed=args.seed, amp=args.amp,
+            initial_weights=Path(args.weights) if args.weights else None,
             extra=_extra(args),
         )
     print(
@@ -107,6 +108,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     train.add_argument("--out", required=True, help="where to write the best weights (.pt or .onnx)")
     train.add_argument("--run-dir", default=None, help="checkpoints (default .objnav/detector-train/<out>);"
                        " rerunning the command resumes from its last.pt")
+    train.add_argument("--weights", default=None,
+                       help="start from these weights (fine-tune) instead of yolov8n.yaml's random ones")
     train.add_argument("--batch", type=int, default=16)
     train.add_argument("--set", action="append", metavar="KEY=VALUE",
                        help="another ultralytics train argument, e.g. --set lr0=0.002 (repeatable)")

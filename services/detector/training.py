@@ -64,6 +64,7 @@ def train(
     seed: int = 0,
     patience: int = 100,
     amp: bool = False,
+    initial_weights: Path | None = None,
     extra: dict[str, Any] | None = None,
 ) -> TrainResult:
     """Train (or resume) and copy the best checkpoint to ``out`` (``.pt``, or ``.onnx`` exported).
@@ -89,12 +90,13 @@ def train(
             [load_dataset(d) for d in datas], None if vals is None else [load_dataset(v) for v in vals],
             run_dir.parent / f"{run_dir.name}.yaml",
         )
-        model = ultralytics.YOLO(MODEL_DEFINITION, task="detect")
+        # From the model definition (random weights), or fine-tuning given weights.
+        model = ultralytics.YOLO(str(initial_weights) if initial_weights else MODEL_DEFINITION, task="detect")
         model.train(
             data=str(yaml_path), epochs=epochs, imgsz=image_size_px, batch=batch, workers=workers,
             device=resolve_device(device), project=str(run_dir.parent), name=run_dir.name, exist_ok=True,
-            pretrained=False, plots=False, amp=amp, seed=seed, deterministic=True, patience=patience,
-            cache="ram", verbose=False, **(extra or {}),
+            pretrained=initial_weights is not None, plots=False, amp=amp, seed=seed, deterministic=True,
+            patience=patience, cache="ram", verbose=False, **(extra or {}),
         )
     best = run_dir / "weights" / "best.pt"
     if not best.is_file():

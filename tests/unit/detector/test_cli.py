@@ -43,6 +43,12 @@ def test_train_writes_weights_and_rerunning_resumes_instead_of_starting_over(
     assert report["classes"]["chair"]["instances"] + report["classes"]["couch"]["instances"] == 4
     assert set(report["goal_mean"]) == {"ap50", "ap50_95", "recall", "precision"}
 
+    tuned = tmp_path / "w" / "tuned.pt"
+    assert run(["detector", "train", "--data", str(data), "--weights", str(out), "--epochs", "1", "--imgsz",
+                "64", "--out", str(tuned), "--run-dir", str(tmp_path / "run-ft"), "--workers", "0",
+                "--device", "cpu", "--batch", "4", "--set", "warmup_epochs=0"]) == 0
+    assert tuned.is_file() and "epochs: 1" in capsys.readouterr().out
+
     onnx = tmp_path / "tiny.onnx"
     assert run(["detector", "export", "--weights", str(out), "--out", str(onnx), "--imgsz", "64"]) == 0
     assert onnx.is_file() and onnx.stat().st_size > 1_000_000
