@@ -279,4 +279,5 @@ class EpisodeRunner:
             wall_time_s=round(time.perf_counter() - started, 3),
             step_time_ms_median=round(median(step_ms), 3) if step_ms else 0.0,
             timings_ms=self.caller.medians_ms(),
+            protocol=metrics.protocol if metrics else "unknown",
         )

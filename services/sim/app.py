@@ -159,7 +159,7 @@ def topdown(episode_id: str, world: WorldDep, store: StoreDep) -> Response:
     return Response(encode_png(world.topdown(load_state(store, episode_id)[1])), media_type="image/png")
 
 
-@router.get("/scenes/{scene}", response_model=SceneInfo)
+@router.get("/scenes/{scene:path}", response_model=SceneInfo)
 def scene_info(scene: str, world: WorldDep) -> SceneInfo:
     """Rooms, objects and reachable goal categories of a scene (world frame)."""
     return world.scene_info(scene)

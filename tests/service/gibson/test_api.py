@@ -73,3 +73,10 @@ def test_bad_gibson_requests_are_typed_and_store_nothing(client: TestClient, sto
     _error(post(goal="tv"), 422, "GOAL_NOT_IN_SCENE")
     _error(client.get("/v1/scenes/gibson:Atlantis"), 404, "UNKNOWN_SCENE")
     assert sorted(store.redis.keys("objnav:*")) == before
+
+
+def test_scene_info_takes_a_floor_index(client: TestClient) -> None:
+    with_floor = client.get(f"/v1/scenes/{SCENE}/0")
+    assert with_floor.status_code == 200, with_floor.text
+    assert with_floor.json()["goal_categories"] == client.get(f"/v1/scenes/{SCENE}").json()["goal_categories"]
+    _error(client.get(f"/v1/scenes/{SCENE}/7"), 404, "UNKNOWN_SCENE")

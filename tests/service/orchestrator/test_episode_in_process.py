@@ -90,3 +90,17 @@ def test_a_service_that_stays_down_fails_the_episode_with_a_reason(wired: Wired)
         "planner: UPSTREAM_UNAVAILABLE"
     )
     assert result.success is False
+
+
+def test_results_carry_the_scenes_protocol(wired: Wired) -> None:
+    spec = EpisodeSpec(
+        scene="gibson:Allensville",
+        goal="bed",
+        policy=Policy.NEAREST_FRONTIER,
+        detector=DetectorKind.GROUND_TRUTH,
+        max_steps=3,
+    )
+    result, _ = EpisodeRunner(wired.ports).run(spec)
+    assert result.protocol == "gibson-semexp"
+    procgen = EpisodeSpec(scene=SCENE, goal="bed", detector=DetectorKind.GROUND_TRUTH, max_steps=2)
+    assert EpisodeRunner(wired.ports).run(procgen)[0].protocol == "objnav-procgen"
