@@ -35,7 +35,7 @@ from services.orchestrator.outputs import LIVE_PART
 from services.orchestrator.queue import RunQueue
 from services.orchestrator.runs import queue_run, work_on
 from services.orchestrator.settings import OrchestratorSettings
-from services.orchestrator.wiring import http_ports
+from services.orchestrator.wiring import sim_only
 
 log = logging.getLogger("objnav.orchestrator")
 router = APIRouter(prefix="/v1", tags=["runs"])
@@ -59,8 +59,8 @@ def _status(queue: RunQueue, config: dict[str, Any]) -> RunStatus:
 def create_run(body: RunRequest, request: Request, store: StoreDep) -> RunStatus:
     """Queue a run (re-posting the same request resumes it) and start working on it."""
     settings: OrchestratorSettings = request.app.state.settings
-    with http_ports(settings, body.detector) as wired:
-        queue, _, _ = queue_run(body, wired, store, out_dir=None)
+    with sim_only(settings, in_process=False) as sim:
+        queue, _, _ = queue_run(body, sim, store, out_dir=None)
     request.app.state.start_workers(queue.run_id)
     return _status(queue, store.get_json(queue.config_key))
 

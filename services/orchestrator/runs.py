@@ -21,9 +21,10 @@ from objnav.errors import ObjnavError
 from objnav.store import Store, connect
 from services.orchestrator.evaluation import expand, run_id_of, write_run_outputs
 from services.orchestrator.outputs import run_episode
+from services.orchestrator.ports import SimPort
 from services.orchestrator.queue import Job, RunQueue, active_runs
 from services.orchestrator.settings import OrchestratorSettings
-from services.orchestrator.wiring import Wired, http_ports, local_ports
+from services.orchestrator.wiring import Wired, http_ports, local_ports, sim_only
 
 log = logging.getLogger("objnav.orchestrator")
 HEARTBEAT_STEPS = 10
@@ -47,14 +48,14 @@ def _request(args: argparse.Namespace) -> RunRequest:
 
 
 def queue_run(
-    request: RunRequest, wired: Wired, store: Store, out_dir: Path | None
+    request: RunRequest, sim: SimPort, store: Store, out_dir: Path | None
 ) -> tuple[RunQueue, int, int]:
     """Validate and queue a run; returns the queue, its total episodes and how many were added."""
     cache: dict[str, list[str]] = {}
 
     def goals_in(scene: str) -> list[str]:
         if scene not in cache:
-            cache[scene] = list(wired.ports.sim.scene(scene).goal_categories)
+            cache[scene] = list(sim.scene(scene).goal_categories)
         return cache[scene]
 
     specs, skipped = expand(request, goals_in)
@@ -78,12 +79,11 @@ def run_evaluation(args: argparse.Namespace) -> int:
     settings = OrchestratorSettings()
     request = _request(args)
     store = _store(settings)
-    detector = request.detector
     if args.report:
         return _report(RunQueue(store, run_id_of(request)), args.out)
     try:
-        with local_ports(detector) if args.in_process else http_ports(settings, detector) as wired:
-            queue, total, added = queue_run(request, wired, store, args.out)
+        with sim_only(settings, args.in_process) as sim:
+            queue, total, added = queue_run(request, sim, store, args.out)
     except ObjnavError as exc:
         print(f"objnav eval: {exc.code}: {exc.message}", file=sys.stderr)
         return 2

@@ -27,7 +27,7 @@ from objnav.contracts.orchestrator import DetectorKind
 from objnav.memory_store import MemoryStore
 from objnav.native import preload_before_egl
 from objnav.store import Store, connect
-from services.orchestrator.ports import DetectorPort, Ports
+from services.orchestrator.ports import DetectorPort, Ports, SimPort
 from services.orchestrator.settings import OrchestratorSettings
 
 
@@ -73,6 +73,27 @@ def http_ports(settings: OrchestratorSettings, detector: DetectorKind) -> Iterat
             planner=PlannerClient(http(settings.planner_url)),
         )
         yield Wired(ports, store, "http")
+
+
+@contextmanager
+def sim_only(settings: OrchestratorSettings, in_process: bool) -> Iterator[SimPort]:
+    """Just the simulator (what queueing a run needs to know which goals each scene holds)."""
+    if in_process:
+        from services.sim.local import LocalSimClient
+        from services.sim.settings import SimSettings
+
+        sim = LocalSimClient(SimSettings())
+        try:
+            yield sim
+        finally:
+            close = getattr(sim, "close", None)
+            if close is not None:
+                close()
+        return
+    from objnav.clients.sim import SimClient
+
+    with httpx.Client(base_url=settings.sim_url, timeout=settings.request_timeout_s) as http:
+        yield SimClient(http)
 
 
 @contextmanager
