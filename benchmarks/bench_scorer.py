@@ -132,6 +132,7 @@ def main() -> None:
         default=0,
         help="OBJNAV_SCORER_TORCH_THREADS for both sides (0: torch's default)",
     )
+    parser.add_argument("--dtype", default="auto", choices=["auto", "float32", "bfloat16"])
     args = parser.parse_args()
     print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
 
@@ -142,8 +143,14 @@ def main() -> None:
     redis = RedisServer()
     redis.start()
     logs = Path(tempfile.mkdtemp(prefix="bench-scorer-"))
-    settings = ScorerSettings(redis_url=redis.url, load_in_background=False, torch_threads=args.threads)
-    service_env = {"OBJNAV_SCORER_REDIS_URL": redis.url, "OBJNAV_SCORER_TORCH_THREADS": str(args.threads)}
+    settings = ScorerSettings(
+        redis_url=redis.url, load_in_background=False, torch_threads=args.threads, dtype=args.dtype
+    )
+    service_env = {
+        "OBJNAV_SCORER_REDIS_URL": redis.url,
+        "OBJNAV_SCORER_TORCH_THREADS": str(args.threads),
+        "OBJNAV_SCORER_DTYPE": args.dtype,
+    }
     try:
         # Warm start: weights already converted (the first load here converts them if needed).
         Models(settings).load()
@@ -190,7 +197,7 @@ def main() -> None:
         import torch
 
         print(
-            f"\nscorer ({settings.model}, {settings.dtype}, strategy {settings.strategy}, mode {args.mode}, "
+            f"\nscorer ({local.models.model_id}, strategy {settings.strategy}, mode {args.mode}, "
             f"torch threads {torch.get_num_threads()}); median over {args.repeats} requests"
             " of 4 frontiers x 6 labels"
         )

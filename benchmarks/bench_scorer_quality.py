@@ -143,12 +143,13 @@ def main() -> None:
         results[f"embedding ({PACKAGED_MINILM}, T=0.05)"] = evaluate(
             lambda ds: embedder.score(ds, labels), contexts, labels
         )
-        lm = LanguageScorer(loaded.model, loaded.tokenizer)
-        results["ensemble (label float32 x embedding)"] = evaluate(
-            lambda ds: ensemble(lm.score(ds, labels, ScoreMode.LABEL), embedder.score(ds, labels)),
-            contexts,
-            labels,
-        )
+        for dtype, model in variants:
+            lm = LanguageScorer(model, loaded.tokenizer)
+            results[f"ensemble (label {dtype} x embedding)"] = evaluate(
+                lambda ds, s=lm: ensemble(s.score(ds, labels, ScoreMode.LABEL), embedder.score(ds, labels)),
+                contexts,
+                labels,
+            )
     n = next(iter(results.values()))["contexts"]
     kinds = {k: sum(c["kind"] == k for c in contexts) for k in ("clear", "ambiguous", "empty")}
     print(f"{len(contexts)} contexts ({kinds}); {n} scored; chance top-1 = 0.167, chance P = 0.167")

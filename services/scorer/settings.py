@@ -42,7 +42,16 @@ class ScorerSettings(ServiceSettings):
         Path("~/.cache/objnav/models"), description="Where the GGUF model's plain conversion is kept."
     )
     hf_offline: bool = Field(True, description="Set HF_HUB_OFFLINE=1 before loading: never contact a hub.")
-    dtype: Literal["float32", "bfloat16"] = Field("float32", description="Weights' dtype on the CPU.")
+    dtype: Literal["auto", "float32", "bfloat16"] = Field(
+        "auto",
+        description="Weights' dtype: auto = bfloat16 where the device computes it natively (a CPU with "
+        "AVX512-BF16/AMX, a GPU with bf16), else float32.",
+    )
+    device: str = Field(
+        "auto",
+        pattern=r"^(auto|cpu|cuda(:\d+)?|mps)$",
+        description="torch device of both models: auto = cuda when a GPU is visible, else cpu.",
+    )
     strategy: Strategy = Field(Strategy.TREE, description="How a frontier's prefix is shared by its labels.")
     torch_threads: int = Field(
         0, ge=0, description="torch intra-op threads (0: torch's default; 1 on a busy shared machine)."

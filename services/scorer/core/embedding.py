@@ -39,12 +39,14 @@ def is_mean_pooled(folder: Path) -> bool:
 class MeanPoolingEncoder:
     """``encode(texts, normalize_embeddings=True)`` -> (N, D) float32, like SentenceTransformer.encode."""
 
-    def __init__(self, folder: Path, offline: bool = True) -> None:
+    def __init__(self, folder: Path, offline: bool = True, device: str = "cpu") -> None:
         from transformers import AutoModel, AutoTokenizer
 
         self.tokenizer: Any = AutoTokenizer.from_pretrained(str(folder), local_files_only=offline)
         self.model: Any = AutoModel.from_pretrained(str(folder), local_files_only=offline)
+        self.model.to(device)
         self.model.eval()
+        self.device = device
         config = json.loads((folder / "sentence_bert_config.json").read_text())
         self.max_tokens = int(config.get("max_seq_length", 256))
 
@@ -52,11 +54,11 @@ class MeanPoolingEncoder:
     def encode(self, texts: list[str], normalize_embeddings: bool = True) -> npt.NDArray[np.float32]:
         batch = self.tokenizer(
             texts, padding=True, truncation=True, max_length=self.max_tokens, return_tensors="pt"
-        )
+        ).to(self.device)
         hidden = self.model(**batch).last_hidden_state  # (N, T, D)
         mask = batch["attention_mask"][..., None].to(hidden.dtype)
         pooled = (hidden * mask).sum(1) / mask.sum(1).clamp(min=1e-9)
         if normalize_embeddings:
             pooled = torch.nn.functional.normalize(pooled, p=2, dim=1)
-        out: npt.NDArray[np.float32] = pooled.float().numpy()
+        out: npt.NDArray[np.float32] = pooled.float().cpu().numpy()
         return out

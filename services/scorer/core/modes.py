@@ -10,6 +10,7 @@ distribution without running any model (no evidence either way) and is flagged.
 from __future__ import annotations
 
 import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -70,7 +71,12 @@ class LanguageScorer:
         label_ids = [tokenize(self.tokenizer, sentence_parts([], label)[1]) for label in labels]
         with self._lock:
             result = score_continuations(
-                self.model, prefix_ids, label_ids, pad_id=self._pad_id, strategy=self.strategy
+                self.model,
+                prefix_ids,
+                label_ids,
+                pad_id=self._pad_id,
+                strategy=self.strategy,
+                need_prefix=mode == ScoreMode.THESIS,
             )
         if mode == ScoreMode.THESIS:
             return result.sentence_mean_logprob()
@@ -99,12 +105,35 @@ class EmbeddingScorer:
     ``encoder`` is a sentence-transformers model (all-MiniLM-L6-v2 by default).
     """
 
-    def __init__(self, encoder: Any, temperature: float = 0.05) -> None:
+    def __init__(self, encoder: Any, temperature: float = 0.05, max_cached_labels: int = 4096) -> None:
         if temperature <= 0:
             raise ValueError("temperature must be > 0")
         self.encoder = encoder
         self.temperature = temperature
         self._lock = threading.Lock()
+        # Label sentences repeat in every request: their embeddings are computed once.
+        self._label_embeddings: OrderedDict[str, npt.NDArray[np.float64]] = OrderedDict()
+        self.max_cached_labels = max_cached_labels
+
+    def _encode(self, texts: Sequence[str]) -> npt.NDArray[np.float64]:
+        out: npt.NDArray[np.float64] = np.asarray(
+            self.encoder.encode(list(texts), normalize_embeddings=True), dtype=np.float64
+        )
+        return out
+
+    def label_embeddings(self, labels: Sequence[str]) -> npt.NDArray[np.float64]:
+        """(L, D) embeddings of each label's sentence; call with the lock held."""
+        missing = [x for x in dict.fromkeys(labels) if x not in self._label_embeddings]
+        if missing:
+            for label, row in zip(missing, self._encode([self.label_text(x) for x in missing]), strict=True):
+                self._label_embeddings[label] = row
+        rows = []
+        for label in labels:
+            self._label_embeddings.move_to_end(label)
+            rows.append(self._label_embeddings[label])
+        while len(self._label_embeddings) > self.max_cached_labels:
+            self._label_embeddings.popitem(last=False)
+        return np.stack(rows)
 
     @staticmethod
     def description_text(description: Description) -> str:
@@ -118,10 +147,10 @@ class EmbeddingScorer:
         todo = [d for d in descriptions if not d.empty]
         probs: npt.NDArray[np.float64] = np.zeros((0, len(labels)))
         if todo:
-            texts = [self.description_text(d) for d in todo] + [self.label_text(x) for x in labels]
             with self._lock:
-                emb = np.asarray(self.encoder.encode(texts, normalize_embeddings=True), dtype=np.float64)
-            similarity = emb[: len(todo)] @ emb[len(todo) :].T
+                label_emb = self.label_embeddings(labels)
+                emb = self._encode([self.description_text(d) for d in todo])
+            similarity = emb @ label_emb.T
             probs = softmax(similarity / self.temperature)
         out: list[Scored] = []
         row = 0

@@ -91,6 +91,7 @@ def score_continuations(
     *,
     pad_id: int = 0,
     strategy: Strategy = Strategy.TREE,
+    need_prefix: bool = True,
 ) -> SentenceLogProbs:
     """Log-probabilities of every ``prefix + label`` token sequence, each prefix computed once.
 
@@ -101,13 +102,16 @@ def score_continuations(
     label_ids : L token lists, each of length >= 1.
     pad_id : any valid token id (padded positions are masked out).
     strategy : how the prefix is shared; both give the same numbers (up to float rounding).
+    need_prefix : False when only ``label_logprob`` is wanted (the ``label`` modes): the tree
+        strategy then projects onto the vocabulary only the positions that predict label
+        tokens, and ``prefix_logprob`` is returned as NaN.
     """
     if not prefix_ids or not label_ids:
         raise ValueError("need at least one prefix and one label")
     if any(len(p) == 0 for p in prefix_ids) or any(len(c) == 0 for c in label_ids):
         raise ValueError("prefixes and labels must have at least one token")
     if strategy == Strategy.TREE:
-        return _tree(model, prefix_ids, label_ids, pad_id)
+        return _tree(model, prefix_ids, label_ids, pad_id, need_prefix)
     return _kv_cache(model, prefix_ids, label_ids, pad_id)
 
 
@@ -134,7 +138,11 @@ def _prefix_logprob(logp: torch.Tensor, ids: torch.Tensor, mask: torch.Tensor) -
 
 @torch.inference_mode()
 def _tree(
-    model: Any, prefix_ids: Sequence[Sequence[int]], label_ids: Sequence[Sequence[int]], pad_id: int
+    model: Any,
+    prefix_ids: Sequence[Sequence[int]],
+    label_ids: Sequence[Sequence[int]],
+    pad_id: int,
+    need_prefix: bool = True,
 ) -> SentenceLogProbs:
     device = next(model.parameters()).device
     dtype = next(model.parameters()).dtype
@@ -165,14 +173,27 @@ def _tree(
     mask = torch.zeros((n_frontiers, 1, width, width), dtype=dtype)
     mask.masked_fill_(~allow[:, None], torch.finfo(dtype).min)
 
-    out = model(input_ids=ids.to(device), attention_mask=mask.to(device), position_ids=positions.to(device))
-    logp = torch.log_softmax(out.logits.double(), dim=-1).cpu()  # (F, W, V)
-    prefix_logprob = _prefix_logprob(logp[:, :width_p], p_ids, p_mask)
+    # Only the positions that predict a scored token go through the vocabulary projection (a
+    # third of SmolLM2-135M's work per position): all of them for the thesis's sentence score,
+    # else the prefix's last position and the label segments.
+    first_kept = 0 if need_prefix else width_p - 1
+    keep = torch.arange(first_kept, width)
+    out = model(
+        input_ids=ids.to(device),
+        attention_mask=mask.to(device),
+        position_ids=positions.to(device),
+        logits_to_keep=keep.to(device),
+    )
+    logp = torch.log_softmax(out.logits.double(), dim=-1).cpu()  # (F, W - first_kept, V)
+    if need_prefix:
+        prefix_logprob = _prefix_logprob(logp[:, :width_p], p_ids, p_mask)
+    else:
+        prefix_logprob = torch.full((n_frontiers,), float("nan"), dtype=torch.float64)
     label_logprob = torch.zeros((n_frontiers, n_labels), dtype=torch.float64)
     for j, c in enumerate(label_ids):
         # token k of label j (k >= 1) is predicted at the position of its input k - 1
         where = [width_p - 1] + [width_p + int(starts[j]) + k for k in range(len(c) - 1)]
-        label_logprob[:, j] = logp[:, where, list(c)].sum(-1)
+        label_logprob[:, j] = logp[:, [w - first_kept for w in where], list(c)].sum(-1)
     return _result(label_logprob, prefix_logprob, prefix_ids, label_ids)
 
 

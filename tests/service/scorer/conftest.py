@@ -93,6 +93,7 @@ def scorer_settings(redis_url: str, tiny_gpt2_dir: Path, tmp_path: Path) -> Scor
         model=str(tiny_gpt2_dir),
         model_cache_dir=tmp_path / "models",
         embedding_model="",
+        dtype="float32",  # the same numbers on every machine (auto picks bfloat16 where native)
         load_in_background=False,
         max_frontiers=4,
         max_labels=8,
