@@ -184,16 +184,30 @@ def _tree(
         position_ids=positions.to(device),
         logits_to_keep=keep.to(device),
     )
-    logp = torch.log_softmax(out.logits.double(), dim=-1).cpu()  # (F, W - first_kept, V)
+    # log P(token) = logit - logsumexp(logits): the normaliser once per position (float32), then
+    # only the scored tokens' logits; a full log-softmax in float64 cost more than the model's
+    # vocabulary projection here.
+    logits = out.logits.float().cpu()  # (F, W - first_kept, V)
+    normaliser = torch.logsumexp(logits, dim=-1)  # (F, W - first_kept)
+
+    def token_logp(where: Sequence[int], tokens: torch.Tensor) -> torch.Tensor:
+        """(F, n) log P(tokens[f, i] at position where[i]); ``tokens`` (F, n) or (n,)."""
+        kept = [w - first_kept for w in where]
+        tokens = tokens.expand(n_frontiers, len(kept)) if tokens.dim() == 1 else tokens
+        picked = torch.gather(logits[:, kept], 2, tokens[..., None])[..., 0]
+        return (picked - normaliser[:, kept]).double()
+
     if need_prefix:
-        prefix_logprob = _prefix_logprob(logp[:, :width_p], p_ids, p_mask)
+        # token t (t >= 1) of a left-padded prefix row is predicted at position t - 1
+        next_tok = token_logp(range(width_p - 1), p_ids[:, 1:])
+        prefix_logprob = (next_tok * (p_mask[:, 1:] * p_mask[:, :-1])).sum(-1)
     else:
         prefix_logprob = torch.full((n_frontiers,), float("nan"), dtype=torch.float64)
     label_logprob = torch.zeros((n_frontiers, n_labels), dtype=torch.float64)
     for j, c in enumerate(label_ids):
         # token k of label j (k >= 1) is predicted at the position of its input k - 1
         where = [width_p - 1] + [width_p + int(starts[j]) + k for k in range(len(c) - 1)]
-        label_logprob[:, j] = logp[:, [w - first_kept for w in where], list(c)].sum(-1)
+        label_logprob[:, j] = token_logp(where, torch.tensor(list(c))).sum(-1)
     return _result(label_logprob, prefix_logprob, prefix_ids, label_ids)
 
 
