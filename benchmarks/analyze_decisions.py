@@ -1,0 +1,221 @@
+"""Were the frontiers each policy chose the ones that lead to the goal? (decision-level analysis)
+
+Reads the episodes of an ``objnav eval`` output folder (``episodes/*/trajectory.json``) and, for
+every recorded frontier decision, measures with the simulator's ground truth how far each offered
+frontier is from the goal: the geodesic distance from the frontier's cell (agent map -> episode
+frame -> scene frame) to the goal's view points, on the scene's true navigation grid. Then, over
+the decisions that offered at least two frontiers at different distances from the goal, it reports
+for each *selection rule* applied to the same offers and scores:
+
+- ``oracle``: how often the rule's pick is the frontier nearest the goal,
+- ``regret``: mean extra geodesic metres from the pick to the goal over the best offer,
+- and, for the scores themselves, the pairwise AUC: P(score of the frontier nearer the goal >
+  score of the farther one), over scored pairs (0.5 = no signal).
+
+The rules are re-applied to the recorded offers, so the comparison is counterfactual per decision
+(what each rule would have picked *here*), not per episode: later decisions would differ.
+
+    .venv/bin/python benchmarks/analyze_decisions.py runs/val12-yolo [--policy llm-frontier]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import random
+import re
+import statistics
+import sys
+from collections import defaultdict
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from objnav.contracts.common import AGENT_HEIGHT_M, AGENT_RADIUS_M  # noqa: E402
+from objnav.geometry import MapGeometry  # noqa: E402
+from services.orchestrator.core.selection import ScoredFrontier, order_by_utility, select_frontier  # noqa: E402
+from services.sim.core import episode as ep  # noqa: E402
+from services.sim.core.geodesic import geodesic_field, view_points  # noqa: E402
+from services.sim.core.navgrid import build_navgrid  # noqa: E402
+from services.sim.settings import SimSettings  # noqa: E402
+from services.sim.world import load_scene  # noqa: E402
+
+CELL_ID = re.compile(r"^r(\d+)c(\d+)$")
+NEAR_CELLS = 6  # a frontier cell on a wall's edge: take the best navigable cell this close
+
+
+class GoalTruth:
+    """One (scene, goal, episode index): its true geodesic field and the episode's start."""
+
+    def __init__(self, scene_id: str, goal: str, index: int, settings: SimSettings) -> None:
+        scene = load_scene(scene_id, settings.scene_dir)
+        nav = (
+            scene.task.navgrid
+            if scene.task is not None
+            else build_navgrid(scene, AGENT_RADIUS_M, AGENT_HEIGHT_M)
+        )
+        instances = scene.instances_of(goal)
+        if scene.task is not None:
+            _, field_m = scene.task.goal_field(goal, instances)
+            start = scene.task.sample_start(nav, field_m, scene_id, goal, index)
+        else:
+            field_m = geodesic_field(nav.navigable, view_points(nav, instances), nav.frame.cell_size_m)
+            start = ep.sample_start(
+                nav,
+                field_m,
+                scene_id,
+                goal,
+                index,
+                settings.min_start_distance_m,
+                settings.max_start_distance_m,
+            )
+        self.nav, self.field_m, self.start = nav, field_m, start
+        self.geodesic_start_m = ep.distance_at(field_m, nav.frame, start.x_m, start.y_m)
+
+    def distance_of_cell(self, row: int, col: int, geometry: MapGeometry) -> float:
+        """Geodesic metres from an agent-map cell to the goal (inf when unreachable)."""
+        x_e, y_e = geometry.xy_of(row, col)
+        c, s = math.cos(self.start.yaw_rad), math.sin(self.start.yaw_rad)
+        x_s, y_s = self.start.x_m + c * x_e - s * y_e, self.start.y_m + s * x_e + c * y_e
+        r, q = self.nav.frame.cell_of(x_s, y_s)
+        h, w = self.field_m.shape
+        window = self.field_m[
+            max(0, r - NEAR_CELLS) : r + NEAR_CELLS + 1, max(0, q - NEAR_CELLS) : q + NEAR_CELLS + 1
+        ]
+        if not (0 <= r < h and 0 <= q < w) or window.size == 0:
+            return math.inf
+        return float(window.min())
+
+
+Rule = Callable[[list[ScoredFrontier], random.Random], str]
+
+
+def thesis_rule(offers: list[ScoredFrontier], rng: random.Random) -> str:
+    return select_frontier(offers).frontier_id
+
+
+def utility_rule(offers: list[ScoredFrontier], rng: random.Random) -> str:
+    return order_by_utility(offers)[0].frontier_id
+
+
+def best_score_rule(offers: list[ScoredFrontier], rng: random.Random) -> str:
+    scored = [f for f in offers if f.score is not None]
+    if not scored:
+        return utility_rule(offers, rng)
+    return max(scored, key=lambda f: (f.score or 0.0, f.utility)).frontier_id
+
+
+def random_rule(offers: list[ScoredFrontier], rng: random.Random) -> str:
+    return rng.choice(offers).frontier_id
+
+
+RULES: dict[str, Rule] = {
+    "thesis rule (0.3 / 0.1 / utility)": thesis_rule,
+    "cost-utility best (nearest-frontier)": utility_rule,
+    "highest score": best_score_rule,
+    "random offer": random_rule,
+}
+
+
+def decisions_of(folder: Path, policy: str) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+    out = []
+    for result_path in sorted(folder.glob("episodes/*/result.json")):
+        result = json.loads(result_path.read_text())
+        if result["policy"] != policy or result.get("failure_reason"):
+            continue
+        trajectory = json.loads((result_path.parent / "trajectory.json").read_text())
+        out.extend((result, d) for d in trajectory["decisions"] if len(d.get("frontiers", [])) >= 2)
+    return out
+
+
+def pairwise_auc(pairs: list[tuple[float, float]]) -> float:
+    """pairs of (score of nearer, score of farther)."""
+    if not pairs:
+        return math.nan
+    return sum(1.0 if a > b else 0.5 if a == b else 0.0 for a, b in pairs) / len(pairs)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path)
+    parser.add_argument("--policy", default="llm-frontier")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    settings = SimSettings()
+    geometry = MapGeometry()
+    rng = random.Random(args.seed)
+    truths: dict[tuple[str, str, int], GoalTruth] = {}
+    hits: dict[str, list[float]] = defaultdict(list)
+    regrets: dict[str, list[float]] = defaultdict(list)
+    chosen_hits: list[float] = []
+    auc_pairs: list[tuple[float, float]] = []
+    scores_near: list[float] = []
+    scores_other: list[float] = []
+    mismatched = used = offered = offered_scored = offered_unobserved = 0
+    decisions = decisions_of(args.run_dir, args.policy)
+    for result, decision in decisions:
+        offered += len(decision["frontiers"])
+        offered_scored += sum(f.get("score") is not None for f in decision["frontiers"])
+        offered_unobserved += sum(not f.get("observations") for f in decision["frontiers"])
+        key = (result["scene"], result["goal"], int(result["episode_index"]))
+        if key not in truths:
+            truths[key] = GoalTruth(*key, settings)
+        truth = truths[key]
+        if abs(truth.geodesic_start_m - float(result["geodesic_start_m"])) > 1e-6:
+            mismatched += 1  # the start could not be recomputed: skip rather than guess
+            continue
+        offers, distance = [], {}
+        for f in decision["frontiers"]:
+            m = CELL_ID.match(f["id"])
+            if m is None:
+                continue
+            distance[f["id"]] = truth.distance_of_cell(int(m[1]), int(m[2]), geometry)
+            offers.append(ScoredFrontier(f["id"], float(f["utility"]), f.get("score")))
+        finite = {k: v for k, v in distance.items() if math.isfinite(v)}
+        if len(finite) < 2 or len(set(np.round(list(finite.values()), 2))) < 2:
+            continue
+        offers = [o for o in offers if o.frontier_id in finite]
+        used += 1
+        best = min(finite.values())
+        for name, rule in RULES.items():
+            pick = rule(offers, rng)
+            hits[name].append(float(finite[pick] == best))
+            regrets[name].append(finite[pick] - best)
+        chosen = decision.get("chosen")
+        if chosen in finite:
+            chosen_hits.append(float(finite[chosen] == best))
+        scored = [o for o in offers if o.score is not None]
+        for a in scored:
+            for b in scored:
+                if finite[a.frontier_id] < finite[b.frontier_id] - 0.25:
+                    auc_pairs.append((float(a.score or 0.0), float(b.score or 0.0)))
+            (scores_near if finite[a.frontier_id] == best else scores_other).append(float(a.score or 0.0))
+    print(
+        f"{args.run_dir} policy {args.policy}: {len(decisions)} decisions with >= 2 offers, {used} used "
+        f"(offers at different finite distances from the goal), {mismatched} skipped (start not recomputed); "
+        f"of {offered} offered frontiers {offered_scored} had a score, {offered_unobserved} no observation "
+        f"attached, {offered - offered_scored - offered_unobserved} observations but no object detected"
+    )
+    if not used:
+        return
+    print(f"{'rule':<40} {'picks nearest-to-goal':>22} {'mean regret (m)':>16}")
+    for name in RULES:
+        print(f"{name:<40} {statistics.mean(hits[name]):>22.3f} {statistics.mean(regrets[name]):>16.2f}")
+    if chosen_hits:
+        print(f"{'(the choice recorded in the episode)':<40} {statistics.mean(chosen_hits):>22.3f}")
+    print(
+        f"score AUC (nearer frontier scored higher, pairs > 0.25 m apart): {pairwise_auc(auc_pairs):.3f} "
+        f"over {len(auc_pairs)} pairs; mean P(goal) of the nearest offer "
+        f"{statistics.mean(scores_near) if scores_near else math.nan:.3f} vs the others "
+        f"{statistics.mean(scores_other) if scores_other else math.nan:.3f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
