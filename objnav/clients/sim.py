@@ -4,17 +4,34 @@ from __future__ import annotations
 
 from objnav.clients.base import ServiceClient
 from objnav.contracts.common import Action
-from objnav.contracts.sim import ActionRequest, CreateEpisodeRequest, EpisodeMetrics, EpisodeStep, SceneInfo
+from objnav.contracts.sim import (
+    ActionRequest,
+    CreateEpisodeRequest,
+    EpisodeMetrics,
+    EpisodeStep,
+    SceneInfo,
+    ScenePose,
+)
 
 
 class SimClient(ServiceClient):
     service = "sim"
 
     def create_episode(
-        self, scene: str, goal: str, episode_index: int = 0, episode_id: str | None = None
+        self,
+        scene: str,
+        goal: str,
+        episode_index: int = 0,
+        episode_id: str | None = None,
+        start_scene: ScenePose | None = None,
     ) -> EpisodeStep:
+        """``start_scene``: an explicit start (scene frame); default: drawn from the index."""
         body = CreateEpisodeRequest(
-            scene=scene, goal=goal, episode_index=episode_index, episode_id=episode_id
+            scene=scene,
+            goal=goal,
+            episode_index=episode_index,
+            episode_id=episode_id,
+            start_scene=start_scene,
         )
         return self.post_model("/v1/episodes", body, EpisodeStep)
 

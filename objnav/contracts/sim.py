@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from enum import StrEnum
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 from objnav.contracts.common import Action, Camera, Pose
 from objnav.errors import register_codes
@@ -36,6 +36,10 @@ class SimError(StrEnum):
     RENDER_TIMEOUT = "RENDER_TIMEOUT"
     RENDERER_UNAVAILABLE = "RENDERER_UNAVAILABLE"
     EPISODE_EXISTS = "EPISODE_EXISTS"
+    START_NOT_NAVIGABLE = "START_NOT_NAVIGABLE"
+    """An explicit start off the scene's navigable floor (or outside the scene)."""
+    GOAL_UNREACHABLE_FROM_START = "GOAL_UNREACHABLE_FROM_START"
+    """An explicit start from which no instance of the goal can be reached."""
 
 
 register_codes(
@@ -50,17 +54,43 @@ register_codes(
         SimError.RENDER_TIMEOUT: 503,
         SimError.RENDERER_UNAVAILABLE: 503,
         SimError.EPISODE_EXISTS: 409,
+        SimError.START_NOT_NAVIGABLE: 422,
+        SimError.GOAL_UNREACHABLE_FROM_START: 422,
     }
 )
 
 
+class ScenePose(BaseModel):
+    """A pose in the scene frame: the world frame of :class:`SceneInfo` (metres; yaw
+    counter-clockwise from +x), not the episode frame of :class:`EpisodeStep`."""
+
+    model_config = ConfigDict(allow_inf_nan=False, frozen=True)
+
+    x_m: float = Field(description="Scene-frame x (m).")
+    y_m: float = Field(description="Scene-frame y (m).")
+    yaw_rad: float = Field(description="Scene-frame heading (rad, counter-clockwise from +x).")
+
+
 class CreateEpisodeRequest(BaseModel):
-    scene: str = Field(pattern=SCENE_ID_PATTERN, description="'procgen:<seed>' or 'file:<name>'.")
+    scene: str = Field(
+        pattern=SCENE_ID_PATTERN, description="'procgen:<seed>', 'file:<name>' or 'gibson:<House>[/<floor>]'."
+    )
     goal: str = Field(description="Goal category, one of GOAL_CATEGORIES (or any category the scene holds).")
     episode_index: int = Field(
-        0, ge=0, lt=MAX_EPISODE_INDEX, description="Picks the start, deterministically."
+        0,
+        ge=0,
+        lt=MAX_EPISODE_INDEX,
+        description="Picks the start, deterministically (informative only when start_scene is given).",
     )
     episode_id: str | None = Field(None, description="Optional id to use (default: generated).")
+    start_scene: ScenePose | None = Field(
+        None,
+        description=(
+            "Explicit start in the scene frame (e.g. an episode file's start converted into the scene): "
+            "it must lie on the navigable floor (else START_NOT_NAVIGABLE) with the goal reachable from "
+            "it (else GOAL_UNREACHABLE_FROM_START). Default: drawn from (scene, goal, episode_index)."
+        ),
+    )
 
 
 class ActionRequest(BaseModel):
@@ -100,6 +130,9 @@ class EpisodeMetrics(BaseModel):
     collisions: int
     protocol: str = Field(
         "objnav-procgen", description="Success rule in use: 'objnav-procgen' (Habitat's) or 'gibson-semexp'."
+    )
+    start_scene: ScenePose | None = Field(
+        None, description="Where the episode started, scene frame (drawn or given): for evaluation records."
     )
 
 

@@ -36,7 +36,7 @@ from objnav.store import Store
 from services.sim.core.episode import EpisodeState
 from services.sim.core.topdown import encode_png
 from services.sim.settings import SimSettings
-from services.sim.world import World, frame_id
+from services.sim.world import World, agent_state_of, frame_id
 
 STATE_PART = "sim"
 STATE_FIELD = "state"
@@ -110,11 +110,14 @@ def _store_frame(world: World, store: Store, state: EpisodeState) -> str:
 
 @router.post("/episodes", response_model=EpisodeStep, status_code=201, dependencies=[JsonBody])
 def create_episode(body: CreateEpisodeRequest, world: WorldDep, store: StoreDep) -> EpisodeStep:
-    """Start an episode at the deterministic start of (scene, goal, episode_index); renders step 0."""
+    """Start an episode at ``start_scene`` if given (checked: on the navigable floor, the goal
+    reachable), else at the deterministic start of (scene, goal, episode_index); renders step 0.
+    A refused request stores nothing."""
     episode_id = keys.check_id(body.episode_id or f"ep-{uuid.uuid4().hex[:16]}", "episode id")
     if store.get_versioned(keys.episode(episode_id, STATE_PART)).version != 0:
         raise ObjnavError(SimError.EPISODE_EXISTS, f"episode {episode_id!r} exists", episode_id=episode_id)
-    state = world.new_episode(episode_id, body.scene, body.goal, body.episode_index)
+    start = agent_state_of(body.start_scene)
+    state = world.new_episode(episode_id, body.scene, body.goal, body.episode_index, start=start)
     with episode_lock(store, episode_id, _lock_ttl_s(world)):
         if store.get_versioned(keys.episode(episode_id, STATE_PART)).version != 0:
             raise ObjnavError(

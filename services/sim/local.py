@@ -14,14 +14,21 @@ from typing import Any
 
 from objnav import keys
 from objnav.contracts.common import Action
-from objnav.contracts.sim import CreateEpisodeRequest, EpisodeMetrics, EpisodeStep, SceneInfo, SimError
+from objnav.contracts.sim import (
+    CreateEpisodeRequest,
+    EpisodeMetrics,
+    EpisodeStep,
+    SceneInfo,
+    ScenePose,
+    SimError,
+)
 from objnav.errors import ConflictError, KeyNotFoundError, ObjnavError
 from objnav.store import Store
 from services.sim.core.episode import EpisodeState
 from services.sim.core.render import Observation
 from services.sim.core.topdown import encode_png
 from services.sim.settings import SimSettings
-from services.sim.world import World, frame_id
+from services.sim.world import World, agent_state_of, frame_id
 
 MAX_MEMORY_FRAMES = 32
 """Frames kept without a store (about 3.7 MB each at 640x480)."""
@@ -67,16 +74,26 @@ class LocalSimClient:
         return key
 
     def create_episode(
-        self, scene: str, goal: str, episode_index: int = 0, episode_id: str | None = None
+        self,
+        scene: str,
+        goal: str,
+        episode_index: int = 0,
+        episode_id: str | None = None,
+        start_scene: ScenePose | None = None,
     ) -> EpisodeStep:
         request = CreateEpisodeRequest(
-            scene=scene, goal=goal, episode_index=episode_index, episode_id=episode_id
+            scene=scene,
+            goal=goal,
+            episode_index=episode_index,
+            episode_id=episode_id,
+            start_scene=start_scene,
         )
         eid = keys.check_id(request.episode_id or f"ep-{uuid.uuid4().hex[:16]}", "episode id")
         with self._lock:
             if eid in self._states:
                 raise ObjnavError(SimError.EPISODE_EXISTS, f"episode {eid!r} exists", episode_id=eid)
-        state = self.world.new_episode(eid, request.scene, request.goal, request.episode_index)
+        start = agent_state_of(request.start_scene)
+        state = self.world.new_episode(eid, request.scene, request.goal, request.episode_index, start=start)
         frame_key = self._frame(state)
         with self._lock:
             self._states[eid] = state

@@ -6,6 +6,7 @@ drive this class, the app keeping episode state in Redis, the local client in me
 from __future__ import annotations
 
 import logging
+import math
 import shutil
 import subprocess
 import sys
@@ -21,7 +22,15 @@ import numpy.typing as npt
 
 from objnav.contracts.common import AGENT_HEIGHT_M, AGENT_RADIUS_M, GOAL_CATEGORIES, Action, Camera
 from objnav.contracts.gibson import GIBSON_PREFIX
-from objnav.contracts.sim import EpisodeMetrics, EpisodeStep, ObjectInfo, RoomInfo, SceneInfo, SimError
+from objnav.contracts.sim import (
+    EpisodeMetrics,
+    EpisodeStep,
+    ObjectInfo,
+    RoomInfo,
+    SceneInfo,
+    ScenePose,
+    SimError,
+)
 from objnav.errors import ObjnavError
 from services.sim.core import episode as ep
 from services.sim.core.agent import AgentState, episode_pose
@@ -237,9 +246,11 @@ class World:
         loaded = self.scene(scene_id)
         _, field_m = loaded.goal(goal)
         s = self.settings
-        if start is None and loaded.scene.task is not None:  # a given start (episode file) is kept
+        if start is not None:  # a given start (an episode file's) is kept as given, once checked
+            check_start(loaded, field_m, goal, start)
+        elif loaded.scene.task is not None:
             start = loaded.scene.task.sample_start(loaded.nav, field_m, scene_id, goal, index)
-        elif start is None:
+        else:
             start = ep.sample_start(
                 loaded.nav, field_m, scene_id, goal, index, s.min_start_distance_m, s.max_start_distance_m
             )
@@ -304,6 +315,7 @@ class World:
             path_length_m=state.path_length_m,
             collisions=state.collisions,
             **({"protocol": task.protocol} if task is not None else {}),
+            start_scene=scene_pose_of(state.start),
         )
 
     def topdown(self, state: ep.EpisodeState) -> npt.NDArray[np.uint8]:
@@ -318,6 +330,36 @@ class World:
             for loaded in self._scenes.values():
                 loaded.close()
             self._scenes.clear()
+
+
+def agent_state_of(start: ScenePose | None) -> AgentState | None:
+    """A contract's scene-frame start as the simulator's agent state (level camera)."""
+    return None if start is None else AgentState(start.x_m, start.y_m, start.yaw_rad)
+
+
+def scene_pose_of(state: AgentState) -> ScenePose:
+    return ScenePose(x_m=state.x_m, y_m=state.y_m, yaw_rad=state.yaw_rad)
+
+
+def check_start(loaded: LoadedScene, field_m: FloatGrid, goal: str, start: AgentState) -> None:
+    """Typed 422s for an explicit start the episode could not run from."""
+    scene_id = loaded.scene.scene_id
+    where = {"scene": scene_id, "x_m": start.x_m, "y_m": start.y_m}
+    if not all(math.isfinite(v) for v in (start.x_m, start.y_m, start.yaw_rad, start.tilt_rad)):
+        raise ObjnavError(SimError.START_NOT_NAVIGABLE, "the start must be finite numbers", **where)
+    if not loaded.nav.is_navigable_xy(start.x_m, start.y_m):
+        raise ObjnavError(
+            SimError.START_NOT_NAVIGABLE,
+            f"start ({start.x_m:.3f}, {start.y_m:.3f}) m is off the navigable floor of {scene_id}",
+            **where,
+        )
+    if not math.isfinite(ep.distance_at(field_m, loaded.nav.frame, start.x_m, start.y_m)):
+        raise ObjnavError(
+            SimError.GOAL_UNREACHABLE_FROM_START,
+            f"no {goal!r} of {scene_id} is reachable from the start ({start.x_m:.3f}, {start.y_m:.3f}) m",
+            goal=goal,
+            **where,
+        )
 
 
 def frame_id(episode_id: str, step: int) -> str:
