@@ -5,9 +5,12 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Any
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, model_validator
 
+from objnav.contracts.sim import ScenePose
 from objnav.errors import register_codes
+
+MAX_RUN_EPISODES = 100_000
 
 
 class Policy(StrEnum):
@@ -37,6 +40,8 @@ class OrchestratorError(StrEnum):
     BAD_RANGE = "BAD_RANGE"
     RUN_NOT_FOUND = "RUN_NOT_FOUND"
     EPISODE_NOT_FOUND = "EPISODE_NOT_FOUND"
+    DUPLICATE_EPISODE = "DUPLICATE_EPISODE"
+    """Two given episodes of one scene share an episode id (their results would share a key)."""
 
 
 register_codes(
@@ -47,6 +52,7 @@ register_codes(
         OrchestratorError.BAD_RANGE: 422,
         OrchestratorError.RUN_NOT_FOUND: 404,
         OrchestratorError.EPISODE_NOT_FOUND: 404,
+        OrchestratorError.DUPLICATE_EPISODE: 422,
     }
 )
 
@@ -59,10 +65,26 @@ class EpisodeSpec(BaseModel):
     detector: DetectorKind = DetectorKind.YOLO
     seed: int = Field(0, description="Seed of the policy's own randomness.")
     max_steps: int = Field(500, ge=1, le=5000)
+    start_scene: ScenePose | None = Field(
+        None,
+        description="Explicit start (scene frame), e.g. an episode file's; default: drawn from the index.",
+    )
+    file_episode_id: str | None = Field(
+        None, max_length=200, description="The episode's id in its episode file (Habitat's episode_id)."
+    )
 
     @property
     def episode_key(self) -> str:
-        return f"{self.scene}/{self.goal}/{self.episode_index}/{self.policy.value}/{self.detector.value}"
+        """Unique within a run and stable across re-runs: a given start is named by its file's
+        episode id (or, without one, by the start itself), a drawn one by its index."""
+        if self.start_scene is None:
+            which = str(self.episode_index)
+        elif self.file_episode_id is not None:
+            which = f"file-{self.file_episode_id}"
+        else:
+            s = self.start_scene
+            which = f"start-{s.x_m:.3f},{s.y_m:.3f},{s.yaw_rad:.4f}"
+        return f"{self.scene}/{self.goal}/{which}/{self.policy.value}/{self.detector.value}"
 
 
 class EpisodeResult(BaseModel):
@@ -93,16 +115,43 @@ class EpisodeResult(BaseModel):
         default_factory=dict, description="Median time per call, per service."
     )
     protocol: str = "objnav-procgen"
+    start_scene: ScenePose | None = Field(
+        None, description="Where the sim started the episode (scene frame), drawn or given."
+    )
+    file_episode_id: str | None = Field(None, description="The episode's id in its episode file, if any.")
 
 
 class RunRequest(BaseModel):
-    scenes: str = Field(description="'procgen:A-B' (inclusive) or a comma list of scene ids.")
-    goals: str = Field("all", description="'all' or a comma list of goal categories.")
-    episodes_per_goal: int = Field(1, ge=1, le=1000)
+    scenes: str | None = Field(
+        None, description="'procgen:A-B' (inclusive) or a comma list of scene ids; optional with episodes."
+    )
+    goals: str = Field("all", description="'all' or a comma list of goal categories (for scenes only).")
+    episodes_per_goal: int = Field(1, ge=1, le=1000, description="Drawn episodes per (scene, goal).")
+    episodes: list[dict[str, Any]] | None = Field(
+        None,
+        max_length=MAX_RUN_EPISODES,
+        description=(
+            "Habitat ObjectNav episodes run exactly as given, each with scene_id "
+            "('gibson_semantic/<House>.glb'), start_position [x, y, z], start_rotation [w, x, y, z], "
+            "object_category, and optionally episode_id, object_id, floor_id (the 'episodes' list of a "
+            "Habitat file). Every episode is checked before anything is queued."
+        ),
+    )
+    episodes_source: str | None = Field(
+        None,
+        max_length=300,
+        description="Where episodes came from ('objnav eval' sets '<file name> sha256:<hex>'); in errors.",
+    )
     policies: list[Policy] = Field(default_factory=lambda: [Policy.LLM_FRONTIER], min_length=1)
     detector: DetectorKind = DetectorKind.YOLO
     max_steps: int = Field(500, ge=1, le=5000)
     run_id: str | None = Field(None, description="Default: derived from the request (re-running resumes).")
+
+    @model_validator(mode="after")
+    def _something_to_run(self) -> RunRequest:
+        if not self.scenes and not self.episodes:
+            raise ValueError("give scenes, episodes, or both")
+        return self
 
 
 class RunStatus(BaseModel):

@@ -43,9 +43,17 @@ def register(subparsers: Any) -> None:
     run.set_defaults(handler=_run)
 
     evaluate = subparsers.add_parser("eval", help="evaluate policies on many episodes (resumable)")
-    evaluate.add_argument("--scenes", required=True, help="procgen:A-B or a comma list")
-    evaluate.add_argument("--goals", default="all")
-    evaluate.add_argument("--episodes-per-goal", type=int, default=1)
+    evaluate.add_argument(
+        "--scenes", default=None, help="procgen:A-B or a comma list (gibson:<House>, file:<name>, ...)"
+    )
+    evaluate.add_argument(
+        "--episodes-file",
+        type=Path,
+        default=None,
+        help="Habitat ObjectNav episodes (.json.gz or .json), run exactly as given; with or without --scenes",
+    )
+    evaluate.add_argument("--goals", default="all", help="goals of the --scenes episodes ('all' or a list)")
+    evaluate.add_argument("--episodes-per-goal", type=int, default=1, help="per scene and goal of --scenes")
     evaluate.add_argument("--policy", action="append", choices=[p.value for p in Policy], dest="policies")
     evaluate.add_argument("--workers", type=int, default=1, help="worker processes to start here (0: none)")
     evaluate.add_argument("--run-id", default=None, help="default: derived from the arguments")

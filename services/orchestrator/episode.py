@@ -97,7 +97,9 @@ class EpisodeRunner:
         self.caller.timings_ms.clear()
         trajectory = Trajectory()
         # No retry here: a bad scene or goal is the caller's error, raised before any step.
-        first = self.ports.sim.create_episode(spec.scene, spec.goal, spec.episode_index)
+        first = self.ports.sim.create_episode(
+            spec.scene, spec.goal, spec.episode_index, start_scene=spec.start_scene
+        )
         state = LoopState(spec, first.episode_id, first, np.random.default_rng(spec.seed))
         step_times_ms: list[float] = []
         failure: str | None = None
@@ -280,4 +282,6 @@ class EpisodeRunner:
             step_time_ms_median=round(median(step_ms), 3) if step_ms else 0.0,
             timings_ms=self.caller.medians_ms(),
             protocol=metrics.protocol if metrics else "unknown",
+            start_scene=metrics.start_scene if metrics else spec.start_scene,
+            file_episode_id=spec.file_episode_id,
         )

@@ -10,16 +10,19 @@ import hashlib
 import json
 import re
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from objnav.contracts.common import GOAL_CATEGORIES
+from objnav.contracts.gibson import GibsonError
 from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec, OrchestratorError, RunRequest
-from objnav.contracts.sim import SCENE_ID_PATTERN
+from objnav.contracts.sim import SCENE_ID_PATTERN, ScenePose
 from objnav.errors import ObjnavError
 from services.orchestrator.core.summary import Cell, format_table, summarise
 
 MAX_SCENES = 10_000
+MAX_FILE_EPISODE_ID = 200
 _RANGE = re.compile(r"^procgen:(\d+)-(\d+)$")
 
 
@@ -38,7 +41,7 @@ def parse_scenes(text: str) -> list[str]:
         if not re.fullmatch(SCENE_ID_PATTERN, scene):
             raise ObjnavError(
                 OrchestratorError.INVALID_SCENE,
-                f"unknown scene {scene!r}: use procgen:<seed>, procgen:A-B or file:<name>",
+                f"unknown scene {scene!r}: use procgen:<seed>, procgen:A-B, file:<name> or gibson:<House>",
             )
     if not scenes:
         raise ObjnavError(OrchestratorError.INVALID_SCENE, "no scene given")
@@ -58,14 +61,85 @@ def parse_goals(text: str) -> list[str]:
     return goals
 
 
+@dataclass(frozen=True)
+class GivenEpisode:
+    """An episode to run as given (e.g. from a Habitat file), its start in the scene frame."""
+
+    scene: str
+    goal: str
+    start_scene: ScenePose
+    episode_index: int = 0
+
+
+EpisodeReader = Callable[[Any, str], GivenEpisode]
+"""(one unconverted episode, where it is for messages) -> the episode; typed errors if it cannot run."""
+
+
+def given_specs(request: RunRequest, read_episode: EpisodeReader) -> list[EpisodeSpec]:
+    """One spec per (given episode x policy), every episode checked first; its key names the
+    episode by its id in the file (its position when it has none)."""
+    source = request.episodes_source or "episodes"
+    seen: dict[tuple[str, str], int] = {}
+    specs: list[EpisodeSpec] = []
+    for i, raw in enumerate(request.episodes or []):
+        raw_id = raw.get("episode_id") if isinstance(raw, dict) else None
+        where = f"{source} episode {i}" + ("" if raw_id is None else f" (episode_id {raw_id!r})")
+        file_id = f"#{i}" if raw_id is None else str(raw_id)
+        if len(file_id) > MAX_FILE_EPISODE_ID:
+            raise ObjnavError(
+                GibsonError.GIBSON_EPISODE_INVALID, f"{where}: episode_id longer than {MAX_FILE_EPISODE_ID}"
+            )
+        given = read_episode(raw, where)
+        if (given.scene, file_id) in seen:
+            raise ObjnavError(
+                OrchestratorError.DUPLICATE_EPISODE,
+                f"{where}: episode {seen[given.scene, file_id]} of {given.scene} has the same episode_id",
+                scene=given.scene,
+                episode_id=file_id,
+            )
+        seen[given.scene, file_id] = i
+        for policy in request.policies:
+            specs.append(
+                EpisodeSpec(
+                    scene=given.scene,
+                    goal=given.goal,
+                    episode_index=given.episode_index,
+                    policy=policy,
+                    detector=request.detector,
+                    seed=i,
+                    max_steps=request.max_steps,
+                    start_scene=given.start_scene,
+                    file_episode_id=file_id,
+                )
+            )
+    return specs
+
+
 def expand(
-    request: RunRequest, goals_in_scene: Callable[[str], Sequence[str]]
+    request: RunRequest,
+    goals_in_scene: Callable[[str], Sequence[str]],
+    read_episode: EpisodeReader | None = None,
 ) -> tuple[list[EpisodeSpec], int]:
-    """All specs of a run; a goal absent from a scene is skipped (second value: how many)."""
+    """All specs of a run: drawn episodes of its scenes (a goal absent from a scene is skipped;
+    second value: how many), then its given episodes (each must run: typed errors otherwise)."""
+    specs: list[EpisodeSpec] = []
+    skipped = 0
+    if request.scenes:
+        specs, skipped = _drawn_specs(request, request.scenes, goals_in_scene)
+    if request.episodes:
+        if read_episode is None:
+            raise ValueError("a run with given episodes needs an episode reader")
+        specs += given_specs(request, read_episode)
+    return specs, skipped
+
+
+def _drawn_specs(
+    request: RunRequest, scenes: str, goals_in_scene: Callable[[str], Sequence[str]]
+) -> tuple[list[EpisodeSpec], int]:
     goals = parse_goals(request.goals)
     specs: list[EpisodeSpec] = []
     skipped = 0
-    for scene in parse_scenes(request.scenes):
+    for scene in parse_scenes(scenes):
         present = set(goals_in_scene(scene))
         for goal in goals:
             if goal not in present:

@@ -21,12 +21,17 @@ from objnav.contracts.mapper import (
 )
 from objnav.contracts.planner import PlanRequest, PlanResponse
 from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
-from objnav.contracts.sim import EpisodeMetrics, EpisodeStep, SceneInfo
+from objnav.contracts.sim import EpisodeMetrics, EpisodeStep, SceneInfo, ScenePose
 from objnav.layout_map import LayoutMap
 
 
 class SimPort(Protocol):
-    def create_episode(self, scene: str, goal: str, episode_index: int = 0) -> EpisodeStep: ...
+    def create_episode(
+        self, scene: str, goal: str, episode_index: int = 0, *, start_scene: ScenePose | None = None
+    ) -> EpisodeStep:
+        """``start_scene``: an explicit start (scene frame); None: the sim draws it from the index."""
+        ...
+
     def act(self, episode_id: str, action: Action) -> EpisodeStep: ...
     def metrics(self, episode_id: str) -> EpisodeMetrics: ...
     def topdown_png(self, episode_id: str) -> bytes: ...

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import logging
 import os
 import re
@@ -16,10 +17,18 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
+from objnav.contracts.gibson import GibsonError
 from objnav.contracts.orchestrator import DetectorKind, EpisodeResult, EpisodeSpec, Policy, RunRequest
+from objnav.contracts.sim import ScenePose
 from objnav.errors import ObjnavError
 from objnav.store import Store, connect
-from services.orchestrator.evaluation import expand, run_id_of, write_run_outputs
+from services.orchestrator.evaluation import (
+    EpisodeReader,
+    GivenEpisode,
+    expand,
+    run_id_of,
+    write_run_outputs,
+)
 from services.orchestrator.outputs import run_episode
 from services.orchestrator.ports import SimPort
 from services.orchestrator.queue import Job, RunQueue, active_runs
@@ -36,10 +45,13 @@ def _store(settings: OrchestratorSettings) -> Store:
 
 
 def _request(args: argparse.Namespace) -> RunRequest:
+    episodes, source = read_episodes_file(args.episodes_file) if args.episodes_file else (None, None)
     return RunRequest(
         scenes=args.scenes,
         goals=args.goals,
         episodes_per_goal=args.episodes_per_goal,
+        episodes=episodes,
+        episodes_source=source,
         policies=[Policy(p) for p in (args.policies or [Policy.LLM_FRONTIER.value])],
         detector=DetectorKind(args.detector),
         max_steps=args.max_steps,
@@ -47,10 +59,45 @@ def _request(args: argparse.Namespace) -> RunRequest:
     )
 
 
+def read_episodes_file(path: Path) -> tuple[list[dict[str, Any]], str]:
+    """The unconverted episodes of a Habitat ObjectNav file (gzip or plain JSON) and its source
+    ``'<name> sha256:<hex>'``, which enters the run id: re-running the same file continues the run."""
+    from services.sim.gibson.episodes import parse_habitat_json, read_habitat_bytes
+
+    raw = read_habitat_bytes(path)
+    episodes = parse_habitat_json(raw, path.name)
+    for i, episode in enumerate(episodes):
+        if not isinstance(episode, dict):
+            raise ObjnavError(
+                GibsonError.GIBSON_EPISODE_INVALID, f"{path.name} episode {i}: not a JSON object"
+            )
+    return episodes, f"{path.name} sha256:{hashlib.sha256(raw).hexdigest()}"
+
+
+def habitat_reader() -> EpisodeReader:
+    """Habitat ObjectNav episodes converted into the scene frame with the Gibson data of this
+    machine (``OBJNAV_SIM_GIBSON_*``); the simulator checks each start again when it runs."""
+    from services.sim.gibson.episodes import HouseTasks, episode_from_habitat
+
+    houses = HouseTasks()
+
+    def read(raw: Any, where: str) -> GivenEpisode:
+        episode = episode_from_habitat(raw, houses, where)
+        start = ScenePose(x_m=episode.start.x_m, y_m=episode.start.y_m, yaw_rad=episode.start.yaw_rad)
+        return GivenEpisode(episode.scene, episode.goal, start, episode.episode_index)
+
+    return read
+
+
 def queue_run(
-    request: RunRequest, sim: SimPort, store: Store, out_dir: Path | None
+    request: RunRequest,
+    sim: SimPort,
+    store: Store,
+    out_dir: Path | None,
+    read_episode: EpisodeReader | None = None,
 ) -> tuple[RunQueue, int, int]:
-    """Validate and queue a run; returns the queue, its total episodes and how many were added."""
+    """Validate and queue a run; returns the queue, its total episodes and how many were added.
+    Nothing is queued unless every episode is valid."""
     cache: dict[str, list[str]] = {}
 
     def goals_in(scene: str) -> list[str]:
@@ -58,7 +105,9 @@ def queue_run(
             cache[scene] = list(sim.scene(scene).goal_categories)
         return cache[scene]
 
-    specs, skipped = expand(request, goals_in)
+    if request.episodes and read_episode is None:
+        read_episode = habitat_reader()
+    specs, skipped = expand(request, goals_in, read_episode)
     if skipped:
         log.info("skipped %d episodes whose goal is absent from their scene", skipped)
     queue = RunQueue(store, run_id_of(request))
@@ -77,7 +126,14 @@ def run_evaluation(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     settings = OrchestratorSettings()
-    request = _request(args)
+    if not args.scenes and not args.episodes_file:
+        print("objnav eval: give --scenes, --episodes-file, or both", file=sys.stderr)
+        return 2
+    try:
+        request = _request(args)
+    except ObjnavError as exc:
+        print(f"objnav eval: {exc.code}: {exc.message}", file=sys.stderr)
+        return 2
     store = _store(settings)
     if args.report:
         return _report(RunQueue(store, run_id_of(request)), args.out)
@@ -223,6 +279,8 @@ def _run_job(
             steps=0,
             path_length_m=0.0,
             geodesic_start_m=float("nan"),
+            start_scene=spec.start_scene,
+            file_episode_id=spec.file_episode_id,
             failure_reason=f"{exc.code}: {exc.message}",
             wall_time_s=0.0,
             step_time_ms_median=0.0,

@@ -35,7 +35,7 @@ from objnav.errors import ObjnavError
 from services.sim.core import episode as ep
 from services.sim.core.agent import AgentState, episode_pose
 from services.sim.core.assets import export_assets
-from services.sim.core.geodesic import FloatGrid, geodesic_field, view_points
+from services.sim.core.geodesic import FloatGrid, distance_at, geodesic_field, view_points
 from services.sim.core.meshes import BUILDERS
 from services.sim.core.navgrid import NavGrid, build_navgrid
 from services.sim.core.procgen import generate_house, parse_seed
@@ -353,7 +353,7 @@ def check_start(loaded: LoadedScene, field_m: FloatGrid, goal: str, start: Agent
             f"start ({start.x_m:.3f}, {start.y_m:.3f}) m is off the navigable floor of {scene_id}",
             **where,
         )
-    if not math.isfinite(ep.distance_at(field_m, loaded.nav.frame, start.x_m, start.y_m)):
+    if not math.isfinite(distance_at(field_m, loaded.nav.frame, start.x_m, start.y_m)):
         raise ObjnavError(
             SimError.GOAL_UNREACHABLE_FROM_START,
             f"no {goal!r} of {scene_id} is reachable from the start ({start.x_m:.3f}, {start.y_m:.3f}) m",

@@ -148,7 +148,10 @@ def episode_from_habitat(raw: Any, houses: HouseTasks, where: str = "episode") -
     norm = math.sqrt(w * w + x * x + y * y + z * z)
     if norm < 0.5 or abs(x) / norm > ROTATION_TOLERANCE or abs(z) / norm > ROTATION_TOLERANCE:
         raise _invalid(where, f"start_rotation {[w, x, y, z]} is not a rotation about +y", scene=scene_id)
-    house_map, task = houses.get(scene_id)
+    try:
+        house_map, task = houses.get(scene_id)
+    except ObjnavError as exc:  # e.g. an unknown house: the same code, naming the episode
+        raise ObjnavError(exc.code, f"{where}: {exc.message}", **exc.details) from None
     if abs(position[1] - house_map.floor_height_m) > FLOOR_HEIGHT_TOLERANCE_M:
         raise _invalid(
             where,
@@ -176,18 +179,30 @@ def episode_from_habitat(raw: Any, houses: HouseTasks, where: str = "episode") -
     )
 
 
+def parse_habitat_json(raw: bytes, name: str) -> list[Any]:
+    """The unconverted episodes of a Habitat ObjectNav file's bytes (gzip or plain JSON)."""
+    try:
+        text = gzip.decompress(raw) if raw[:2] == b"\x1f\x8b" else raw
+        data = json.loads(text)
+    except (EOFError, gzip.BadGzipFile, UnicodeDecodeError, ValueError, OSError) as exc:
+        raise _invalid(name, f"not readable (gzip) JSON: {exc}") from None
+    episodes = data.get("episodes") if isinstance(data, dict) else None
+    if not isinstance(episodes, list):
+        raise _invalid(name, 'expected {"episodes": [...]}')
+    return episodes
+
+
+def read_habitat_bytes(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise _invalid(path.name, f"not readable: {exc.strerror or exc}", file=str(path)) from None
+
+
 def read_habitat_episodes(path: Path, houses: HouseTasks | None = None) -> list[GibsonEpisode]:
     """Every episode of a Habitat ObjectNav file (``.json.gz`` or ``.json``), validated whole."""
     houses = houses or HouseTasks()
-    try:
-        raw = path.read_bytes()
-        text = gzip.decompress(raw) if raw[:2] == b"\x1f\x8b" else raw
-        data = json.loads(text)
-    except (OSError, EOFError, gzip.BadGzipFile, UnicodeDecodeError, ValueError) as exc:
-        raise _invalid(path.name, f"not readable (gzip) JSON: {exc}", file=str(path)) from None
-    episodes = data.get("episodes") if isinstance(data, dict) else None
-    if not isinstance(episodes, list):
-        raise _invalid(path.name, 'expected {"episodes": [...]}', file=str(path))
+    episodes = parse_habitat_json(read_habitat_bytes(path), path.name)
     return [episode_from_habitat(e, houses, f"{path.name} episode {i}") for i, e in enumerate(episodes)]
 
 

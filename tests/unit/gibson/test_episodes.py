@@ -143,6 +143,10 @@ def test_unknown_house_and_unreadable_files(houses: HouseTasks, tmp_path: Path) 
     with pytest.raises(ObjnavError) as exc:
         episode_from_habitat(_habitat(scene_id="gibson_semantic/Atlantis.glb"), houses)
     assert exc.value.code == SimError.UNKNOWN_SCENE
+    assert exc.value.message.startswith("episode: ")  # names the episode it came from
+    with pytest.raises(ObjnavError) as exc:
+        read_habitat_episodes(tmp_path / "missing.json.gz", houses)
+    assert exc.value.code == GibsonError.GIBSON_EPISODE_INVALID and "not readable" in exc.value.message
     bad = tmp_path / "bad.json.gz"
     bad.write_bytes(b"\x1f\x8b" + b"broken")
     with pytest.raises(ObjnavError) as exc:
