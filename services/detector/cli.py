@@ -45,7 +45,7 @@ def _train(args: argparse.Namespace) -> int:
 
 def _eval(args: argparse.Namespace) -> int:
     from services.detector.core.yolo import output_to_stderr
-    from services.detector.evaluation import evaluate, format_table
+    from services.detector.evaluation import evaluate, format_table, source_name
     from services.detector.settings import DetectorSettings
 
     settings = DetectorSettings()
@@ -54,12 +54,19 @@ def _eval(args: argparse.Namespace) -> int:
         print(f"weights not found at {weights}", file=sys.stderr)
         return 2
     imgsz = args.imgsz or settings.image_size_px
+    folders: list[Path] = []
+    names: dict[Path, str] = {}
+    for item in args.data:
+        name, folder = source_name(item)
+        folders.append(Path(folder))
+        if name:
+            names[Path(folder)] = name
     if args.sweep:
         from services.detector.evaluation import sweep_thresholds
 
         thresholds = [float(t) for t in args.sweep.split(",")]
         with output_to_stderr():
-            sweep = sweep_thresholds(weights, [Path(d) for d in args.data], thresholds, imgsz, args.device,
+            sweep = sweep_thresholds(weights, folders, thresholds, imgsz, args.device,
                                      settings.category_aliases)
         if args.json:
             print(json.dumps({str(t): v for t, v in sweep.items()}, indent=2))
@@ -70,9 +77,9 @@ def _eval(args: argparse.Namespace) -> int:
         return 0
     with output_to_stderr():
         result = evaluate(
-            weights, [Path(d) for d in args.data],
+            weights, folders,
             args.conf if args.conf is not None else settings.confidence_threshold, imgsz,
-            device=args.device, aliases=settings.category_aliases,
+            device=args.device, aliases=settings.category_aliases, source_names=names,
         )
     print(json.dumps(result.to_dict(), indent=2) if args.json else format_table(result))
     return 0
@@ -121,8 +128,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     train.set_defaults(handler=_train)
 
     ev = sub.add_parser("eval", help="mAP per class; recall/precision per goal category")
-    ev.add_argument("--data", required=True, nargs="+",
-                    help="labelled folder(s) with data.yaml (validation seeds); several are joined")
+    ev.add_argument("--data", required=True, nargs="+", metavar="[SOURCE=]DIR",
+                    help="labelled folder(s) with data.yaml (validation seeds); several are joined, and "
+                    "figures are also given per source: SOURCE= names a folder's source, else it is "
+                    "the scene kind that starts each frame's file name (procgen, gibson)")
     ev.add_argument("--weights", default=None, help="weights file (default: the configured ones)")
     ev.add_argument("--conf", type=float, default=None,
                     help="threshold for recall/precision (default: settings)")

@@ -10,29 +10,40 @@ Two kinds of figures:
   it with IoU >= 0.5 (greedy, highest confidence first, one detection per box).
   Smaller ground-truth boxes, and detections matching only them, are ignored;
   unmatched detections smaller than the size limit are ignored too.
+
+Figures are given for all frames and, when the frames come from more than one
+source, for each source on its own (procedural houses and Gibson houses, say):
+a frame's source is the name given to its folder (``--data gibson=DIR``), else
+the scene kind that ``objnav sim dataset`` puts at the start of every frame's
+file name (``procgen000012_0003.jpg`` -> ``procgen``, ``gibson_Cosmos_0003.jpg``
+-> ``gibson``), else ``unknown``.
 """
 
 from __future__ import annotations
 
 import math
+import re
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from PIL import Image
 
 from objnav.contracts.common import GOAL_CATEGORIES, Detection
 from services.detector.core.backend import FrameData
 from services.detector.core.vocabulary import build_aliases, to_category
 from services.detector.core.yolo import YoloBackend, import_ultralytics, resolve_device
-from services.detector.datasets import Dataset, list_images, load_dataset, read_labels, write_training_yaml
+from services.detector.datasets import Dataset, list_images, load_dataset, read_labels
 
 MIN_OBJECT_SIDE_PX = 32
 MATCH_IOU = 0.5
 BATCH = 8
+UNKNOWN_SOURCE = "unknown"
+_SCENE_KIND = re.compile(r"[a-z]+")
 
 
 @dataclass
@@ -47,6 +58,15 @@ class CategoryFigures:
 
 
 @dataclass
+class SourceEvaluation:
+    """The figures of the frames of one source (e.g. ``procgen`` or ``gibson``)."""
+
+    images: int
+    classes: dict[str, CategoryFigures] = field(default_factory=dict)
+    goal_mean: dict[str, float | None] = field(default_factory=dict)
+
+
+@dataclass
 class Evaluation:
     weights: str
     data: str
@@ -55,6 +75,7 @@ class Evaluation:
     image_size_px: int
     classes: dict[str, CategoryFigures] = field(default_factory=dict)
     goal_mean: dict[str, float | None] = field(default_factory=dict)
+    sources: dict[str, SourceEvaluation] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -109,28 +130,123 @@ def _ratio(num: int, den: int) -> float | None:
     return round(num / den, 4) if den else None
 
 
+@dataclass(frozen=True)
+class _Image:
+    classes: list[str | None]
+    boxes: np.ndarray
+    detections: list[Detection]
+
+
+def frame_source(image: Path) -> str:
+    """The scene kind at the start of a frame's file name, as ``objnav sim dataset`` writes it."""
+    found = _SCENE_KIND.match(image.stem.lower())
+    return found.group(0) if found else UNKNOWN_SOURCE
+
+
+def source_name(text: str) -> tuple[str | None, str]:
+    """``"gibson=/data/x"`` -> ``("gibson", "/data/x")``; a bare folder has no name."""
+    name, sep, folder = text.partition("=")
+    if sep and name and "/" not in name:
+        return name.strip(), folder
+    return None, text
+
+
+@dataclass(frozen=True)
+class _Frames:
+    """The frames to evaluate: images in order, each with its source."""
+
+    names: dict[int, str]
+    images: list[Path]
+    sources: list[str]
+
+    def by_source(self) -> dict[str, list[int]]:
+        out: dict[str, list[int]] = {}
+        for i, source in enumerate(self.sources):
+            out.setdefault(source, []).append(i)
+        return dict(sorted(out.items()))
+
+
+def _frames(
+    data: Path | Sequence[Path], source_names: Mapping[Path, str] | None, aliases: dict[str, str]
+) -> _Frames:
+    folders = [data] if isinstance(data, Path) else list(data)
+    datasets = _load_all(folders)
+    named = {Path(k).resolve(): v for k, v in (source_names or {}).items()}
+    images: list[Path] = []
+    sources: list[str] = []
+    for folder, dataset in zip(folders, datasets, strict=True):
+        for image in list_images(dataset.val):
+            images.append(image)
+            sources.append(named.get(Path(folder).resolve()) or frame_source(image))
+    names = {i: to_category(n, aliases) or n for i, n in datasets[0].names.items()}
+    return _Frames(names, images, sources)
+
+
 def evaluate(
-    weights: Path, data: Path | Sequence[Path], confidence_threshold: float, image_size_px: int,
+    weights: Path,
+    data: Path | Sequence[Path],
+    confidence_threshold: float,
+    image_size_px: int,
     device: str = "auto",
     aliases: dict[str, str] | None = None,
+    source_names: Mapping[Path, str] | None = None,
 ) -> Evaluation:
-    datasets = _load_all(data)
-    images = list_images([p for d in datasets for p in d.val])
+    """Figures for all frames of ``data`` and, when they come from several sources, per source.
+
+    ``source_names`` names the source of a folder's frames (else it comes from the file names).
+    """
     table = build_aliases(aliases)
-    names = {i: to_category(n, table) or n for i, n in datasets[0].names.items()}
+    frames = _frames(data, source_names, table)
+    folders = [data] if isinstance(data, Path) else list(data)
     result = Evaluation(
-        weights=str(weights), data=" ".join(str(d.root) for d in datasets), images=len(images),
-        confidence_threshold=confidence_threshold, image_size_px=image_size_px,
+        weights=str(weights),
+        data=" ".join(str(d) for d in folders),
+        images=len(frames.images),
+        confidence_threshold=confidence_threshold,
+        image_size_px=image_size_px,
     )
+    predictions = _predict_all(
+        weights, frames.images, frames.names, confidence_threshold, image_size_px, device, table
+    )
+    result.classes, result.goal_mean = _figures(
+        weights, frames.images, predictions, frames.names, confidence_threshold, image_size_px, device
+    )
+    groups = frames.by_source()
+    for source, idx in groups.items():
+        if len(groups) == 1:
+            result.sources[source] = SourceEvaluation(len(idx), result.classes, result.goal_mean)
+            continue
+        classes, goal_mean = _figures(
+            weights,
+            [frames.images[i] for i in idx],
+            [predictions[i] for i in idx],
+            frames.names,
+            confidence_threshold,
+            image_size_px,
+            device,
+        )
+        result.sources[source] = SourceEvaluation(len(idx), classes, goal_mean)
+    return result
+
+
+def _figures(
+    weights: Path,
+    images: Sequence[Path],
+    predictions: Sequence[_Image],
+    names: dict[int, str],
+    confidence_threshold: float,
+    image_size_px: int,
+    device: str,
+) -> tuple[dict[str, CategoryFigures], dict[str, float | None]]:
     figures = {name: CategoryFigures() for name in names.values()}
-    _average_precision(weights, datasets, image_size_px, device, names, figures)
-    _recall_precision(weights, images, names, confidence_threshold, image_size_px, device, table, figures)
-    result.classes = figures
+    _average_precision(weights, images, image_size_px, device, names, figures)
+    _recall_precision(predictions, confidence_threshold, figures)
+    goal_mean: dict[str, float | None] = {}
     for key in ("ap50", "ap50_95", "recall", "precision"):
         values = [getattr(figures[c], key) for c in GOAL_CATEGORIES if c in figures]
         present = [v for v in values if v is not None]
-        result.goal_mean[key] = round(float(np.mean(present)), 4) if present else None
-    return result
+        goal_mean[key] = round(float(np.mean(present)), 4) if present else None
+    return figures, goal_mean
 
 
 def _load_all(data: Path | Sequence[Path]) -> list[Dataset]:
@@ -143,16 +259,36 @@ def _load_all(data: Path | Sequence[Path]) -> list[Dataset]:
 
 
 def _average_precision(
-    weights: Path, datasets: list[Dataset], image_size_px: int, device: str, names: dict[int, str],
+    weights: Path,
+    images: Sequence[Path],
+    image_size_px: int,
+    device: str,
+    names: dict[int, str],
     figures: dict[str, CategoryFigures],
 ) -> None:
+    """ultralytics' validator on exactly these images (a list file; labels found beside them)."""
     ultralytics = import_ultralytics()
     with tempfile.TemporaryDirectory(prefix="objnav-eval-") as tmp:
-        yaml_path = write_training_yaml(datasets, None, Path(tmp) / "data.yaml")
+        listing = Path(tmp) / "images.txt"
+        listing.write_text("".join(f"{p.resolve()}\n" for p in images))
+        yaml_path = Path(tmp) / "data.yaml"
+        yaml_path.write_text(
+            yaml.safe_dump(
+                {"path": tmp, "train": str(listing), "val": str(listing), "names": names}, sort_keys=False
+            )
+        )
         model = ultralytics.YOLO(str(weights), task="detect")
         metrics = model.val(
-            data=str(yaml_path), split="val", imgsz=image_size_px, batch=BATCH, device=resolve_device(device),
-            plots=False, verbose=False, project=tmp, name="val", workers=0,
+            data=str(yaml_path),
+            split="val",
+            imgsz=image_size_px,
+            batch=BATCH,
+            device=resolve_device(device),
+            plots=False,
+            verbose=False,
+            project=tmp,
+            name="val",
+            workers=0,
         )
     box = metrics.box
     for k, cls in enumerate(box.ap_class_index):
@@ -161,16 +297,14 @@ def _average_precision(
         figures[name].ap50_95 = round(float(box.ap[k]), 4)
 
 
-@dataclass(frozen=True)
-class _Image:
-    classes: list[str | None]
-    boxes: np.ndarray
-    detections: list[Detection]
-
-
 def _predict_all(
-    weights: Path, images: Sequence[Path], names: dict[int, str], confidence_threshold: float,
-    image_size_px: int, device: str, aliases: dict[str, str],
+    weights: Path,
+    images: Sequence[Path],
+    names: dict[int, str],
+    confidence_threshold: float,
+    image_size_px: int,
+    device: str,
+    aliases: dict[str, str],
 ) -> list[_Image]:
     backend = YoloBackend(weights, aliases, confidence_threshold, image_size_px, device)
     backend.load()
@@ -204,10 +338,8 @@ def _counts(
 
 
 def _recall_precision(
-    weights: Path, images: Sequence[Path], names: dict[int, str], confidence_threshold: float,
-    image_size_px: int, device: str, aliases: dict[str, str], figures: dict[str, CategoryFigures],
+    predictions: Sequence[_Image], confidence_threshold: float, figures: dict[str, CategoryFigures]
 ) -> None:
-    predictions = _predict_all(weights, images, names, confidence_threshold, image_size_px, device, aliases)
     for image in predictions:
         for name in image.classes:
             if name is not None:
@@ -220,7 +352,10 @@ def _recall_precision(
 
 
 def sweep_thresholds(
-    weights: Path, data: Path | Sequence[Path], thresholds: Sequence[float], image_size_px: int,
+    weights: Path,
+    data: Path | Sequence[Path],
+    thresholds: Sequence[float],
+    image_size_px: int,
     device: str = "auto",
     aliases: dict[str, str] | None = None,
 ) -> dict[float, dict[str, tuple[float | None, float | None]]]:
@@ -230,8 +365,13 @@ def sweep_thresholds(
     table = build_aliases(aliases)
     names = {i: to_category(n, table) or n for i, n in datasets[0].names.items()}
     predictions = _predict_all(
-        weights, list_images([p for d in datasets for p in d.val]), names, min(thresholds), image_size_px,
-        device, table,
+        weights,
+        list_images([p for d in datasets for p in d.val]),
+        names,
+        min(thresholds),
+        image_size_px,
+        device,
+        table,
     )
     goal = [c for c in GOAL_CATEGORIES if c in names.values()]
     out: dict[float, dict[str, tuple[float | None, float | None]]] = {}
@@ -241,30 +381,50 @@ def sweep_thresholds(
     return out
 
 
-def format_table(result: Evaluation) -> str:
-    def cell(value: float | None) -> str:
-        if value is None or math.isnan(value):
-            return "   -  "
-        return f"{value:6.3f}"
+def _cell(value: float | None) -> str:
+    if value is None or math.isnan(value):
+        return "   -  "
+    return f"{value:6.3f}"
 
+
+def _rows(classes: Mapping[str, CategoryFigures], goal_mean: Mapping[str, float | None]) -> list[str]:
     lines = [
-        f"weights {result.weights}  data {result.data}  images {result.images}  "
-        f"conf {result.confidence_threshold:g}  imgsz {result.image_size_px}",
         f"{'class':<16} {'inst':>5} {'mAP50':>6} {'50-95':>6} {'recall':>6} {'prec':>6}"
         "  (recall/prec: objects >= 32x32 px)",
     ]
-    goal = [c for c in GOAL_CATEGORIES if c in result.classes]
-    others = sorted(c for c in result.classes if c not in GOAL_CATEGORIES)
+    goal = [c for c in GOAL_CATEGORIES if c in classes]
+    others = sorted(c for c in classes if c not in GOAL_CATEGORIES)
     for name in goal + others:
-        f = result.classes[name]
+        f = classes[name]
         mark = "*" if name in GOAL_CATEGORIES else " "
         lines.append(
-            f"{mark}{name:<15} {f.instances:>5} {cell(f.ap50)} {cell(f.ap50_95)} "
-            f"{cell(f.recall)} {cell(f.precision)}"
+            f"{mark}{name:<15} {f.instances:>5} {_cell(f.ap50)} {_cell(f.ap50_95)} "
+            f"{_cell(f.recall)} {_cell(f.precision)}"
         )
-    m = result.goal_mean
+    m = goal_mean
     lines.append(
-        f"{'goal mean (*)':<16} {'':>5} {cell(m.get('ap50'))} {cell(m.get('ap50_95'))} "
-        f"{cell(m.get('recall'))} {cell(m.get('precision'))}"
+        f"{'goal mean (*)':<16} {'':>5} {_cell(m.get('ap50'))} {_cell(m.get('ap50_95'))} "
+        f"{_cell(m.get('recall'))} {_cell(m.get('precision'))}"
     )
+    return lines
+
+
+def format_table(result: Evaluation) -> str:
+    """All frames, then (when there are several sources) each source's frames on their own."""
+    lines = [
+        f"weights {result.weights}  data {result.data}  images {result.images}  "
+        f"conf {result.confidence_threshold:g}  imgsz {result.image_size_px}",
+        f"all frames ({', '.join(f'{k}: {v.images}' for k, v in result.sources.items())})",
+        *_rows(result.classes, result.goal_mean),
+    ]
+    if len(result.sources) > 1:
+        for source, part in result.sources.items():
+            lines += ["", f"source {source}: {part.images} images", *_rows(part.classes, part.goal_mean)]
+    lines += ["", "goal mean by source:  mAP50  50-95 recall   prec"]
+    for source, part in result.sources.items():
+        m = part.goal_mean
+        lines.append(
+            f"  {source:<18} {_cell(m.get('ap50'))} {_cell(m.get('ap50_95'))} "
+            f"{_cell(m.get('recall'))} {_cell(m.get('precision'))}"
+        )
     return "\n".join(lines)

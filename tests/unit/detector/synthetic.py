@@ -34,18 +34,31 @@ def draw(index: int, seed_offset: int = 0) -> tuple[np.ndarray, int, tuple[int, 
     return rgb, cls, (x, y, x + w, y + h)
 
 
-def write_dataset(root: Path, n_train: int = 48, n_val: int = 8) -> Path:
-    """A YOLO-format folder (images/, labels/, data.yaml) like ``objnav sim dataset`` writes."""
-    for split, count, offset in (("train", n_train, 0), ("val", n_val, 1000)):
+def write_dataset(
+    root: Path,
+    n_train: int = 48,
+    n_val: int = 8,
+    prefix: str = "",
+    swap_labels: bool = False,
+    offset: int = 0,
+) -> Path:
+    """A YOLO-format folder (images/, labels/, data.yaml) like ``objnav sim dataset`` writes.
+
+    ``prefix`` starts every file name (``objnav sim dataset`` writes ``procgen000012_0003``);
+    ``swap_labels`` labels red as ``sofa`` and blue as ``chair`` (a source the model gets wrong);
+    ``offset`` shifts the random drawings (other images).
+    """
+    for split, count, split_offset in (("train", n_train, 0), ("val", n_val, 1000)):
         (root / "images" / split).mkdir(parents=True, exist_ok=True)
         (root / "labels" / split).mkdir(parents=True, exist_ok=True)
         for i in range(count):
-            rgb, cls, (x1, y1, x2, y2) = draw(i, offset)
-            Image.fromarray(rgb).save(root / "images" / split / f"{i:03d}.png")
+            rgb, cls, (x1, y1, x2, y2) = draw(i, split_offset + offset)
+            cls = 1 - cls if swap_labels else cls
+            Image.fromarray(rgb).save(root / "images" / split / f"{prefix}{i:03d}.png")
             cx, cy = (x1 + x2) / 2 / SIDE_PX, (y1 + y2) / 2 / SIDE_PX
             w, h = (x2 - x1) / SIDE_PX, (y2 - y1) / SIDE_PX
             label = f"{cls} {cx:.6f} {cy:.6f} {w:.6f} {h:.6f}\n"
-            (root / "labels" / split / f"{i:03d}.txt").write_text(label)
+            (root / "labels" / split / f"{prefix}{i:03d}.txt").write_text(label)
     data = {"path": ".", "train": "images/train", "val": "images/val", "names": dict(enumerate(NAMES))}
     (root / "data.yaml").write_text(yaml.safe_dump(data))
     return root
@@ -60,8 +73,14 @@ def trained_weights(cache_dir: Path, epochs: int = 40) -> Path:
 
     data = write_dataset(cache_dir / "data")
     train(
-        data, epochs, SIDE_PX, out, run_dir=cache_dir / f"run-{epochs}", batch=8, workers=0, device="cpu",
+        data,
+        epochs,
+        SIDE_PX,
+        out,
+        run_dir=cache_dir / f"run-{epochs}",
+        batch=8,
+        workers=0,
+        device="cpu",
         extra={"warmup_epochs": 0, "val": False, "mosaic": 0.0},
     )
     return out
-
