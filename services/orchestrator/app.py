@@ -1,6 +1,7 @@
 """HTTP edge of the orchestrator: evaluation runs, live episodes, and frame upload for robots.
 
-``POST /v1/runs`` validates and queues a run in Redis (the same code as ``objnav eval``)
+``POST /v1/runs`` validates and queues a run in Redis (the same code as ``objnav eval``;
+Habitat episodes come inline in ``RunRequest.episodes``, the server reads no file)
 and lets this process's worker threads (``OBJNAV_ORCHESTRATOR_WORKERS``) take its
 episodes, alongside any ``objnav worker`` processes on other machines.
 """
@@ -57,7 +58,10 @@ def _status(queue: RunQueue, config: dict[str, Any]) -> RunStatus:
 
 @router.post("/runs", response_model=RunStatus, status_code=202, dependencies=[JsonBody], responses=_ERRORS)
 def create_run(body: RunRequest, request: Request, store: StoreDep) -> RunStatus:
-    """Queue a run (re-posting the same request resumes it) and start working on it."""
+    """Queue a run (re-posting the same request resumes it) and start working on it.
+
+    ``episodes`` (Habitat ObjectNav episodes, inline) are converted into their scenes with this
+    machine's Gibson data and checked, all of them, before anything is queued."""
     settings: OrchestratorSettings = request.app.state.settings
     with sim_only(settings, in_process=False) as sim:
         queue, _, _ = queue_run(body, sim, store, out_dir=None)
