@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
@@ -12,6 +13,12 @@ from objnav.contracts.sim import EpisodeMetrics, EpisodeStep
 from objnav.store import Store, connect
 from objnav.testing import RedisServer
 from services.sim.app import create_app
+from services.sim.gibson.episodes import (
+    HouseTasks,
+    generate_episodes,
+    read_habitat_episodes,
+    write_habitat_episodes,
+)
 from services.sim.settings import SimSettings
 
 SCENE = "gibson:Allensville"
@@ -80,3 +87,30 @@ def test_scene_info_takes_a_floor_index(client: TestClient) -> None:
     assert with_floor.status_code == 200, with_floor.text
     assert with_floor.json()["goal_categories"] == client.get(f"/v1/scenes/{SCENE}").json()["goal_categories"]
     _error(client.get(f"/v1/scenes/{SCENE}/7"), 404, "UNKNOWN_SCENE")
+
+
+def test_an_episode_files_start_runs_as_given(client: TestClient, store: Store, tmp_path: Path) -> None:
+    houses = HouseTasks()
+    generated = generate_episodes([SCENE], seed=2, per_house=1, houses=houses)[0]
+    path = tmp_path / "one.json.gz"
+    write_habitat_episodes(path, [generated], houses)
+    given = read_habitat_episodes(path, houses)[0]
+    start = {"x_m": given.start.x_m, "y_m": given.start.y_m, "yaw_rad": given.start.yaw_rad}
+    r = client.post("/v1/episodes", json={"scene": SCENE, "goal": given.goal, "start_scene": start})
+    assert r.status_code == 201, r.text
+    m = EpisodeMetrics.model_validate(client.get(f"/v1/episodes/{r.json()['episode_id']}/metrics").json())
+    assert m.start_scene is not None and m.start_scene.model_dump() == start
+    assert m.protocol == GIBSON_PROTOCOL and 1.5 <= m.geodesic_start_m <= 100.0
+    before = sorted(store.redis.keys("objnav:*"))
+    off = {**start, "x_m": start["x_m"] + 100.0}
+    _error(
+        client.post("/v1/episodes", json={"scene": SCENE, "goal": "bed", "start_scene": off}),
+        422,
+        "START_NOT_NAVIGABLE",
+    )
+    _error(
+        client.post("/v1/episodes", json={"scene": SCENE, "goal": "tv", "start_scene": start}),
+        422,
+        "GOAL_NOT_IN_SCENE",
+    )
+    assert sorted(store.redis.keys("objnav:*")) == before
