@@ -1,8 +1,17 @@
 """Scorer quality: does each mode put the goal a person would expect first?
 
-Scores the room contexts of benchmarks/data/scorer/rooms.json (written from common
-knowledge of homes; objects as a COCO detector reports them) in requests of 4
-contexts x 6 labels, per mode (and weight dtype), and prints per mode:
+Two sets of room contexts (``--contexts hand|sim|both``, default both):
+
+* ``hand``: benchmarks/data/scorer/rooms.json, written from common knowledge of homes
+  (objects as a COCO detector reports them);
+* ``sim``: built from frames of the simulator's validation houses (default
+  ``procgen:100020-100039``) as the shipped YOLO detector reports them
+  (benchmarks/scorer_sim_contexts.py: one context per goal a room holds, that goal left out;
+  cached in benchmarks/data/scorer/sim_contexts_<detector>.json, rebuilt with ``--rebuild``);
+  ``--sim-detector ground-truth`` (or ``both``) adds the contexts a perfect detector gives.
+
+Each set is scored in requests of 4 contexts x 6 labels, per mode (and weight dtype), and
+for each the script prints per mode:
 
 * top-1: the best label is the expected goal (strict), or the expected goal or
   another reasonable one (lenient), over the non-empty contexts;
@@ -14,7 +23,14 @@ contexts x 6 labels, per mode (and weight dtype), and prints per mode:
   (2,000 seeded draws), how often that one has the highest P(goal) (chance 0.25);
 * latency: median milliseconds per request of 4 contexts (uncached, in-process).
 
-    .venv/bin/python benchmarks/bench_scorer_quality.py [--model NAME_OR_FOLDER] [--json-out FILE]
+Sim contexts of rooms that hold no goal category (kind ``no-goal``) are not in top-1 or
+P(expected); they are scored and reported apart, as AUC and pick4 with them added as
+negatives of every goal (columns AUC+ng, pick4+ng). Contexts with no objects (kind ``empty``)
+must get the uniform distribution in every mode and are not in the other figures.
+
+    .venv/bin/python benchmarks/bench_scorer_quality.py [--contexts hand|sim|both]
+        [--sim-detector yolo|ground-truth|both] [--seeds 100020-100039] [--rebuild]
+        [--model NAME_OR_FOLDER] [--threads N] [--json-out FILE]
 """
 
 from __future__ import annotations
@@ -31,6 +47,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks import scorer_sim_contexts as sim_contexts  # noqa: E402
 from objnav.contracts.scorer import ScoreMode  # noqa: E402
 from services.scorer.core.descriptions import describe_words  # noqa: E402
 from services.scorer.core.lm import PACKAGED_SMOLLM2, load_causal_lm  # noqa: E402
@@ -43,33 +60,46 @@ REQUEST_SIZE = 4
 
 
 def frontier_ranking(
-    probs: dict[str, list[float]], rows: list[dict[str, Any]], labels: list[str], draws: int = 2000
-) -> tuple[float, float]:
-    """Mean over goals of the pairwise AUC, and the pick-1-of-4 rate (seeded draws)."""
+    probs: dict[str, list[float]],
+    rows: list[dict[str, Any]],
+    labels: list[str],
+    draws: int = 2000,
+    extra_negatives: list[dict[str, Any]] | None = None,
+) -> tuple[float, float, dict[str, tuple[float, float]]]:
+    """Mean over goals of the pairwise AUC, the pick-1-of-4 rate (seeded draws), and both per goal.
+
+    ``extra_negatives``: contexts that are negatives of every goal (rooms holding none)."""
     rng = random.Random(0)
+    per_goal: dict[str, tuple[float, float]] = {}
     aucs: list[float] = []
     picks: list[int] = []
     for g, label in enumerate(labels):
         pos = [c["id"] for c in rows if c["expected"] == label]
         neg = [c["id"] for c in rows if c["expected"] != label and label not in c["also"]]
+        neg += [c["id"] for c in extra_negatives or []]
         if not pos or len(neg) < 3:
             continue
         pairs = [(probs[i][g] > probs[j][g]) + 0.5 * (probs[i][g] == probs[j][g]) for i in pos for j in neg]
-        aucs.append(statistics.mean(pairs))
+        goal_picks = []
         for _ in range(draws // len(labels)):
             target, others = rng.choice(pos), rng.sample(neg, 3)
-            picks.append(int(all(probs[target][g] > probs[o][g] for o in others)))
-    return statistics.mean(aucs), statistics.mean(picks)
+            goal_picks.append(int(all(probs[target][g] > probs[o][g] for o in others)))
+        aucs.append(statistics.mean(pairs))
+        picks += goal_picks
+        per_goal[label] = (aucs[-1], statistics.mean(goal_picks))
+    return statistics.mean(aucs), statistics.mean(picks), per_goal
 
 
 def evaluate(score: Any, contexts: list[dict[str, Any]], labels: list[str]) -> dict[str, Any]:
     """``score(descriptions) -> list[Scored]``; returns the figures of one mode."""
-    rows = [c for c in contexts if c["kind"] != "empty"]
+    rows = [c for c in contexts if c["kind"] not in ("empty", "no-goal")]
+    no_goal = [c for c in contexts if c["kind"] == "no-goal"]
     empties = [c for c in contexts if c["kind"] == "empty"]
     latencies_ms: list[float] = []
     probs: dict[str, list[float]] = {}
-    for start in range(0, len(rows), REQUEST_SIZE):
-        chunk = rows[start : start + REQUEST_SIZE]
+    scored = rows + no_goal
+    for start in range(0, len(scored), REQUEST_SIZE):
+        chunk = scored[start : start + REQUEST_SIZE]
         descriptions = [describe_words(c["objects"]) for c in chunk]
         began = time.perf_counter()
         results = score(descriptions)
@@ -87,7 +117,10 @@ def evaluate(score: Any, contexts: list[dict[str, Any]], labels: list[str]) -> d
         lenient += hit or best in c["also"]
         by_kind[c["kind"]].append(int(hit))
         p_expected.append(p[labels.index(c["expected"])])
-    auc, pick = frontier_ranking(probs, rows, labels)
+    auc, pick, per_goal = frontier_ranking(probs, rows, labels)
+    auc_ng, pick_ng, _ = (
+        frontier_ranking(probs, rows, labels, extra_negatives=no_goal) if no_goal else (None,) * 3
+    )
     empty_uniform = (
         all(
             max(r.probabilities) - min(r.probabilities) < 1e-9
@@ -105,67 +138,140 @@ def evaluate(score: Any, contexts: list[dict[str, Any]], labels: list[str]) -> d
         "p_expected": statistics.mean(p_expected),
         "frontier_auc": auc,
         "pick_1_of_4": pick,
+        "per_goal_auc_pick4": per_goal,
+        "no_goal_contexts": len(no_goal),
+        "frontier_auc_with_no_goal": auc_ng,
+        "pick_1_of_4_with_no_goal": pick_ng,
         "latency_ms_median": statistics.median(latencies_ms[1:] or latencies_ms),
         "empty_uniform": empty_uniform,
         "probabilities": probs,
     }
 
 
+def score_modes(
+    contexts: list[dict[str, Any]],
+    labels: list[str],
+    lm: list[tuple[str, Any]],
+    tokenizer: Any,
+    args: Any,
+    embedder: Any,
+) -> dict[str, dict[str, Any]]:
+    """Every mode's figures on one context set (``lm``: (dtype, model) pairs)."""
+    results: dict[str, dict[str, Any]] = {}
+    for dtype, model in lm:
+        scorer = LanguageScorer(model, tokenizer)
+        scorer.score([describe_words(["sink"])], labels, ScoreMode.LABEL)  # warm-up
+        for mode in (ScoreMode.THESIS, ScoreMode.LABEL, ScoreMode.LABEL_CALIBRATED):
+            name = f"{mode} ({args.model}, {dtype})"
+            results[name] = evaluate(lambda ds, s=scorer, m=mode: s.score(ds, labels, m), contexts, labels)
+    if embedder is not None:
+        results[f"embedding ({PACKAGED_MINILM}, T=0.05)"] = evaluate(
+            lambda ds: embedder.score(ds, labels), contexts, labels
+        )
+        for dtype, model in lm:
+            language = LanguageScorer(model, tokenizer)
+            results[f"ensemble (label {dtype} x embedding)"] = evaluate(
+                lambda ds, s=language: ensemble(
+                    s.score(ds, labels, ScoreMode.LABEL), embedder.score(ds, labels)
+                ),
+                contexts,
+                labels,
+            )
+    return results
+
+
+def print_table(title: str, contexts: list[dict[str, Any]], results: dict[str, dict[str, Any]]) -> None:
+    n = next(iter(results.values()))["contexts"]
+    kinds: dict[str, int] = {}
+    for c in contexts:
+        kinds[c["kind"]] = kinds.get(c["kind"], 0) + 1
+    no_goal = kinds.get("no-goal", 0)
+    print(f"\n== {title}")
+    expected = [c["expected"] for c in contexts if c["kind"] not in ("empty", "no-goal")]
+    majority = max(sorted(set(expected)), key=expected.count)
+    print(
+        f"{len(contexts)} contexts ({kinds}); {n} scored; chance top-1 = 0.167, chance P = 0.167; "
+        f"always {majority!r}: top-1 = {expected.count(majority) / len(expected):.2f}"
+    )
+    extra = f" {'AUC+ng':>7} {'pick4+ng':>8}" if no_goal else ""
+    print(
+        f"{'mode':<54} {'top1':>5} {'top1+':>6} {'clear':>6} {'ambig':>6} {'P(exp)':>7} {'AUC':>6} "
+        f"{'pick4':>6} {'ms/req':>7}{extra}"
+    )
+    for name, r in results.items():
+        row = (
+            f"{name:<54} {r['top1_strict']:>5.2f} {r['top1_lenient']:>6.2f} {r['top1_clear']:>6.2f} "
+            f"{r['top1_ambiguous']:>6.2f} {r['p_expected']:>7.3f} {r['frontier_auc']:>6.3f} "
+            f"{r['pick_1_of_4']:>6.3f} {r['latency_ms_median']:>7.0f}"
+        )
+        if no_goal:
+            row += f" {r['frontier_auc_with_no_goal']:>7.3f} {r['pick_1_of_4_with_no_goal']:>8.3f}"
+        print(row)
+    goals = list(next(iter(results.values()))["per_goal_auc_pick4"])
+    print(f"{'per goal: AUC / pick4':<54} " + " ".join(f"{g:>13}" for g in goals))
+    for name, r in results.items():
+        cells = " ".join(
+            f"{r['per_goal_auc_pick4'][g][0]:>6.3f}/{r['per_goal_auc_pick4'][g][1]:.3f}" for g in goals
+        )
+        print(f"{name:<54} {cells}")
+    print("empty contexts uniform in every mode:", all(r["empty_uniform"] for r in results.values()))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--contexts", choices=("hand", "sim", "both"), default="both")
+    parser.add_argument("--sim-detector", choices=(*sim_contexts.DETECTORS, "both"), default="yolo")
+    parser.add_argument(
+        "--seeds", type=sim_contexts.parse_seeds, default=list(sim_contexts.DEFAULT_SEEDS), help="sim houses"
+    )
+    parser.add_argument("--rebuild", action="store_true", help="render the sim contexts again")
     parser.add_argument("--model", default=PACKAGED_SMOLLM2)
     parser.add_argument("--cache-dir", type=Path, default=Path("~/.cache/objnav/models"))
     parser.add_argument("--no-embedding", action="store_true")
     parser.add_argument("--no-bf16", action="store_true")
+    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
     parser.add_argument("--json-out", type=Path, default=None)
     args = parser.parse_args()
 
     import torch
 
-    data = json.loads(DATA.read_text())
-    contexts, labels = data["contexts"], data["labels"]
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    sets: list[tuple[str, list[dict[str, Any]], list[str]]] = []
+    if args.contexts in ("hand", "both"):
+        data = json.loads(DATA.read_text())
+        sets.append((f"hand-written ({DATA.relative_to(ROOT)})", data["contexts"], data["labels"]))
+    if args.contexts in ("sim", "both"):
+        detectors = sim_contexts.DETECTORS if args.sim_detector == "both" else (args.sim_detector,)
+        built = sim_contexts.load_or_build(args.seeds, detectors, args.rebuild)
+        for detector, data in built.items():
+            s = data["summary"]
+            length = s["length"]
+            seeds = f"procgen:{args.seeds[0]}-{args.seeds[-1]}"
+            title = (
+                f"sim frames, {detector} detector: {seeds}, {s['houses']} houses, "
+                f"{s['rooms']} rooms, {s['frames']} frames\ncontext length (objects): min {length['min']}, "
+                f"median {length['median']}, mean {length['mean']}, max {length['max']}; "
+                f"histogram {length['histogram']}; contexts per expected goal {s['expected']}"
+            )
+            sets.append((title, data["contexts"], data["labels"]))
     loaded = load_causal_lm(args.model, cache_dir=args.cache_dir)
     variants: list[tuple[str, Any]] = [("float32", loaded.model)]
     if not args.no_bf16:
         import copy
 
         variants.append(("bfloat16", copy.deepcopy(loaded.model).to(torch.bfloat16)))
-    results: dict[str, dict[str, Any]] = {}
-    for dtype, model in variants:
-        scorer = LanguageScorer(model, loaded.tokenizer)
-        scorer.score([describe_words(["sink"])], labels, ScoreMode.LABEL)  # warm-up
-        for mode in (ScoreMode.THESIS, ScoreMode.LABEL, ScoreMode.LABEL_CALIBRATED):
-            name = f"{mode} ({args.model}, {dtype})"
-            results[name] = evaluate(lambda ds, s=scorer, m=mode: s.score(ds, labels, m), contexts, labels)
+    embedder = None
     if not args.no_embedding:
         embedder = EmbeddingScorer(load_embedding(PACKAGED_MINILM, offline=True))
-        embedder.score([describe_words(["sink"])], labels)
-        results[f"embedding ({PACKAGED_MINILM}, T=0.05)"] = evaluate(
-            lambda ds: embedder.score(ds, labels), contexts, labels
-        )
-        for dtype, model in variants:
-            lm = LanguageScorer(model, loaded.tokenizer)
-            results[f"ensemble (label {dtype} x embedding)"] = evaluate(
-                lambda ds, s=lm: ensemble(s.score(ds, labels, ScoreMode.LABEL), embedder.score(ds, labels)),
-                contexts,
-                labels,
-            )
-    n = next(iter(results.values()))["contexts"]
-    kinds = {k: sum(c["kind"] == k for c in contexts) for k in ("clear", "ambiguous", "empty")}
-    print(f"{len(contexts)} contexts ({kinds}); {n} scored; chance top-1 = 0.167, chance P = 0.167")
-    print(
-        f"{'mode':<54} {'top1':>5} {'top1+':>6} {'clear':>6} {'ambig':>6} {'P(exp)':>7} {'AUC':>6} "
-        f"{'pick4':>6} {'ms/req':>7}"
-    )
-    for name, r in results.items():
-        print(
-            f"{name:<54} {r['top1_strict']:>5.2f} {r['top1_lenient']:>6.2f} {r['top1_clear']:>6.2f} "
-            f"{r['top1_ambiguous']:>6.2f} {r['p_expected']:>7.3f} {r['frontier_auc']:>6.3f} "
-            f"{r['pick_1_of_4']:>6.3f} {r['latency_ms_median']:>7.0f}"
-        )
-    print("empty contexts uniform in every mode:", all(r["empty_uniform"] for r in results.values()))
+        embedder.score([describe_words(["sink"])], ["bed"])
+    out: dict[str, Any] = {}
+    for title, contexts, labels in sets:
+        results = score_modes(contexts, labels, variants, loaded.tokenizer, args, embedder)
+        print_table(title, contexts, results)
+        out[title] = results
     if args.json_out:
-        args.json_out.write_text(json.dumps(results, indent=1))
+        args.json_out.write_text(json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":
