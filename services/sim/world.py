@@ -254,7 +254,7 @@ class World:
             start = ep.sample_start(
                 loaded.nav, field_m, scene_id, goal, index, s.min_start_distance_m, s.max_start_distance_m
             )
-        shortest = ep.distance_at(field_m, loaded.nav.frame, start.x_m, start.y_m)
+        shortest = distance_at(field_m, loaded.nav.frame, start.x_m, start.y_m)
         return ep.EpisodeState(
             episode_id, scene_id, goal, index, start, start, shortest, path_xy=((start.x_m, start.y_m),)
         )

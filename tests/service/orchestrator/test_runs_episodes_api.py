@@ -85,7 +85,8 @@ def test_bad_inline_episodes_are_typed_and_queue_nothing(
     assert client.post("/v1/runs", json=_body([unknown])).json()["error"]["code"] == "UNKNOWN_SCENE"
     twice = client.post("/v1/runs", json=_body([episodes[0], episodes[0]]))
     assert twice.status_code == 422 and twice.json()["error"]["code"] == "DUPLICATE_EPISODE"
-    for body in ({"episodes": []}, {"policies": ["nearest-frontier"]}, {"episodes": [3]}):
+    bad: list[dict[str, Any]] = [{"episodes": []}, {"policies": ["nearest-frontier"]}, {"episodes": [3]}]
+    for body in bad:
         r = client.post("/v1/runs", json=body)
         assert r.status_code == 422 and r.json()["error"]["code"] == "VALIDATION_ERROR", r.text
     assert store.redis.keys("objnav:run*") == []

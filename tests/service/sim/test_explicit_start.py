@@ -115,7 +115,7 @@ def test_clients_take_the_same_start(client: TestClient, redis_server: RedisServ
     nav = _world(client).scene(SCENE).nav
     x, y = nav.frame.xy_of(*map(int, np.argwhere(nav.navigable)[len(np.argwhere(nav.navigable)) // 2]))
     start = ScenePose(x_m=x, y_m=y, yaw_rad=-1.0)
-    http = SimClient(client)  # TestClient is an httpx.Client
+    http = SimClient(client)  # type: ignore[arg-type]  # TestClient is an httpx.Client
     step = http.create_episode(SCENE, "bed", start_scene=start)
     assert http.metrics(step.episode_id).start_scene == start
     with pytest.raises(ObjnavError) as info:
