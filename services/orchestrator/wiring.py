@@ -12,6 +12,7 @@ whichever mode the rest runs in.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ from objnav.clients.mapper import MapperClient
 from objnav.clients.planner import PlannerClient
 from objnav.clients.scorer import ScorerClient
 from objnav.contracts.orchestrator import DetectorKind
+from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
 from objnav.memory_store import MemoryStore
 from objnav.native import preload_before_egl
 from objnav.store import Store, connect
@@ -97,14 +99,32 @@ def sim_only(settings: OrchestratorSettings, in_process: bool) -> Iterator[SimPo
 
 
 @contextmanager
+class LazyLocalScorer:
+    """The in-process scorer, loaded on the first request: a worker that only runs policies
+    without language (nearest-frontier, random-*) never loads the language models."""
+
+    def __init__(self) -> None:
+        self._scorer: Any = None
+        self._lock = threading.Lock()
+
+    def score_descriptions(self, request: ScoreDescriptionsRequest) -> ScoreResponse:
+        with self._lock:
+            if self._scorer is None:
+                from services.scorer.local import LocalScorer
+                from services.scorer.settings import ScorerSettings
+
+                self._scorer = LocalScorer(ScorerSettings())
+        response: ScoreResponse = self._scorer.score_descriptions(request)
+        return response
+
+
 def local_ports(detector: DetectorKind) -> Iterator[Wired]:
-    """Every core in this process, sharing one in-memory store. Loads the models (seconds)."""
+    """Every core in this process, sharing one in-memory store. Loads the detector now (seconds)
+    and the language models at the first scoring request."""
     from services.detector.local import LocalDetectorClient
     from services.detector.settings import DetectorSettings
     from services.mapper.local import LocalMapper
     from services.planner.local import LocalPlannerClient
-    from services.scorer.local import LocalScorer
-    from services.scorer.settings import ScorerSettings
     from services.sim.local import LocalSimClient
     from services.sim.settings import SimSettings
 
@@ -121,7 +141,7 @@ def local_ports(detector: DetectorKind) -> Iterator[Wired]:
         sim=sim,
         mapper=mapper,
         detector=detector_port,
-        scorer=LocalScorer(ScorerSettings()),
+        scorer=LazyLocalScorer(),
         planner=LocalPlannerClient(map_source=lambda episode_id: (mapper.layout_map(episode_id), None)),
     )
     try:
