@@ -98,7 +98,6 @@ def sim_only(settings: OrchestratorSettings, in_process: bool) -> Iterator[SimPo
         yield SimClient(http)
 
 
-@contextmanager
 class LazyLocalScorer:
     """The in-process scorer, loaded on the first request: a worker that only runs policies
     without language (nearest-frontier, random-*) never loads the language models."""
@@ -118,6 +117,7 @@ class LazyLocalScorer:
         return response
 
 
+@contextmanager
 def local_ports(detector: DetectorKind) -> Iterator[Wired]:
     """Every core in this process, sharing one in-memory store. Loads the detector now (seconds)
     and the language models at the first scoring request."""
