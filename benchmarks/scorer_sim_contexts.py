@@ -258,7 +258,7 @@ def render_and_detect(
                 batch = []
                 for state in room_poses(scene, nav, room, seed):
                     obs = loaded.render(state)
-                    visible = np.flatnonzero(np.bincount(obs.semantic.ravel()))
+                    visible = np.flatnonzero(np.bincount(obs.semantic.ravel())).tolist()
                     meta = {"instance_categories": {str(i): by_id[i] for i in visible if i in by_id}}
                     batch.append(FrameData(rgb=obs.rgb, semantic=obs.semantic, meta=meta))
                 frames += len(batch)

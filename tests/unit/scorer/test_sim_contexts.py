@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from benchmarks.scorer_sim_contexts import RoomFrames, contexts_of, room_contexts, summarize
 
 LIVING = RoomFrames(
@@ -65,7 +67,7 @@ def test_descriptions_are_capped_like_the_scorers() -> None:
 
 
 def test_contexts_of_stored_rooms_and_their_summary() -> None:
-    rooms = [
+    rooms: list[dict[str, Any]] = [
         {
             "id": "procgen:1/room0",
             "scene": "procgen:1",
