@@ -124,3 +124,14 @@ def read_labels(image: Path, width_px: int, height_px: int) -> tuple[np.ndarray,
     w, h = table[:, 3] * width_px, table[:, 4] * height_px
     boxes = np.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], axis=1)
     return table[:, 0].astype(int), boxes
+
+
+GIBSON_HELD_OUT_EVERY = 5
+
+
+def gibson_detector_split(houses: Sequence[str]) -> tuple[list[str], list[str]]:
+    """(detector-train houses, held-out houses): sorted by name, every 5th held out (the 5th,
+    10th, ... counting from 1), so 25 houses give 20 and 5. docs/detector.md uses this rule."""
+    ordered = sorted(set(houses))
+    held = [h for i, h in enumerate(ordered, start=1) if i % GIBSON_HELD_OUT_EVERY == 0]
+    return [h for h in ordered if h not in held], held

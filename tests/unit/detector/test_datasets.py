@@ -35,3 +35,39 @@ def test_labels_come_back_as_pixel_boxes(tmp_path: Path) -> None:
 def test_a_folder_without_data_yaml_is_refused(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match=r"data\.yaml"):
         load_dataset(tmp_path)
+
+
+def test_gibson_split_holds_out_every_fifth_house_by_name() -> None:
+    from services.detector.datasets import gibson_detector_split
+
+    houses = [
+        "Allensville",
+        "Beechwood",
+        "Benevolence",
+        "Coffeen",
+        "Cosmos",
+        "Forkland",
+        "Hanson",
+        "Hiteman",
+        "Klickitat",
+        "Lakeville",
+        "Leonardo",
+        "Lindenwood",
+        "Marstons",
+        "Merom",
+        "Mifflinburg",
+        "Newfields",
+        "Onaga",
+        "Pinesdale",
+        "Pomaria",
+        "Ranchester",
+        "Shelbyville",
+        "Stockman",
+        "Tolstoy",
+        "Wainscott",
+        "Woodbine",
+    ]
+    train, held = gibson_detector_split(list(reversed(houses)))  # order given does not matter
+    assert held == ["Cosmos", "Lakeville", "Mifflinburg", "Ranchester", "Woodbine"]
+    assert len(train) == 20 and not set(train) & set(held) and set(train) | set(held) == set(houses)
+    assert gibson_detector_split(["B", "A"]) == (["A", "B"], [])
