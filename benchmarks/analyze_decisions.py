@@ -75,7 +75,7 @@ class GoalTruth:
                 settings.min_start_distance_m,
                 settings.max_start_distance_m,
             )
-        self.nav, self.field_m, self.start = nav, field_m, start
+        self.scene, self.nav, self.field_m, self.start = scene, nav, field_m, start
         self.geodesic_start_m = ep.distance_at(field_m, nav.frame, start.x_m, start.y_m)
 
     def distance_of_cell(self, row: int, col: int, geometry: MapGeometry) -> float:

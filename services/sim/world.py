@@ -35,7 +35,7 @@ from objnav.errors import ObjnavError
 from services.sim.core import episode as ep
 from services.sim.core.agent import AgentState, episode_pose
 from services.sim.core.assets import export_assets
-from services.sim.core.geodesic import FloatGrid, distance_at, geodesic_field, view_points
+from services.sim.core.geodesic import FloatGrid, below_sight, distance_at, geodesic_field, view_points
 from services.sim.core.meshes import BUILDERS
 from services.sim.core.navgrid import NavGrid, build_navgrid
 from services.sim.core.procgen import generate_house, parse_seed
@@ -114,6 +114,7 @@ class LoadedScene:
     nav: NavGrid
     renderer: Renderer
     asset_dir: Path
+    sensor_height_m: float = AGENT_HEIGHT_M
     lock: threading.Lock = field(default_factory=threading.Lock)
     _fields: dict[str, tuple[npt.NDArray[np.bool_], FloatGrid]] = field(default_factory=dict)
 
@@ -135,7 +136,8 @@ class LoadedScene:
             if self.scene.task is not None:  # a scene's own protocol (e.g. Gibson's goal regions)
                 self._fields[goal] = self.scene.task.goal_field(goal, instances)
                 return self._fields[goal]
-            points = view_points(self.nav, instances)
+            see_over = below_sight(self.scene.objects, self.sensor_height_m)
+            points = view_points(self.nav, instances, see_over=see_over)
             self._fields[goal] = (
                 points,
                 geodesic_field(self.nav.navigable, points, self.nav.frame.cell_size_m),
@@ -204,7 +206,7 @@ class World:
             renderer = IsolatedRenderer(assets, self.camera, self.backend, self.settings.render_timeout_s)
         else:
             renderer = PybulletRenderer(assets, self.camera, self.backend)
-        return LoadedScene(scene, nav, renderer, asset_dir)
+        return LoadedScene(scene, nav, renderer, asset_dir, self.camera.sensor_height_m)
 
     def scene_info(self, scene_id: str) -> SceneInfo:
         loaded = self.scene(scene_id)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -29,18 +30,32 @@ def footprint_mask(frame: GridFrame, obj: SceneObject) -> npt.NDArray[np.bool_]:
 
 
 def view_points(
-    nav: NavGrid, objects: list[SceneObject], radius_m: float = VIEW_POINT_RADIUS_M
+    nav: NavGrid,
+    objects: list[SceneObject],
+    radius_m: float = VIEW_POINT_RADIUS_M,
+    see_over: Sequence[SceneObject] = (),
 ) -> npt.NDArray[np.bool_]:
-    """Navigable cells within ``radius_m`` of any of the objects' footprints.
+    """Navigable cells within ``radius_m`` of any of the objects' footprints, from which they are in sight.
 
-    The distance is measured through free floor, not through walls: a spot behind the wall of
-    the object's room is no view point of it, although it may lie within a metre."""
+    The distance is measured through free floor and over the ``see_over`` objects (furniture
+    lower than the camera: a coffee table in front of a couch hides nothing), not through walls
+    or tall furniture: a spot behind the wall of the object's room is no view point of it,
+    although it may lie within a metre. Habitat's view points are likewise the navigable points
+    near the object from which it is visible."""
+    passable = nav.free.copy()
+    for low in see_over:
+        passable |= footprint_mask(nav.frame, low)
     near = np.zeros(nav.frame.shape, bool)
     for obj in objects:
         footprint = footprint_mask(nav.frame, obj)
-        dist_m = geodesic_field(nav.free | footprint, footprint, nav.frame.cell_size_m)
+        dist_m = geodesic_field(passable | footprint, footprint, nav.frame.cell_size_m)
         near |= dist_m <= radius_m
     return near & nav.navigable
+
+
+def below_sight(objects: Sequence[SceneObject], sensor_height_m: float) -> list[SceneObject]:
+    """The objects whose top is below the camera: what an agent sees over."""
+    return [o for o in objects if o.box.top_z_m < sensor_height_m]
 
 
 def geodesic_field(

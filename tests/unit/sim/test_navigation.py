@@ -13,7 +13,7 @@ from objnav.contracts.sim import SimError
 from objnav.errors import ObjnavError
 from services.sim.core import episode as ep
 from services.sim.core.agent import AgentState, act, episode_pose
-from services.sim.core.geodesic import distance_at, geodesic_field, view_points
+from services.sim.core.geodesic import below_sight, distance_at, footprint_mask, geodesic_field, view_points
 from services.sim.core.meshes import Part
 from services.sim.core.navgrid import GridFrame, NavGrid, build_navgrid, from_masks
 from services.sim.core.scene import OrientedBox, Scene, SceneObject
@@ -217,3 +217,40 @@ def test_view_points_do_not_reach_through_a_wall() -> None:
     row = nav.frame.cell_of(2.2, 2.0)[0]
     assert points[row, nav.frame.cell_of(1.5, 2.0)[1]]  # 0.55 m in front, same side
     assert not points[row, nav.frame.cell_of(2.7, 2.0)[1]]  # 0.35 m away, behind the wall
+
+
+def _furniture(
+    category: str, x: float, y: float, size_xy: tuple[float, float], height_m: float
+) -> SceneObject:
+    box = OrientedBox((x, y), 0.0, (size_xy[0], size_xy[1], height_m))
+    mesh = trimesh.creation.box((size_xy[0], size_xy[1], height_m))
+    mesh.apply_translation((x, y, height_m / 2))
+    return SceneObject(2, category, box, (Part(mesh, (100, 100, 100)),))
+
+
+def _room_with(blocker: SceneObject) -> NavGrid:
+    """The open room with ``blocker``'s footprint taken out of the free floor."""
+    nav = open_room()
+    blocked = footprint_mask(nav.frame, blocker)
+    return from_masks(nav.frame, np.ones_like(nav.free), ~(nav.free & ~blocked), 0.0)
+
+
+def test_a_low_coffee_table_in_front_of_a_couch_hides_nothing() -> None:
+    couch = _furniture("couch", 0.5, 2.0, (0.8, 2.0), 0.85)  # against the wall x = 0, front at x = 0.9
+    table = _furniture("coffee table", 1.3, 2.0, (0.6, 1.0), 0.45)  # x in [1.0, 1.6]
+    nav = _room_with(table)
+    row, col = nav.frame.cell_of(1.8, 2.0)  # 0.9 m from the couch's front, just past the table
+    assert not view_points(nav, [couch])[row, col]  # measured around the table: farther than 1 m
+    see_over = below_sight([couch, table], sensor_height_m=0.88)
+    assert table in see_over
+    assert view_points(nav, [couch], see_over=see_over)[row, col]  # in sight over the table
+
+
+def test_tall_furniture_still_hides_the_goal() -> None:
+    couch = _furniture("couch", 0.5, 2.0, (0.8, 2.0), 0.85)
+    wardrobe = _furniture("wardrobe", 1.3, 2.0, (0.6, 1.0), 2.0)
+    nav = _room_with(wardrobe)
+    row, col = nav.frame.cell_of(1.8, 2.0)
+    see_over = below_sight([couch, wardrobe], sensor_height_m=0.88)
+    assert wardrobe not in see_over
+    assert not view_points(nav, [couch], see_over=see_over)[row, col]
