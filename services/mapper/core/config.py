@@ -58,7 +58,11 @@ class MapperConfig:
     context_max_frames: int = 8
     # -- goal localisation -------------------------------------------------------
     object_depth_band_m: float = 1.0
-    """Box pixels farther than this from the box's median depth are background, not the object."""
+    """Box pixels farther than this behind the box's median depth are background, not the object."""
+    object_depth_near_m: float = 0.35
+    """Box pixels nearer than this in front of the box's median depth occlude the object: a coffee
+    table in front of a couch, a table's edge in front of a chair. Kept, they put the object's cells
+    on the occluder and the agent stops there, more than a metre from the object."""
     object_min_height_m: float = 0.1
     """Box pixels lower than this are the floor seen inside the box, around the object's outline.
 

@@ -68,9 +68,10 @@ def detection_cells(
 
     Only the box's central part (``object_box_core``) is used. Its pixels with a reading
     are subsampled to at most ``object_max_pixels``; those lower than
-    ``object_min_height_m`` are floor inside the box and those farther than
-    ``object_depth_band_m`` from the median depth of the rest are background seen past
-    the object's outline: both are dropped.
+    ``object_min_height_m`` are floor inside the box; of the rest, those more than
+    ``object_depth_band_m`` behind their median depth are background seen past the object's
+    outline, and those more than ``object_depth_near_m`` in front of it are an occluder
+    (furniture between the camera and the object): all are dropped.
     """
     geo = config.geometry
     height, width = depth_m.shape
@@ -92,7 +93,8 @@ def detection_cells(
     above_floor = z_m >= config.object_min_height_m
     if not above_floor.any():
         return np.zeros(0, np.int64)
-    keep = above_floor & (np.abs(d - np.median(d[above_floor])) <= config.object_depth_band_m)
+    offset_m = d - np.median(d[above_floor])
+    keep = above_floor & (offset_m <= config.object_depth_band_m) & (offset_m >= -config.object_depth_near_m)
     rows, cols = geo.cells_of(x_m[keep], y_m[keep])
     inside = (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
     flat: npt.NDArray[np.int64] = rows[inside] * geo.size_cells + cols[inside]

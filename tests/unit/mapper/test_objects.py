@@ -40,6 +40,17 @@ def test_background_behind_a_box_is_not_the_object() -> None:
     assert set(cols.tolist()) == {480 + 30}
 
 
+def test_furniture_in_front_of_the_object_is_not_the_object() -> None:
+    """A couch 3 m ahead behind a coffee table at 2.2 m that hides the lower part of its box."""
+    depth = wall_depth(CAMERA, 4.0)
+    depth[150:330, 250:390] = 3.0  # the couch
+    depth[265:330, 250:390] = 2.2  # the table in front of it, over the lower third of the box
+    detection = box("couch", 250, 150, 390, 330)
+    flat = detection_cells(depth, detection, Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG)
+    _, cols = np.divmod(flat, GEO.size_cells)
+    assert len(flat) and set(cols.tolist()) == {480 + 60}  # at 3.0 m only, none at 2.2 m (col 524)
+
+
 def test_box_without_depth_adds_nothing_and_says_why() -> None:
     depth = np.zeros((480, 640), np.float32)
     objects: dict[str, ObjectCells] = {}
