@@ -26,6 +26,9 @@ class Policy(StrEnum):
     """Ablation: each frontier described by randomly chosen observations of the episode."""
     ITEM_LLM = "item-llm"
     """L3MVN-style: each frontier described by the objects localised on the map near it."""
+    LLM_MAX_SCORE = "llm-max-score"
+    """As llm-frontier, but the frontier with the highest goal probability is chosen, without the
+    thesis's thresholds (unscored frontiers only when none is scored; ties by cost-utility)."""
 
 
 class DetectorKind(StrEnum):

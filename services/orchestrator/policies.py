@@ -20,7 +20,7 @@ from objnav.contracts.orchestrator import Policy
 from objnav.contracts.planner import Goal, GoalKind
 from objnav.contracts.scorer import FrontierObjects, ScoreDescriptionsRequest, ScoreResponse
 from objnav.geometry import MapGeometry
-from services.orchestrator.core.selection import ScoredFrontier, select_frontier
+from services.orchestrator.core.selection import ScoredFrontier, select_frontier, select_max_score
 
 LOCAL_WINDOW_CELLS = 480
 """Random map samples are drawn in the thesis's 24 m local window around the agent."""
@@ -94,6 +94,7 @@ def _describe_map_items(ctx: PolicyContext, frontiers: Sequence[Frontier]) -> di
 
 DESCRIBERS: dict[Policy, Callable[[PolicyContext, Sequence[Frontier]], dict[str, list[str]]]] = {
     Policy.LLM_FRONTIER: _describe_observations,
+    Policy.LLM_MAX_SCORE: _describe_observations,
     Policy.RANDOM_RGB: _describe_random_frames,
     Policy.ITEM_LLM: _describe_map_items,
 }
@@ -125,7 +126,9 @@ def choose_frontier(policy: Policy, ctx: PolicyContext, frontiers: Sequence[Fron
             if not scored.empty:
                 scores[scored.id] = scored.goal_probability
             contexts[scored.id] = scored.description.context
-    selection = select_frontier([ScoredFrontier(f.id, f.utility, scores.get(f.id)) for f in frontiers])
+    candidates = [ScoredFrontier(f.id, f.utility, scores.get(f.id)) for f in frontiers]
+    select = select_max_score if policy == Policy.LLM_MAX_SCORE else select_frontier
+    selection = select(candidates)
     for row in offered:
         row["objects"] = sorted(set(described.get(str(row["id"]), [])))
         row["score"] = scores.get(str(row["id"]))

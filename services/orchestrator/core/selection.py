@@ -48,3 +48,17 @@ def select_frontier(
             if frontier.score is not None and frontier.score > low:
                 return Selection(frontier.frontier_id, "first score>low")
     return Selection(ordered[0].frontier_id, "utility")
+
+
+def select_max_score(frontiers: Sequence[ScoredFrontier]) -> Selection:
+    """The highest-scored frontier (ties: the better cost-utility); the cost-utility best when none
+    is scored. The variant ``llm-max-score``: with SmolLM2's flat distributions the thesis's
+    thresholds hand most decisions to cost-utility (benchmarks/README.md, decision analysis)."""
+    if not frontiers:
+        raise ValueError("no frontier to select from")
+    ordered = order_by_utility(frontiers)
+    scored = [f for f in ordered if f.score is not None]
+    if scored:
+        best = max(scored, key=lambda f: f.score or 0.0)  # max keeps the first of equals: best utility
+        return Selection(best.frontier_id, "max score")
+    return Selection(ordered[0].frontier_id, "utility")

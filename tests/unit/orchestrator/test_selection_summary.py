@@ -6,13 +6,31 @@ import math
 
 import pytest
 
-from services.orchestrator.core.selection import ScoredFrontier, select_frontier
+from services.orchestrator.core.selection import ScoredFrontier, select_frontier, select_max_score
 from services.orchestrator.core.summary import format_table, summarise
 
 
 def test_best_score_above_high_wins_even_with_low_utility() -> None:
     frontiers = [ScoredFrontier("f1", 30, 0.2), ScoredFrontier("f2", 5, 0.6), ScoredFrontier("f3", 20, 0.1)]
     assert select_frontier(frontiers).frontier_id == "f2"
+
+
+def test_max_score_takes_the_highest_score_below_the_thesis_thresholds() -> None:
+    frontiers = [
+        ScoredFrontier("f1", 40, 0.12),
+        ScoredFrontier("f2", 5, 0.25),
+        ScoredFrontier("f3", 20, None),
+    ]
+    assert select_frontier(frontiers).frontier_id == "f1"  # the thesis: first above 0.1 by utility
+    assert select_max_score(frontiers) == select_max_score(list(reversed(frontiers)))
+    assert select_max_score(frontiers).frontier_id == "f2"
+
+
+def test_max_score_ties_go_to_utility_and_unscored_to_cost_utility() -> None:
+    tie = [ScoredFrontier("f1", 10, 0.2), ScoredFrontier("f2", 30, 0.2)]
+    assert select_max_score(tie).frontier_id == "f2"
+    unscored = [ScoredFrontier("f1", 10, None), ScoredFrontier("f2", 30, None)]
+    assert (select_max_score(unscored).frontier_id, select_max_score(unscored).rule) == ("f2", "utility")
 
 
 def test_otherwise_first_in_utility_order_above_low() -> None:
