@@ -123,14 +123,18 @@ RULES: dict[str, Rule] = {
 }
 
 
-def decisions_of(folder: Path, policy: str) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+def decisions_of(
+    folder: Path, policy: str, per_episode: int | None = None
+) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+    """(result, decision) of every decision offering >= 2 frontiers, the first ``per_episode`` of each."""
     out = []
     for result_path in sorted(folder.glob("episodes/*/result.json")):
         result = json.loads(result_path.read_text())
         if result["policy"] != policy or result.get("failure_reason"):
             continue
         trajectory = json.loads((result_path.parent / "trajectory.json").read_text())
-        out.extend((result, d) for d in trajectory["decisions"] if len(d.get("frontiers", [])) >= 2)
+        offers = [d for d in trajectory["decisions"] if len(d.get("frontiers", [])) >= 2]
+        out.extend((result, d) for d in offers[:per_episode])
     return out
 
 
@@ -146,6 +150,13 @@ def main() -> None:
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--policy", default="llm-frontier")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--per-episode",
+        type=int,
+        default=10,
+        help="first N decisions of each episode (0: all); an agent circling in a long failed episode "
+        "otherwise contributes hundreds of near-identical decisions",
+    )
     args = parser.parse_args()
     settings = SimSettings()
     geometry = MapGeometry()
@@ -158,11 +169,13 @@ def main() -> None:
     scores_near: list[float] = []
     scores_other: list[float] = []
     mismatched = used = offered = offered_scored = offered_unobserved = 0
-    decisions = decisions_of(args.run_dir, args.policy)
+    decisions = decisions_of(args.run_dir, args.policy, args.per_episode or None)
     for result, decision in decisions:
         offered += len(decision["frontiers"])
         offered_scored += sum(f.get("score") is not None for f in decision["frontiers"])
-        offered_unobserved += sum(not f.get("observations") for f in decision["frontiers"])
+        offered_unobserved += sum(
+            not f.get("observations") and f.get("score") is None for f in decision["frontiers"]
+        )
         key = (result["scene"], result["goal"], int(result["episode_index"]))
         if key not in truths:
             truths[key] = GoalTruth(*key, settings)
@@ -199,8 +212,9 @@ def main() -> None:
     print(
         f"{args.run_dir} policy {args.policy}: {len(decisions)} decisions with >= 2 offers, {used} used "
         f"(offers at different finite distances from the goal), {mismatched} skipped (start not recomputed); "
-        f"of {offered} offered frontiers {offered_scored} had a score, {offered_unobserved} no observation "
-        f"attached, {offered - offered_scored - offered_unobserved} observations but no object detected"
+        f"of {offered} offered frontiers {offered_scored} had a score; unscored: {offered_unobserved} "
+        f"with no observation attached, {offered - offered_scored - offered_unobserved} with observations "
+        "but no object"
     )
     if not used:
         return
