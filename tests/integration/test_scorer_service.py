@@ -23,6 +23,7 @@ from objnav.contracts.scorer import (
 from objnav.errors import ObjnavError
 from objnav.store import Store, connect
 from objnav.testing import RedisServer, ServiceProcess, free_port, wait_until
+from services.scorer.models import resolve_dtype
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 READY_TIMEOUT_S = 180.0
@@ -97,7 +98,9 @@ def test_frontiers_scored_by_smollm2(
     with httpx.Client(base_url=scorer.url, timeout=30) as http:
         client = ScorerClient(http)
         info = client.readiness()["info"]
-        assert info["model"] == "smollm2-135m-instruct@float32" and info["state"] == "ready"
+        # the default dtype is resolved on the machine: bfloat16 where the CPU has it, else float32
+        dtype = resolve_dtype("auto", "cpu")
+        assert info["model"] == f"smollm2-135m-instruct@{dtype}" and info["state"] == "ready"
         request = ScoreFrontiersRequest(
             goal="toilet",
             mode="label",
