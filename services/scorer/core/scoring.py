@@ -173,8 +173,8 @@ def _tree(
     mask = torch.zeros((n_frontiers, 1, width, width), dtype=dtype)
     mask.masked_fill_(~allow[:, None], torch.finfo(dtype).min)
 
-    # Only the positions that predict a scored token go through the vocabulary projection (a
-    # third of SmolLM2-135M's work per position): all of them for the thesis's sentence score,
+    # Only the positions that predict a scored token go through the vocabulary projection (about
+    # a fifth of SmolLM2-135M's work per position): all of them for the thesis's sentence score,
     # else the prefix's last position and the label segments.
     first_kept = 0 if need_prefix else width_p - 1
     keep = torch.arange(first_kept, width)

@@ -62,6 +62,10 @@ def test_strategies_agree(tiny: LoadedModel) -> None:
     b = score_continuations(tiny.model, prefixes, labels, strategy=Strategy.KV_CACHE)
     np.testing.assert_allclose(a.label_logprob, b.label_logprob, atol=1e-4)
     np.testing.assert_allclose(a.prefix_logprob, b.prefix_logprob, atol=1e-4)
+    # the label modes skip the prefix's vocabulary projection: same label numbers
+    c = score_continuations(tiny.model, prefixes, labels, strategy=Strategy.TREE, need_prefix=False)
+    np.testing.assert_allclose(c.label_logprob, a.label_logprob, atol=1e-5)
+    assert np.isnan(c.prefix_logprob).all()
 
 
 def test_empty_inputs_are_refused(tiny: LoadedModel) -> None:
