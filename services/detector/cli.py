@@ -29,10 +29,17 @@ def _train(args: argparse.Namespace) -> int:
 
     with output_to_stderr():
         result = train(
-            [Path(d) for d in args.data], args.epochs, args.imgsz, Path(args.out),
+            [Path(d) for d in args.data],
+            args.epochs,
+            args.imgsz,
+            Path(args.out),
             val=[Path(v) for v in args.val] if args.val else None,
-            run_dir=Path(args.run_dir) if args.run_dir else None, batch=args.batch, workers=args.workers,
-            device=args.device, seed=args.seed, amp=args.amp,
+            run_dir=Path(args.run_dir) if args.run_dir else None,
+            batch=args.batch,
+            workers=args.workers,
+            device=args.device,
+            seed=args.seed,
+            amp=args.amp,
             initial_weights=Path(args.weights) if args.weights else None,
             extra=_extra(args),
         )
@@ -66,8 +73,9 @@ def _eval(args: argparse.Namespace) -> int:
 
         thresholds = [float(t) for t in args.sweep.split(",")]
         with output_to_stderr():
-            sweep = sweep_thresholds(weights, folders, thresholds, imgsz, args.device,
-                                     settings.category_aliases)
+            sweep = sweep_thresholds(
+                weights, folders, thresholds, imgsz, args.device, settings.category_aliases
+            )
         if args.json:
             print(json.dumps({str(t): v for t, v in sweep.items()}, indent=2))
             return 0
@@ -77,9 +85,13 @@ def _eval(args: argparse.Namespace) -> int:
         return 0
     with output_to_stderr():
         result = evaluate(
-            weights, folders,
-            args.conf if args.conf is not None else settings.confidence_threshold, imgsz,
-            device=args.device, aliases=settings.category_aliases, source_names=names,
+            weights,
+            folders,
+            args.conf if args.conf is not None else settings.confidence_threshold,
+            imgsz,
+            device=args.device,
+            aliases=settings.category_aliases,
+            source_names=names,
         )
     print(json.dumps(result.to_dict(), indent=2) if args.json else format_table(result))
     return 0
@@ -104,41 +116,75 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     sub = detector.add_subparsers(dest="detector_command", required=True)
 
     train = sub.add_parser("train", help="train YOLOv8n (from yolov8n.yaml, offline) on a YOLO dataset")
-    train.add_argument("--data", required=True, nargs="+",
-                       help="dataset folder(s) with data.yaml (objnav sim dataset); several are joined")
-    train.add_argument("--val", default=None, nargs="+",
-                       help="validation folder(s) used during training (else each data.yaml's val)")
-    train.add_argument("--time-hours", type=float, default=None,
-                       help="train for this long instead of --epochs (ultralytics fits the schedule)")
+    train.add_argument(
+        "--data",
+        required=True,
+        nargs="+",
+        help="dataset folder(s) with data.yaml (objnav sim dataset); several are joined",
+    )
+    train.add_argument(
+        "--val",
+        default=None,
+        nargs="+",
+        help="validation folder(s) used during training (else each data.yaml's val)",
+    )
+    train.add_argument(
+        "--time-hours",
+        type=float,
+        default=None,
+        help="train for this long instead of --epochs (ultralytics fits the schedule)",
+    )
     train.add_argument("--epochs", type=int, default=40)
     train.add_argument("--imgsz", type=int, default=320, help="training image size in px")
     train.add_argument("--out", required=True, help="where to write the best weights (.pt or .onnx)")
-    train.add_argument("--run-dir", default=None, help="checkpoints (default .objnav/detector-train/<out>);"
-                       " rerunning the command resumes from its last.pt")
-    train.add_argument("--weights", default=None,
-                       help="start from these weights (fine-tune) instead of yolov8n.yaml's random ones")
+    train.add_argument(
+        "--run-dir",
+        default=None,
+        help="checkpoints (default .objnav/detector-train/<out>);"
+        " rerunning the command resumes from its last.pt",
+    )
+    train.add_argument(
+        "--weights",
+        default=None,
+        help="start from these weights (fine-tune) instead of yolov8n.yaml's random ones",
+    )
     train.add_argument("--batch", type=int, default=16)
-    train.add_argument("--set", action="append", metavar="KEY=VALUE",
-                       help="another ultralytics train argument, e.g. --set lr0=0.002 (repeatable)")
+    train.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="another ultralytics train argument, e.g. --set lr0=0.002 (repeatable)",
+    )
     train.add_argument("--workers", type=int, default=2, help="data loader processes")
     train.add_argument("--device", default="auto", help="auto (GPU if present), cpu, 0, ...")
     train.add_argument("--seed", type=int, default=0)
-    train.add_argument("--amp", action="store_true",
-                       help="mixed precision on GPU (its check needs a download)")
+    train.add_argument(
+        "--amp", action="store_true", help="mixed precision on GPU (its check needs a download)"
+    )
     train.set_defaults(handler=_train)
 
     ev = sub.add_parser("eval", help="mAP per class; recall/precision per goal category")
-    ev.add_argument("--data", required=True, nargs="+", metavar="[SOURCE=]DIR",
-                    help="labelled folder(s) with data.yaml (validation seeds); several are joined, and "
-                    "figures are also given per source: SOURCE= names a folder's source, else it is "
-                    "the scene kind that starts each frame's file name (procgen, gibson)")
+    ev.add_argument(
+        "--data",
+        required=True,
+        nargs="+",
+        metavar="[SOURCE=]DIR",
+        help="labelled folder(s) with data.yaml (validation seeds); several are joined, and "
+        "figures are also given per source: SOURCE= names a folder's source, else it is "
+        "the scene kind that starts each frame's file name (procgen, gibson)",
+    )
     ev.add_argument("--weights", default=None, help="weights file (default: the configured ones)")
-    ev.add_argument("--conf", type=float, default=None,
-                    help="threshold for recall/precision (default: settings)")
+    ev.add_argument(
+        "--conf", type=float, default=None, help="threshold for recall/precision (default: settings)"
+    )
     ev.add_argument("--imgsz", type=int, default=None)
     ev.add_argument("--device", default="auto")
-    ev.add_argument("--sweep", default=None, metavar="C1,C2,...",
-                    help="instead: recall/precision per goal category at each of these thresholds")
+    ev.add_argument(
+        "--sweep",
+        default=None,
+        metavar="C1,C2,...",
+        help="instead: recall/precision per goal category at each of these thresholds",
+    )
     ev.add_argument("--json", action="store_true", help="machine-readable output")
     ev.set_defaults(handler=_eval)
 
