@@ -42,14 +42,27 @@ def output_to_stderr() -> Iterator[None]:
     """Send ultralytics' logs and progress bars to stderr while a CLI's stdout carries its result."""
     import_ultralytics()
     handlers = [h for h in logging.getLogger("ultralytics").handlers if isinstance(h, logging.StreamHandler)]
-    streams = [h.setStream(sys.stderr) for h in handlers]
+    streams = [_set_stream(h, sys.stderr) for h in handlers]
     try:
         with contextlib.redirect_stdout(sys.stderr):
             yield
     finally:
         for handler, stream in zip(handlers, streams, strict=True):
             if stream is not None:
-                handler.setStream(stream)
+                _set_stream(handler, stream)
+
+
+def _set_stream(handler: logging.StreamHandler, stream: Any) -> Any:  # type: ignore[type-arg]
+    """``handler.setStream`` that tolerates a closed stream (the stdout ultralytics was imported
+    under may be gone, e.g. a test's captured output): a closed stream is neither flushed nor
+    restored later (None)."""
+    old = handler.stream
+    if getattr(old, "closed", False):
+        handler.stream = stream
+        return None
+    if getattr(stream, "closed", False):
+        return None
+    return handler.setStream(stream)
 
 
 def resolve_device(device: str) -> str:
