@@ -171,8 +171,12 @@ class YoloBackend:
         bgr = [np.ascontiguousarray(image[:, :, ::-1]) for image in rgb_images]
         with self._lock:  # an ultralytics predictor is not thread-safe
             results: list[Any] = self._model.predict(
-                bgr, imgsz=self.image_size_px, conf=self.confidence_threshold, iou=self.iou_threshold,
-                device=self.device, verbose=False,
+                bgr,
+                imgsz=self.image_size_px,
+                conf=self.confidence_threshold,
+                iou=self.iou_threshold,
+                device=self.device,
+                verbose=False,
             )
         return results
 
@@ -201,8 +205,10 @@ class YoloBackend:
             x1, y1, x2, y2 = (round(float(v), 2) for v in box)
             out.append(
                 Detection(
-                    category=category, confidence=round(float(min(max(confidence, 0.0), 1.0)), 4),
-                    box_xyxy_px=(x1, y1, x2, y2), source=self.source,
+                    category=category,
+                    confidence=round(float(min(max(confidence, 0.0), 1.0)), 4),
+                    box_xyxy_px=(x1, y1, x2, y2),
+                    source=self.source,
                 )
             )
         return out
