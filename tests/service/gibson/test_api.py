@@ -2,39 +2,21 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from pathlib import Path
 
-import pytest
 from fastapi.testclient import TestClient
 
 from objnav.contracts.gibson import GIBSON_PROTOCOL
 from objnav.contracts.sim import EpisodeMetrics, EpisodeStep
-from objnav.store import Store, connect
-from objnav.testing import RedisServer
-from services.sim.app import create_app
+from objnav.store import Store
 from services.sim.gibson.episodes import (
     HouseTasks,
     generate_episodes,
     read_habitat_episodes,
     write_habitat_episodes,
 )
-from services.sim.settings import SimSettings
 
 SCENE = "gibson:Allensville"
-
-
-@pytest.fixture(scope="module")
-def client(redis_server: RedisServer) -> Iterator[TestClient]:
-    with TestClient(create_app(SimSettings(redis_url=redis_server.url))) as c:
-        yield c
-
-
-@pytest.fixture(scope="module")
-def store(redis_server: RedisServer) -> Iterator[Store]:
-    conn = connect(redis_server.url)
-    yield Store(conn, ttl_s=600)
-    conn.close()
 
 
 def _error(response: object, status: int, code: str) -> None:

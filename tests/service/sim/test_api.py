@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import cv2
 import numpy as np
 import pytest
@@ -12,26 +10,13 @@ from fastapi.testclient import TestClient
 from objnav import keys
 from objnav.contracts.common import GOAL_CATEGORIES
 from objnav.contracts.sim import EpisodeMetrics, EpisodeStep
-from objnav.store import Store, connect
+from objnav.store import Store
 from objnav.testing import RedisServer
 from services.sim.app import STATE_PART, create_app
 from services.sim.core.procgen import plan_house
 from services.sim.settings import SimSettings
 
 SCENE = "procgen:3"
-
-
-@pytest.fixture(scope="module")
-def client(redis_server: RedisServer) -> Iterator[TestClient]:
-    with TestClient(create_app(SimSettings(redis_url=redis_server.url))) as c:
-        yield c
-
-
-@pytest.fixture(scope="module")
-def store(redis_server: RedisServer) -> Iterator[Store]:
-    conn = connect(redis_server.url)
-    yield Store(conn, ttl_s=600)
-    conn.close()
 
 
 def _create(client: TestClient, goal: str = "bed", index: int = 0, **extra: object) -> EpisodeStep:

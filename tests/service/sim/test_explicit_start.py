@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -12,29 +11,14 @@ from fastapi.testclient import TestClient
 from objnav.clients.sim import SimClient
 from objnav.contracts.sim import EpisodeMetrics, ScenePose, SimError
 from objnav.errors import ObjnavError
-from objnav.store import Store, connect
+from objnav.store import Store
 from objnav.testing import RedisServer
-from services.sim.app import create_app
 from services.sim.core.agent import AgentState
 from services.sim.core.meshes import BUILDERS
 from services.sim.local import LocalSimClient
-from services.sim.settings import SimSettings
 from services.sim.world import World, check_start
 
 SCENE = "procgen:3"
-
-
-@pytest.fixture(scope="module")
-def client(redis_server: RedisServer) -> Iterator[TestClient]:
-    with TestClient(create_app(SimSettings(redis_url=redis_server.url))) as c:
-        yield c
-
-
-@pytest.fixture(scope="module")
-def store(redis_server: RedisServer) -> Iterator[Store]:
-    conn = connect(redis_server.url)
-    yield Store(conn, ttl_s=600)
-    conn.close()
 
 
 def _world(client: TestClient) -> World:
