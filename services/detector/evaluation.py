@@ -34,9 +34,10 @@ import yaml
 from PIL import Image
 
 from objnav.contracts.common import GOAL_CATEGORIES, Detection
+from objnav.devices import resolve_device
 from services.detector.core.backend import FrameData
 from services.detector.core.vocabulary import build_aliases, to_category
-from services.detector.core.yolo import YoloBackend, import_ultralytics, resolve_device
+from services.detector.core.yolo import YoloBackend, import_ultralytics
 from services.detector.datasets import Dataset, list_images, load_dataset, read_labels
 
 MIN_OBJECT_SIDE_PX = 32

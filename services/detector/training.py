@@ -15,7 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from services.detector.core.yolo import import_ultralytics, resolve_device
+from objnav.devices import resolve_device
+from services.detector.core.yolo import import_ultralytics
 from services.detector.datasets import load_dataset, write_training_yaml
 
 log = logging.getLogger("objnav.detector")
@@ -87,16 +88,31 @@ def train(
         datas = [data] if isinstance(data, Path) else list(data)
         vals = None if val is None else ([val] if isinstance(val, Path) else list(val))
         yaml_path = write_training_yaml(
-            [load_dataset(d) for d in datas], None if vals is None else [load_dataset(v) for v in vals],
+            [load_dataset(d) for d in datas],
+            None if vals is None else [load_dataset(v) for v in vals],
             run_dir.parent / f"{run_dir.name}.yaml",
         )
         # From the model definition (random weights), or fine-tuning given weights.
         model = ultralytics.YOLO(str(initial_weights) if initial_weights else MODEL_DEFINITION, task="detect")
         model.train(
-            data=str(yaml_path), epochs=epochs, imgsz=image_size_px, batch=batch, workers=workers,
-            device=resolve_device(device), project=str(run_dir.parent), name=run_dir.name, exist_ok=True,
-            pretrained=initial_weights is not None, plots=False, amp=amp, seed=seed, deterministic=True,
-            patience=patience, cache="ram", verbose=False, **(extra or {}),
+            data=str(yaml_path),
+            epochs=epochs,
+            imgsz=image_size_px,
+            batch=batch,
+            workers=workers,
+            device=resolve_device(device),
+            project=str(run_dir.parent),
+            name=run_dir.name,
+            exist_ok=True,
+            pretrained=initial_weights is not None,
+            plots=False,
+            amp=amp,
+            seed=seed,
+            deterministic=True,
+            patience=patience,
+            cache="ram",
+            verbose=False,
+            **(extra or {}),
         )
     best = run_dir / "weights" / "best.pt"
     if not best.is_file():

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from objnav.contracts.scorer import ScoreMode, ScorerError
+from objnav.devices import resolve_device
 from objnav.errors import ObjnavError
 from services.scorer.core.embedding import MeanPoolingEncoder, is_mean_pooled
 from services.scorer.core.lm import load_causal_lm
@@ -49,15 +50,6 @@ def load_embedding(name: str, offline: bool, device: str = "cpu") -> Any:
     from sentence_transformers import SentenceTransformer
 
     return SentenceTransformer(str(path) if path.is_dir() else name, device=device, local_files_only=offline)
-
-
-def resolve_device(setting: str) -> str:
-    """``auto`` -> ``cuda`` when torch sees a GPU, else ``cpu``; anything else as given."""
-    if setting != "auto":
-        return setting
-    import torch
-
-    return "cuda" if torch.cuda.is_available() else "cpu"
 
 
 def resolve_dtype(setting: str, device: str) -> str:

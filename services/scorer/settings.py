@@ -50,7 +50,7 @@ class ScorerSettings(ServiceSettings):
     device: str = Field(
         "auto",
         pattern=r"^(auto|cpu|cuda(:\d+)?|mps)$",
-        description="torch device of both models: auto = cuda when a GPU is visible, else cpu.",
+        description="torch device of both models: auto = cuda:0 when a GPU is visible, else cpu.",
     )
     strategy: Strategy = Field(Strategy.TREE, description="How a frontier's prefix is shared by its labels.")
     torch_threads: int = Field(

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from objnav.contracts.common import Detection
+from objnav.devices import resolve_device
 from services.detector.core.backend import FrameData, WeightsError
 from services.detector.core.vocabulary import map_class_names
 
@@ -63,15 +64,6 @@ def _set_stream(handler: logging.StreamHandler, stream: Any) -> Any:  # type: ig
     if getattr(stream, "closed", False):
         return None
     return handler.setStream(stream)
-
-
-def resolve_device(device: str) -> str:
-    """``auto`` -> ``cuda:0`` when a GPU is usable, else ``cpu``; anything else passes through."""
-    if device != "auto":
-        return device
-    import torch
-
-    return "cuda:0" if torch.cuda.is_available() else "cpu"
 
 
 def file_digest(path: Path) -> str:

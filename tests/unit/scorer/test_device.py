@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from services.scorer.models import Models, resolve_device, resolve_dtype
+from objnav.devices import resolve_device
+from services.scorer.models import Models, resolve_dtype
 from services.scorer.settings import ScorerSettings
 
 
@@ -20,7 +21,7 @@ def test_auto_device_is_cpu_without_a_gpu(monkeypatch: pytest.MonkeyPatch) -> No
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
     assert resolve_device("auto") == "cpu"
     monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
-    assert resolve_device("auto") == "cuda"
+    assert resolve_device("auto") == "cuda:0"
 
 
 def test_auto_dtype_is_bfloat16_only_where_the_cpu_has_it(monkeypatch: pytest.MonkeyPatch) -> None:
