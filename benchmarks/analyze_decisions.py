@@ -41,7 +41,7 @@ from objnav.contracts.common import AGENT_HEIGHT_M, AGENT_RADIUS_M  # noqa: E402
 from objnav.geometry import MapGeometry  # noqa: E402
 from services.orchestrator.core.selection import ScoredFrontier, order_by_utility, select_frontier  # noqa: E402
 from services.sim.core import episode as ep  # noqa: E402
-from services.sim.core.geodesic import geodesic_field, view_points  # noqa: E402
+from services.sim.core.geodesic import goal_field  # noqa: E402
 from services.sim.core.navgrid import build_navgrid  # noqa: E402
 from services.sim.settings import SimSettings  # noqa: E402
 from services.sim.world import load_scene  # noqa: E402
@@ -65,7 +65,8 @@ class GoalTruth:
             _, field_m = scene.task.goal_field(goal, instances)
             start = scene.task.sample_start(nav, field_m, scene_id, goal, index)
         else:
-            field_m = geodesic_field(nav.navigable, view_points(nav, instances), nav.frame.cell_size_m)
+            # the view points as the reported runs drew their starts (before low furniture was seen over)
+            _, field_m = goal_field(nav, instances)
             start = ep.sample_start(
                 nav,
                 field_m,

@@ -32,9 +32,9 @@ sys.path.insert(0, str(ROOT))
 
 from analyze_decisions import GoalTruth  # noqa: E402
 
-from objnav.contracts.common import GOAL_CATEGORIES  # noqa: E402
+from objnav.contracts.common import GOAL_CATEGORIES, Camera  # noqa: E402
 from services.sim.core import episode as ep  # noqa: E402
-from services.sim.core.geodesic import below_sight, geodesic_field, view_points  # noqa: E402
+from services.sim.core.geodesic import below_sight, goal_field  # noqa: E402
 from services.sim.settings import SimSettings  # noqa: E402
 
 
@@ -56,9 +56,8 @@ def rescore(folder: Path, settings: SimSettings) -> list[dict[str, Any]]:
         if key not in truths:
             truth = GoalTruth(*key, settings)
             instances = truth.scene.instances_of(key[1])
-            see_over = below_sight(truth.scene.objects, settings_sensor_height_m())
-            points = view_points(truth.nav, instances, see_over=see_over)
-            truths[key] = (truth, geodesic_field(truth.nav.navigable, points, truth.nav.frame.cell_size_m))
+            see_over = below_sight(truth.scene.objects, Camera().sensor_height_m)
+            truths[key] = (truth, goal_field(truth.nav, instances, see_over)[1])
         truth, new_field = truths[key]
         if abs(truth.geodesic_start_m - float(result["geodesic_start_m"])) > 1e-6:
             raise SystemExit(f"{result_path}: the start could not be recomputed (geodesic start differs)")
@@ -84,12 +83,6 @@ def rescore(folder: Path, settings: SimSettings) -> list[dict[str, Any]]:
             }
         )
     return rows
-
-
-def settings_sensor_height_m() -> float:
-    from objnav.contracts.common import Camera
-
-    return float(Camera().sensor_height_m)
 
 
 def table(rows: list[dict[str, Any]]) -> str:

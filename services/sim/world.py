@@ -35,7 +35,7 @@ from objnav.errors import ObjnavError
 from services.sim.core import episode as ep
 from services.sim.core.agent import AgentState, episode_pose
 from services.sim.core.assets import export_assets
-from services.sim.core.geodesic import FloatGrid, below_sight, distance_at, geodesic_field, view_points
+from services.sim.core.geodesic import FloatGrid, below_sight, distance_at, goal_field
 from services.sim.core.meshes import BUILDERS
 from services.sim.core.navgrid import NavGrid, build_navgrid
 from services.sim.core.procgen import generate_house, parse_seed
@@ -137,11 +137,7 @@ class LoadedScene:
                 self._fields[goal] = self.scene.task.goal_field(goal, instances)
                 return self._fields[goal]
             see_over = below_sight(self.scene.objects, self.sensor_height_m)
-            points = view_points(self.nav, instances, see_over=see_over)
-            self._fields[goal] = (
-                points,
-                geodesic_field(self.nav.navigable, points, self.nav.frame.cell_size_m),
-            )
+            self._fields[goal] = goal_field(self.nav, instances, see_over)
         return self._fields[goal]
 
     def render(self, state: AgentState) -> Observation:

@@ -53,6 +53,14 @@ def view_points(
     return near & nav.navigable
 
 
+def goal_field(
+    nav: NavGrid, instances: list[SceneObject], see_over: Sequence[SceneObject] = ()
+) -> tuple[npt.NDArray[np.bool_], FloatGrid]:
+    """The goal's view points and the geodesic distance (m) from every navigable cell to them."""
+    points = view_points(nav, instances, see_over=see_over)
+    return points, geodesic_field(nav.navigable, points, nav.frame.cell_size_m)
+
+
 def below_sight(objects: Sequence[SceneObject], sensor_height_m: float) -> list[SceneObject]:
     """The objects whose top is below the camera: what an agent sees over."""
     return [o for o in objects if o.box.top_z_m < sensor_height_m]
