@@ -24,6 +24,24 @@ def import_gibson(args: argparse.Namespace) -> int:
     return 0
 
 
+def gibson_episodes(args: argparse.Namespace) -> int:
+    from objnav.errors import ObjnavError
+    from services.sim.gibson.episodes import generate_episodes, write_habitat_episodes
+
+    try:
+        scenes = expand_scenes(args.scenes)
+        episodes = generate_episodes(scenes, args.seed, args.per_house)
+        write_habitat_episodes(Path(args.out), episodes)
+    except ObjnavError as exc:
+        print(f"gibson-episodes: {exc.code}: {exc.message}", file=sys.stderr)
+        return 2
+    goals: dict[str, int] = {}
+    for episode in episodes:
+        goals[episode.goal] = goals.get(episode.goal, 0) + 1
+    print(json.dumps({"out": args.out, "scenes": len(scenes), "episodes": len(episodes), "goals": goals}))
+    return 0
+
+
 def register(sim_subparsers: Any) -> None:
     """Add the Gibson commands to ``objnav sim``."""
     g = sim_subparsers.add_parser(
@@ -32,6 +50,15 @@ def register(sim_subparsers: Any) -> None:
     g.add_argument("file", help="SemExp top-down semantic maps, e.g. train_info.pbz2")
     g.add_argument("--out", help="scene folder (default: OBJNAV_SIM_GIBSON_SCENE_DIR)")
     g.set_defaults(handler=import_gibson)
+    e = sim_subparsers.add_parser(
+        "gibson-episodes",
+        help="generate Gibson-protocol episodes (PROVENANCE.md rule) into a Habitat ObjectNav file",
+    )
+    e.add_argument("--scenes", default="gibson:*", help="comma list of gibson:<House>; gibson:* for all")
+    e.add_argument("--per-house", type=int, default=5, help="episodes per scene")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--out", required=True, help="episode file (.json.gz or .json)")
+    e.set_defaults(handler=gibson_episodes)
 
 
 def expand_scenes(text: str) -> list[str]:

@@ -228,8 +228,10 @@ def episode_to_habitat(episode: GibsonEpisode, house_map: HouseMap, numeric_id: 
 def write_habitat_episodes(
     path: Path, episodes: list[GibsonEpisode], houses: HouseTasks | None = None
 ) -> None:
-    """Habitat ObjectNav JSON (gzip when the name ends in .gz)."""
+    """Habitat ObjectNav JSON (gzip when the name ends in .gz). The bytes depend on the episodes
+    only (gzip header time 0): the file's sha256 enters the run id, so a regenerated file
+    continues the same run."""
     houses = houses or HouseTasks()
     body = {"episodes": [episode_to_habitat(e, houses.get(e.scene)[0], i) for i, e in enumerate(episodes)]}
     text = json.dumps(body).encode()
-    path.write_bytes(gzip.compress(text) if path.suffix == ".gz" else text)
+    path.write_bytes(gzip.compress(text, mtime=0) if path.suffix == ".gz" else text)

@@ -30,3 +30,28 @@ def test_dataset_frames_from_gibson_houses(tmp_path: Path) -> None:
     labels = [line.split() for p in (out / "labels").rglob("*.txt") for line in p.read_text().splitlines()]
     assert labels and all(0 <= int(cols[0]) < len(CLASS_NAMES) for cols in labels)
     assert all(0.0 <= float(v) <= 1.0 for cols in labels for v in cols[1:])
+
+
+def test_gibson_episodes_cli_writes_a_reproducible_habitat_file(tmp_path: Path) -> None:
+    from services.sim.gibson.episodes import read_habitat_episodes
+
+    paths = [tmp_path / "a.json.gz", tmp_path / "b.json.gz"]
+    for path in paths:
+        with pytest.raises(SystemExit) as done:
+            objnav_main(["sim", "gibson-episodes", "--scenes", "gibson:Allensville,gibson:Hiteman",
+                         "--per-house", "3", "--seed", "4", "--out", str(path)])  # fmt: skip
+        assert done.value.code == 0
+    assert paths[0].read_bytes() == paths[1].read_bytes()  # same bytes: the run id stays the same
+    episodes = read_habitat_episodes(paths[0])
+    assert [e.scene for e in episodes] == ["gibson:Allensville"] * 3 + ["gibson:Hiteman"] * 3
+
+
+def test_gibson_episodes_cli_names_an_unknown_house(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as done:
+        objnav_main(
+            ["sim", "gibson-episodes", "--scenes", "gibson:Atlantis", "--out", str(tmp_path / "x.json")]
+        )
+    assert done.value.code == 2
+    assert "Atlantis" in capsys.readouterr().err and not (tmp_path / "x.json").exists()
