@@ -15,7 +15,7 @@ Targets (issue 6): <= 40 ms median per frame at the default image size; the serv
 the in-process model.
 
     .venv/bin/python benchmarks/bench_detector.py [--frames DIR] [--repeats 30]
-        [--pt services/detector/weights/yolov8n-objnav.pt] [--onnx FILE] [--service-weights pt|onnx]
+        [--pt services/detector/weights/yolov8n-objnav.pt] [--onnx FILE] [--service-weights onnx|pt]
 """
 
 from __future__ import annotations
@@ -99,7 +99,8 @@ def main() -> None:
     parser.add_argument("--pt", type=Path, default=WEIGHTS_DIR / "yolov8n-objnav.pt")
     parser.add_argument("--onnx", type=Path, default=None,
                         help="ONNX weights (default: exported from --pt into a temporary folder)")
-    parser.add_argument("--service-weights", choices=["pt", "onnx"], default="pt")
+    parser.add_argument("--service-weights", choices=["onnx", "pt"], default="onnx",
+                        help="what the service runs (default: onnx, the CPU default runtime)")
     parser.add_argument("--conf", type=float, default=DEFAULT_CONFIDENCE)
     parser.add_argument("--imgsz", type=int, default=DEFAULT_IMAGE_SIZE_PX)
     args = parser.parse_args()
@@ -120,6 +121,7 @@ def main() -> None:
     with redis_server() as redis, tempfile.TemporaryDirectory() as logs:
         store = Store(connect(redis.url), ttl_s=3600)
         env = {"OBJNAV_DETECTOR_REDIS_URL": redis.url, "OBJNAV_DETECTOR_WEIGHTS": str(service_weights),
+               "OBJNAV_DETECTOR_RUNTIME": "onnx" if args.service_weights == "onnx" else "pytorch",
                "OBJNAV_DETECTOR_DEVICE": "cpu", "OBJNAV_DETECTOR_IMAGE_SIZE_PX": str(args.imgsz),
                "OBJNAV_DETECTOR_CONFIDENCE_THRESHOLD": str(args.conf), "OBJNAV_DETECTOR_LOG_LEVEL": "warning"}
         proc = ServiceProcess("detector", env, free_port(), Path(logs))

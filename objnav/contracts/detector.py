@@ -71,3 +71,8 @@ class ModelInfo(BaseModel):
     confidence_threshold: float | None = None
     image_size_px: int | None = None
     device: str | None = None
+    runtime: str | None = Field(None, description="'pytorch' or 'onnx' (onnxruntime), once loaded.")
+    runtime_weights_path: str | None = Field(
+        None, description="The file the runtime loaded: the weights, or their cached ONNX export."
+    )
+    runtime_note: str | None = Field(None, description="Why the runtime differs from the one configured.")

@@ -11,7 +11,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, FastAPI, Request
+from fastapi import APIRouter, Depends, FastAPI, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from pydantic import ValidationError
 
@@ -57,12 +57,12 @@ router = APIRouter(prefix="/v1", tags=["detector"])
 
 
 @router.post("/detect", response_model=DetectResponse, responses=_ERRORS, openapi_extra=_DETECT_BODY)
-async def detect(request: Request, runner: RunnerDep) -> DetectResponse:
+async def detect(request: Request, runner: RunnerDep) -> Response:
     """Detect objects in a stored frame (JSON ``{"frame_key": ...}``) or an uploaded PNG/JPEG."""
     media_type = media_type_of(request)
     body = await request.body()
     if media_type in IMAGE_MEDIA_TYPES:
-        return await run_in_threadpool(runner.detect_image, body, media_type)
+        return _json(await run_in_threadpool(runner.detect_image, body, media_type))
     if media_type != JSON:
         raise ObjnavError(
             CommonError.UNSUPPORTED_MEDIA_TYPE,
@@ -77,15 +77,21 @@ async def detect(request: Request, runner: RunnerDep) -> DetectResponse:
         raise ObjnavError(
             CommonError.VALIDATION_ERROR, f"invalid request: {where or 'body'}: {first.get('msg')}"
         ) from None
-    return await run_in_threadpool(runner.detect, parsed.frame_key)
+    return _json(await run_in_threadpool(runner.detect, parsed.frame_key))
+
+
+def _json(result: DetectResponse | DetectBatchResponse) -> Response:
+    """The runner's typed answer serialised once: FastAPI would validate it against the response
+    model and serialise it again (the documented schema stays ``response_model``)."""
+    return Response(result.model_dump_json(), media_type=JSON)
 
 
 @router.post(
     "/detect/batch", response_model=DetectBatchResponse, responses=_ERRORS, dependencies=[JsonBody]
 )
-def detect_batch(body: DetectBatchRequest, runner: RunnerDep) -> DetectBatchResponse:
+def detect_batch(body: DetectBatchRequest, runner: RunnerDep) -> Response:
     """Detect in several stored frames; cached frames are answered from Redis, the rest in one batch."""
-    return DetectBatchResponse(results=runner.detect_batch(body.frame_keys))
+    return _json(DetectBatchResponse(results=runner.detect_batch(body.frame_keys)))
 
 
 @router.get("/model", response_model=ModelInfoModel)

@@ -15,6 +15,12 @@ def make_backend(settings: DetectorSettings) -> Backend:
     if settings.backend == BackendKind.GROUND_TRUTH:
         return GroundTruthBackend(aliases, min_pixels=settings.ground_truth_min_pixels)
     return YoloBackend(
-        settings.weights, aliases, confidence_threshold=settings.confidence_threshold,
-        image_size_px=settings.image_size_px, device=settings.device, iou_threshold=settings.iou_threshold,
+        settings.weights,
+        aliases,
+        confidence_threshold=settings.confidence_threshold,
+        image_size_px=settings.image_size_px,
+        device=settings.device,
+        iou_threshold=settings.iou_threshold,
+        runtime=settings.runtime,
+        onnx_cache_dir=settings.onnx_cache_dir,
     )

@@ -51,6 +51,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
+    from services.detector.core.runtime import Runtime
     from services.detector.core.yolo import output_to_stderr
     from services.detector.evaluation import evaluate, format_table, source_name
     from services.detector.settings import DetectorSettings
@@ -92,6 +93,8 @@ def _eval(args: argparse.Namespace) -> int:
             device=args.device,
             aliases=settings.category_aliases,
             source_names=names,
+            runtime=Runtime(args.runtime) if args.runtime else settings.runtime,
+            onnx_cache_dir=settings.onnx_cache_dir,
         )
     print(json.dumps(result.to_dict(), indent=2) if args.json else format_table(result))
     return 0
@@ -179,6 +182,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     ev.add_argument("--imgsz", type=int, default=None)
     ev.add_argument("--device", default="auto")
+    ev.add_argument(
+        "--runtime",
+        choices=["auto", "pytorch", "onnx"],
+        default=None,
+        help="default: the service's (OBJNAV_DETECTOR_RUNTIME, auto: onnxruntime on CPU)",
+    )
     ev.add_argument(
         "--sweep",
         default=None,

@@ -36,6 +36,7 @@ from PIL import Image
 from objnav.contracts.common import GOAL_CATEGORIES, Detection
 from objnav.devices import resolve_device
 from services.detector.core.backend import FrameData
+from services.detector.core.runtime import Runtime, weights_for_runtime
 from services.detector.core.vocabulary import build_aliases, to_category
 from services.detector.core.yolo import YoloBackend, import_ultralytics
 from services.detector.datasets import Dataset, list_images, load_dataset, read_labels
@@ -74,6 +75,8 @@ class Evaluation:
     images: int
     confidence_threshold: float
     image_size_px: int
+    runtime: str = Runtime.PYTORCH.value
+    """The runtime that ran the weights (an ONNX export when 'onnx' with .pt weights)."""
     classes: dict[str, CategoryFigures] = field(default_factory=dict)
     goal_mean: dict[str, float | None] = field(default_factory=dict)
     sources: dict[str, SourceEvaluation] = field(default_factory=dict)
@@ -191,20 +194,28 @@ def evaluate(
     device: str = "auto",
     aliases: dict[str, str] | None = None,
     source_names: Mapping[Path, str] | None = None,
+    runtime: Runtime = Runtime.PYTORCH,
+    onnx_cache_dir: Path | None = None,
 ) -> Evaluation:
     """Figures for all frames of ``data`` and, when they come from several sources, per source.
 
     ``source_names`` names the source of a folder's frames (else it comes from the file names).
+    ``runtime`` as the service resolves it: the figures are those of the model the service runs.
     """
+    given = Path(weights)
+    used, weights, _note = weights_for_runtime(
+        given, runtime, resolve_device(device), image_size_px, onnx_cache_dir
+    )
     table = build_aliases(aliases)
     frames = _frames(data, source_names, table)
     folders = [data] if isinstance(data, Path) else list(data)
     result = Evaluation(
-        weights=str(weights),
+        weights=str(given),
         data=" ".join(str(d) for d in folders),
         images=len(frames.images),
         confidence_threshold=confidence_threshold,
         image_size_px=image_size_px,
+        runtime=used.value,
     )
     predictions = _predict_all(
         weights, frames.images, frames.names, confidence_threshold, image_size_px, device, table
@@ -414,7 +425,7 @@ def format_table(result: Evaluation) -> str:
     """All frames, then (when there are several sources) each source's frames on their own."""
     lines = [
         f"weights {result.weights}  data {result.data}  images {result.images}  "
-        f"conf {result.confidence_threshold:g}  imgsz {result.image_size_px}",
+        f"conf {result.confidence_threshold:g}  imgsz {result.image_size_px}  runtime {result.runtime}",
         f"all frames ({', '.join(f'{k}: {v.images}' for k, v in result.sources.items())})",
         *_rows(result.classes, result.goal_mean),
     ]

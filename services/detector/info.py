@@ -9,15 +9,24 @@ from services.detector.settings import DetectorSettings
 
 
 def model_info(backend: Backend, settings: DetectorSettings) -> ModelInfo:
-    yolo = isinstance(backend, YoloBackend)
-    return ModelInfo(
+    info = ModelInfo(
         backend=backend.kind,
         model=backend.model,
         loaded=backend.load_error is None,
         reason=backend.load_error,
-        weights_path=str(settings.weights) if yolo else None,
         classes=backend.class_map(),
-        confidence_threshold=settings.confidence_threshold if yolo else None,
-        image_size_px=settings.image_size_px if yolo else None,
-        device=backend.device if isinstance(backend, YoloBackend) else None,
+    )
+    if not isinstance(backend, YoloBackend):
+        return info
+    loaded_from = backend.runtime_weights_path
+    return info.model_copy(
+        update={
+            "weights_path": str(settings.weights),
+            "confidence_threshold": settings.confidence_threshold,
+            "image_size_px": settings.image_size_px,
+            "device": backend.device,
+            "runtime": backend.runtime.value if backend.runtime else None,
+            "runtime_weights_path": str(loaded_from) if loaded_from else None,
+            "runtime_note": backend.runtime_note,
+        }
     )

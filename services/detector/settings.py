@@ -10,12 +10,14 @@ from pydantic import Field
 from pydantic_settings import SettingsConfigDict
 
 from objnav.settings import ServiceName, ServiceSettings
+from services.detector.core.runtime import Runtime
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "yolov8n-objnav.pt"
-"""The shipped weights, trained on the embedded world (see weights/PROVENANCE.md). PyTorch, not
-ONNX: on this machine's CPU the ONNX export gave the same detections but ran 1.2-1.7x slower
-(benchmarks/bench_detector.py); `objnav detector export` makes the .onnx for machines where it wins."""
+"""The shipped weights, trained on the embedded world (see weights/PROVENANCE.md). Shipped as
+PyTorch; on CPU the default runtime (``auto``) runs their ONNX export, made once into
+``ONNX_CACHE_DIR`` (same detections, 0.56-0.72x the time here: benchmarks/bench_detector.py)."""
+ONNX_CACHE_DIR = WEIGHTS_DIR.parents[2] / ".objnav" / "detector"
 
 DEFAULT_CONFIDENCE = 0.25
 """Chosen on the validation frames (docs/detector.md). The thesis's 0.9 was for COCO yolov8x;
@@ -44,6 +46,14 @@ class DetectorSettings(ServiceSettings):
         DEFAULT_IMAGE_SIZE_PX, ge=32, le=4096, multiple_of=32, description="Inference size (long side)."
     )
     device: str = Field("auto", description="'auto' (cuda:0 if available, else cpu), 'cpu', 'cuda:0', ...")
+    runtime: Runtime = Field(
+        Runtime.AUTO,
+        description="'auto' (onnxruntime on CPU, PyTorch on GPU), 'pytorch' or 'onnx'; .onnx weights "
+        "always run on onnxruntime.",
+    )
+    onnx_cache_dir: Path = Field(
+        ONNX_CACHE_DIR, description="Where ONNX exports of .pt weights are kept (one per weights and size)."
+    )
     max_image_pixels: int = Field(
         4096 * 4096, gt=0, description="Largest image (width x height) accepted; more is a 413."
     )

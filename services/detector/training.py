@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from objnav.devices import resolve_device
+from services.detector.core.runtime import export_onnx as export_onnx  # re-exported: the CLI and tests
 from services.detector.core.yolo import import_ultralytics
 from services.detector.datasets import load_dataset, write_training_yaml
 
@@ -124,17 +125,3 @@ def train(
     else:
         shutil.copyfile(best, out)
     return TrainResult(out, run_dir, epochs_done(run_dir), time.monotonic() - started, resumed)
-
-
-def export_onnx(weights: Path, out: Path, image_size_px: int) -> Path:
-    """ONNX with a dynamic batch axis, run by onnxruntime; class names travel in its metadata."""
-    ultralytics = import_ultralytics()
-    model = ultralytics.YOLO(str(weights), task="detect")
-    exported = Path(
-        model.export(format="onnx", imgsz=image_size_px, dynamic=True, simplify=False, device="cpu")
-    )
-    out = Path(out)
-    if exported.resolve() != out.resolve():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        shutil.move(str(exported), out)
-    return out

@@ -8,7 +8,6 @@ the weights and are mapped onto objnav's vocabulary (:mod:`.vocabulary`).
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import logging
 import os
 import sys
@@ -22,6 +21,7 @@ import numpy as np
 from objnav.contracts.common import Detection
 from objnav.devices import resolve_device
 from services.detector.core.backend import FrameData, WeightsError
+from services.detector.core.runtime import Runtime, file_digest, weights_for_runtime
 from services.detector.core.vocabulary import map_class_names
 
 log = logging.getLogger("objnav.detector")
@@ -66,14 +66,6 @@ def _set_stream(handler: logging.StreamHandler, stream: Any) -> Any:  # type: ig
     return handler.setStream(stream)
 
 
-def file_digest(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as handle:
-        for chunk in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
-
-
 def check_weights_file(path: Path) -> None:
     """Raise :class:`WeightsError` naming the path and the fix when the file cannot be used."""
     fix = (
@@ -104,6 +96,8 @@ class YoloBackend:
         image_size_px: int,
         device: str = "auto",
         iou_threshold: float = 0.7,
+        runtime: Runtime = Runtime.PYTORCH,
+        onnx_cache_dir: Path | None = None,
     ) -> None:
         self.weights_path = Path(weights_path)
         self.aliases = dict(aliases)
@@ -111,6 +105,12 @@ class YoloBackend:
         self.image_size_px = image_size_px
         self.requested_device = device
         self.iou_threshold = iou_threshold
+        self.requested_runtime = Runtime(runtime)
+        self.onnx_cache_dir = onnx_cache_dir
+        self.runtime: Runtime | None = None
+        self.runtime_note: str | None = None
+        """Why the runtime in use is not the one requested (an export that failed), if so."""
+        self.runtime_weights_path: Path | None = None
         self.device: str | None = None
         self.source = self.weights_path.stem
         self.model = f"{YOLO}:{self.weights_path.name}"
@@ -131,8 +131,15 @@ class YoloBackend:
             digest = file_digest(self.weights_path)
             ultralytics = import_ultralytics()
             self.device = resolve_device(self.requested_device)
+            runtime, path, self.runtime_note = weights_for_runtime(
+                self.weights_path,
+                self.requested_runtime,
+                self.device,
+                self.image_size_px,
+                self.onnx_cache_dir,
+            )
             try:
-                model = ultralytics.YOLO(str(self.weights_path), task="detect")
+                model = ultralytics.YOLO(str(path), task="detect")
             except Exception as exc:  # ultralytics raises many types for a bad file
                 raise WeightsError(
                     f"cannot load weights at {self.weights_path} ({type(exc).__name__}: {exc}); "
@@ -145,15 +152,22 @@ class YoloBackend:
             self._categories = map_class_names(self._names, self.aliases)
             self.cache_id = (
                 f"{self.model}@{digest[:12]}:conf={self.confidence_threshold:g}:imgsz={self.image_size_px}"
-                f":iou={self.iou_threshold:g}"
+                f":iou={self.iou_threshold:g}:rt={runtime.value}"
             )
+            self.runtime, self.runtime_weights_path = runtime, path
             self._error = None
             self._predict([np.zeros((self.image_size_px, self.image_size_px, 3), np.uint8)])  # warm up
         except WeightsError as exc:
             self._model = None
             self._error = str(exc)
             raise
-        log.info("detector: loaded %s on %s (%d classes)", self.weights_path, self.device, len(self._names))
+        log.info(
+            "detector: loaded %s on %s with %s (%d classes)",
+            self.weights_path,
+            self.device,
+            self.runtime,
+            len(self._names),
+        )
 
     def class_map(self) -> dict[str, str | None]:
         return {self._names[i]: category for i, category in sorted(self._categories.items())}
