@@ -110,6 +110,14 @@ def render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _val_count(n_houses: int, fraction: float) -> int:
+    """Houses held out for val: at least one of several when ``fraction`` > 0, none when it is 0
+    (a folder of validation houses only, evaluated whole)."""
+    if fraction <= 0 or n_houses <= 1:
+        return 0
+    return max(1, round(n_houses * fraction))
+
+
 def dataset(args: argparse.Namespace) -> int:
     import cv2
     import numpy as np
@@ -120,11 +128,11 @@ def dataset(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     seeds = list(args.seeds or [])
-    n_val = max(1, round(len(seeds) * args.val_fraction)) if len(seeds) > 1 else 0
+    n_val = _val_count(len(seeds), args.val_fraction)
     val_seeds = set(seeds[len(seeds) - n_val :])
     # other scenes (e.g. gibson:<House>): their own val share, file names prefixed by the scene
     scenes = expand_scenes(args.scenes)
-    n_val_scenes = max(1, round(len(scenes) * args.val_fraction)) if len(scenes) > 1 else 0
+    n_val_scenes = _val_count(len(scenes), args.val_fraction)
     val_scenes = set(scenes[len(scenes) - n_val_scenes :])
     jobs = [(f"procgen:{s}", f"procgen{s:06d}", [s, 0xDA7A], s in val_seeds) for s in seeds] + [
         (sc, sc.replace(":", "_").replace("/", "_"), stable_seed(sc, 0xDA7A), sc in val_scenes)
@@ -202,7 +210,10 @@ def register(subparsers: Any) -> None:
         help="more scenes, comma-separated (e.g. gibson:Allensville,gibson:Cosmos; gibson:* for all)",
     )
     d.add_argument("--frames", type=int, default=50, help="frames per house")
-    d.add_argument("--val-fraction", type=float, default=0.1, help="share of houses (the last seeds) for val")
+    d.add_argument(
+        "--val-fraction", type=float, default=0.1,
+        help="share of houses (the last seeds) for val; 0: none (val = train)",
+    )
     d.add_argument("--out", required=True)
     d.set_defaults(handler=dataset)
     from services.sim.gibson.cli import register as register_gibson  # objnav sim import-gibson

@@ -50,3 +50,12 @@ def test_truncated_but_mostly_inside_box_is_kept() -> None:
     semantic[200:400, 0:350] = 1
     state = AgentState(0.0, 0.0, math.radians(-2.0))
     assert [b.instance_id for b in boxes_from_mask(semantic, _scene(), state, camera)] == [1]
+
+
+def test_val_fraction_zero_holds_out_no_house() -> None:
+    from services.sim.cli import _val_count
+
+    assert _val_count(48, 0.0) == 0  # a folder of validation houses, evaluated whole
+    assert _val_count(48, 0.1) == 5
+    assert _val_count(3, 0.01) == 1  # a positive share keeps at least one house
+    assert _val_count(1, 0.5) == 0
