@@ -16,6 +16,10 @@ COPY pyproject.toml README.md ./
 COPY objnav ./objnav
 COPY services ./services
 RUN pip install --no-cache-dir --no-deps -e .
+# The detector's default runtime on CPU is onnxruntime on the shipped weights' ONNX export; make it
+# now (into /app/.objnav/detector), as the service user cannot write under /app.
+RUN python -c "from services.detector.backends import make_backend; \
+from services.detector.settings import DetectorSettings; make_backend(DetectorSettings()).load()"
 
 RUN useradd --create-home objnav && mkdir -p /data && chown objnav /data
 USER objnav

@@ -1,6 +1,6 @@
 """Which runtime runs YOLO weights: PyTorch, or onnxruntime on an ONNX export made once and cached.
 
-On this project's CPU machines onnxruntime ran the shipped YOLOv8n at 0.56-0.72x PyTorch's time per
+On this project's CPU machine onnxruntime ran the shipped YOLOv8n at 0.48-0.72x PyTorch's time per
 frame with the same detections (benchmarks/bench_detector.py), on a quiet machine and beside an
 evaluation alike; on a GPU PyTorch stays (only onnxruntime's CPU build is installed). So ``auto``
 means ONNX on CPU and PyTorch elsewhere. ``.pt`` weights are exported to ONNX once per
