@@ -1,0 +1,93 @@
+"""The thesis's Table 4.1 (Gibson column) beside objnav's figures from finished evaluation runs.
+
+    .venv/bin/python benchmarks/table41.py RUN_DIR [RUN_DIR ...] [--all]
+
+Each RUN_DIR holds the ``results.jsonl`` that ``objnav eval`` (or ``objnav eval --report`` on a
+run still going) writes. By default only the episodes that *every* setting (policy, detector) has
+finished are counted, so a run that is still going compares like with like. ``--all`` counts
+every finished episode instead. The thesis's numbers are those in ../shared/PROTOCOL.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from services.orchestrator.core.summary import format_table, policy_label, summarise
+
+THESIS_GIBSON = {  # Table 4.1 and the ablation (SR, SPL, DTG m)
+    "random-walk": ("Random walking", 0.030, 0.030, 2.580),
+    "nearest-frontier": ("Frontier based", 0.417, 0.214, 2.634),
+    "random-map-sample": ("Random sample on map", 0.544, 0.288, 1.918),
+    "random-rgb": ("Random RGB (ablation)", 0.549, 0.102, 2.097),
+    "llm-frontier": ("Thesis method", 0.784, 0.393, 0.750),
+}
+
+
+def episode_of(record: dict[str, Any]) -> tuple[str, str, str]:
+    """The episode a record ran (the same for every setting)."""
+    given = record.get("file_episode_id")
+    which = f"file-{given}" if given is not None else str(record["episode_index"])
+    return str(record["scene"]), str(record["goal"]), which
+
+
+def load(run_dirs: list[Path]) -> list[dict[str, Any]]:
+    records = []
+    for run_dir in run_dirs:
+        path = run_dir / "results.jsonl"
+        records += [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return records
+
+
+def common_episodes(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The records of the episodes every setting has finished."""
+    by_setting: dict[str, set[tuple[str, str, str]]] = defaultdict(set)
+    for record in records:
+        by_setting[policy_label(record)].add(episode_of(record))
+    shared = set.intersection(*by_setting.values()) if by_setting else set()
+    return [r for r in records if episode_of(r) in shared]
+
+
+def side_by_side(summary: dict[str, Any]) -> str:
+    lines = [
+        "| method | episodes | houses | SR | SPL | DTG (m) | thesis SR | thesis SPL | thesis DTG (m) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for label, cells in summary.items():
+        cell = cells["all"]
+        policy = label.split(" (")[0]
+        thesis = THESIS_GIBSON.get(policy) if "(" not in label else None
+        ours = f"{cell.success_rate:.3f} | {cell.spl:.3f} | {cell.dtg_m:.3f}"
+        theirs = " | ".join(f"{v:.3f}" for v in thesis[1:]) if thesis else "- | - | -"
+        lines.append(f"| {label} | {cell.episodes} | {{houses}} | {ours} | {theirs} |")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--all", action="store_true", help="every finished episode, not only shared ones")
+    args = parser.parse_args()
+    records = load(args.runs)
+    counted = records if args.all else common_episodes(records)
+    if not counted:
+        print("no episode finished by every setting yet", file=sys.stderr)
+        return 1
+    summary = summarise(counted)
+    houses = len({r["scene"] for r in counted})
+    scope = "every finished episode" if args.all else "episodes finished by every setting"
+    print(f"{len(counted)} records, {scope}; {houses} houses\n")
+    print(side_by_side(summary).replace("{houses}", str(houses)))
+    print()
+    print(format_table(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
