@@ -17,7 +17,8 @@ COPY objnav ./objnav
 COPY services ./services
 RUN pip install --no-cache-dir --no-deps -e .
 # The detector's default runtime on CPU is onnxruntime on the shipped weights' ONNX export; make it
-# now (into /app/.objnav/detector), as the service user cannot write under /app.
+# now, into a folder every user of the image reads (the service user cannot write under /app).
+ENV OBJNAV_DETECTOR_ONNX_CACHE_DIR=/app/.objnav/detector
 RUN python -c "from services.detector.backends import make_backend; \
 from services.detector.settings import DetectorSettings; make_backend(DetectorSettings()).load()"
 

@@ -17,7 +17,8 @@ DEFAULT_WEIGHTS = WEIGHTS_DIR / "yolov8n-objnav.pt"
 """The shipped weights, trained on the embedded world (see weights/PROVENANCE.md). Shipped as
 PyTorch; on CPU the default runtime (``auto``) runs their ONNX export, made once into
 ``ONNX_CACHE_DIR`` (same detections, 0.56-0.72x the time here: benchmarks/bench_detector.py)."""
-ONNX_CACHE_DIR = WEIGHTS_DIR.parents[2] / ".objnav" / "detector"
+ONNX_CACHE_DIR = Path("~/.cache/objnav/detector")
+"""Beside the scorer's converted models: writable for a user install, not inside the package."""
 
 DEFAULT_CONFIDENCE = 0.25
 """Chosen on the validation frames (docs/detector.md). The thesis's 0.9 was for COCO yolov8x;

@@ -86,7 +86,7 @@ def weights_for_runtime(
     runtime = resolve_runtime(requested, weights, device)
     if runtime != Runtime.ONNX or weights.suffix.lower() == ".onnx":
         return runtime, weights, None
-    folder = cache_dir or weights.parent
+    folder = Path(cache_dir).expanduser() if cache_dir else weights.parent
     try:
         return runtime, cached_onnx(weights, file_digest(weights), image_size_px, folder), None
     except Exception as exc:  # export needs the onnx package and a writable cache folder
