@@ -9,7 +9,11 @@
   by :data:`OBJECT_CLEARANCE_M` where they lie within :data:`OBJECT_RING_M` of the
   floor (the ring the agent's radius leaves round each object stays open, but the
   partition behind a bed stays: removing every wall cell near an object opened holes
-  through which agents saw goals in the next room);
+  through which agents saw goals in the next room); and, for every instance farther than
+  that ring from the floor (but within :data:`SIGHT_MAX_GAP_M`), the lens of cells between it
+  and the floor (within its gap + :data:`SIGHT_MARGIN_M` of both) stays open, so no goal is
+  walled in: before, 40% of potted plants, 43% of tvs and 12% of toilets of the 25 training
+  houses had walls on every side and could not be seen from anywhere;
 - objects: every 8-connected footprint of a category channel -> one instance of that
   category's procedural mesh, fitted to the footprint's minimum-area rectangle, its
   front (+y of :mod:`~services.sim.core.meshes`) turned towards the open floor, with a
@@ -46,6 +50,9 @@ WALL_SETBACK_M = 0.10
 OBJECT_CLEARANCE_M = 0.25
 OBJECT_RING_M = 0.25
 WALL_BAND_M = 0.5
+SIGHT_MAX_GAP_M = 1.0
+"""Instances farther than this from the floor get no sight lens (the success radius is 1 m)."""
+SIGHT_MARGIN_M = 0.10
 PAD_CELLS = 14
 """Cells added round the map so walls at its border fit in the grid."""
 FLOOR_THICKNESS_M = 0.02
@@ -88,6 +95,7 @@ SPECS: dict[str, CategorySpec] = {
 OBJNAV_NAMES: tuple[str, ...] = tuple(OBJNAV_CATEGORY.get(c, c) for c in SEMEXP_CATEGORIES)
 """Channel 1 + i holds the objnav category ``OBJNAV_NAMES[i]``."""
 BoolGrid = npt.NDArray[np.bool_]
+FloatGrid = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -118,8 +126,32 @@ def padded_grids(house: HouseMap) -> GibsonGrids:
     # from the floor (a partition behind a bed, say) a cell near an object is still wall
     object_ring = (dist_obj <= OBJECT_CLEARANCE_M) & (dist_nav <= OBJECT_RING_M)
     walls = ~occupied & (dist_nav > WALL_SETBACK_M) & ~object_ring & (dist_occ <= WALL_BAND_M)
+    walls &= ~sight_lenses(objects, dist_nav, cs)
     floor = dist_occ <= WALL_BAND_M + cs
     return GibsonGrids(frame, nav, objects, walls, floor)
+
+
+def sight_lenses(objects: BoolGrid, dist_nav_m: FloatGrid, cell_size_m: float) -> BoolGrid:
+    """Cells to keep free of walls so every instance can be seen from the floor: for an
+    instance whose footprint lies ``gap`` (> :data:`OBJECT_RING_M`, <= :data:`SIGHT_MAX_GAP_M`)
+    from the navigable floor, the cells within ``gap`` + :data:`SIGHT_MARGIN_M` of both the
+    instance and the floor. The wall behind the instance (farther from the floor) stays."""
+    out = np.zeros(dist_nav_m.shape, bool)
+    reach = math.ceil((SIGHT_MAX_GAP_M + SIGHT_MARGIN_M) / cell_size_m) + 1
+    for channel in objects:
+        labels, count = ndimage.label(channel, structure=np.ones((3, 3)))
+        for box, index in zip(ndimage.find_objects(labels), range(1, count + 1), strict=True):
+            r0, c0 = max(box[0].start - reach, 0), max(box[1].start - reach, 0)
+            r1, c1 = box[0].stop + reach, box[1].stop + reach
+            mask = labels[r0:r1, c0:c1] == index
+            near = dist_nav_m[r0:r1, c0:c1]
+            gap = float(near[mask].min())
+            if gap <= OBJECT_RING_M or gap > SIGHT_MAX_GAP_M:
+                continue
+            limit = gap + SIGHT_MARGIN_M
+            to_instance = ndimage.distance_transform_edt(~mask) * cell_size_m
+            out[r0:r1, c0:c1] |= (to_instance <= limit) & (near <= limit)
+    return out
 
 
 def mask_polygons(mask: BoolGrid, frame: GridFrame, simplify_m: float = SIMPLIFY_M) -> list[Polygon]:

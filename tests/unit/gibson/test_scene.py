@@ -142,3 +142,46 @@ def test_every_training_house_keeps_the_agent_off_walls_and_furniture(gibson_sce
         assert to_wall_m[task.navgrid.navigable].min() > NEAR_CLIP_M, house
         assert not (task.navgrid.navigable & grids.objects.any(axis=0)).any(), house
         assert task.start_cells.sum() > 0.95 * grids.navigable.sum(), house  # starts: nearly all of channel 0
+
+
+def _wall_free_way(grids: object, mask: np.ndarray, steps: int) -> bool:
+    """Whether cells free of walls lead from ``mask`` to the navigable floor within ``steps``."""
+    free, grown = ~grids.walls, mask.copy()  # type: ignore[attr-defined]
+    for _ in range(steps):
+        grown = ndimage.binary_dilation(grown) & free
+        if (grown & grids.navigable).any():  # type: ignore[attr-defined]
+            return True
+    return False
+
+
+def test_an_object_set_back_from_the_floor_is_not_walled_in() -> None:
+    nav = np.zeros((H, W), bool)
+    nav[5:35, 5:50] = True
+    objects = np.zeros((15, H, W), bool)
+    objects[CH["potted plant"], 18:21, 60:63] = True  # 10 cells (0.5 m) beyond the floor's end
+    house = HouseMap("Setback", 0, 0.0, (100, -200), nav, objects)
+    grids = padded_grids(house)
+    plant = grids.objects[CH["potted plant"]]
+    assert _wall_free_way(grids, plant, steps=int((0.5 + 0.3) / 0.05))
+    rows, cols = np.nonzero(plant)
+    behind = grids.walls[rows.min() : rows.max() + 1, cols.max() + 3 : cols.max() + 8]
+    assert behind.all()  # the wall behind it, farther from the floor, stays
+
+
+def test_every_goal_instance_near_the_floor_can_be_seen_from_it(gibson_scene_dir: Path) -> None:
+    goal_channels = [OBJNAV_NAMES.index(c) for c in ("chair", "couch", "potted plant", "bed", "toilet", "tv")]
+    checked = 0
+    for house in imported_houses(gibson_scene_dir):
+        grids = padded_grids(load_house(gibson_scene_dir, house))
+        cs = grids.frame.cell_size_m
+        to_floor_m = ndimage.distance_transform_edt(~grids.navigable) * cs
+        for channel in goal_channels:
+            labels, count = ndimage.label(grids.objects[channel], structure=np.ones((3, 3)))
+            for index in range(1, count + 1):
+                mask = labels == index
+                gap = float(to_floor_m[mask].min())
+                if gap > 1.0:  # no success region on the floor for it either
+                    continue
+                checked += 1
+                assert _wall_free_way(grids, mask, int((gap + 0.3) / cs) + 2), (house, OBJNAV_NAMES[channel])
+    assert checked > 350
