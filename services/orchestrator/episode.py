@@ -33,6 +33,10 @@ NUM_LOCAL_STEPS = 10
 MAX_REPLANS_PER_STEP = 3
 FALLBACK_ACTION = Action.TURN_LEFT
 """When no goal can be planned this step, turning in place reveals more of the map."""
+UNREACHABLE_COOLDOWN_STEPS = 2 * NUM_LOCAL_STEPS
+"""A frontier the planner found unreachable is not offered again for this many steps. Without it
+the best frontier was chosen again at every replan: in Gibson's Cosmos an agent spent 336 of its
+500 steps turning in place, each step paying three whole-map plans to the same frontier."""
 
 
 @dataclass
@@ -71,6 +75,9 @@ class LoopState:
     detections: dict[str, list[Detection]] = field(default_factory=dict)
     frames: list[str] = field(default_factory=list)
     distance_m: float = 0.0
+    goal_frontier_id: str | None = None
+    unreachable_until: dict[str, int] = field(default_factory=dict)
+    """Frontier id -> the step from which it may be chosen again."""
 
 
 StepHook = Callable[[LoopState, Trajectory], None]
@@ -181,6 +188,8 @@ class EpisodeRunner:
                 trajectory.goals.append(state.goal.model_dump(mode="json"))
                 return plan.action
             # Reached a frontier or point, or the goal is unreachable: choose again.
+            if plan.status == PlanStatus.UNREACHABLE and not state.goal_is_object and state.goal_frontier_id:
+                state.unreachable_until[state.goal_frontier_id] = state.step.step + UNREACHABLE_COOLDOWN_STEPS
             state.goal = None
             state.goal_is_object = False
             state.objects = None if plan.status == PlanStatus.UNREACHABLE else state.objects
@@ -202,6 +211,7 @@ class EpisodeRunner:
 
     def _choose(self, state: LoopState, trajectory: Trajectory) -> None:
         state.steps_on_goal = 0
+        state.goal_frontier_id = None
         policy = state.spec.policy
         ctx = self._context(state)
         if policy in (Policy.RANDOM_MAP_SAMPLE, Policy.RANDOM_WALK):
@@ -210,16 +220,24 @@ class EpisodeRunner:
                 {"step": state.step.step, "rule": "random sample", "goal": state.goal.cells}
             )
             return
-        frontiers = self.caller("mapper", self.ports.mapper.frontiers, state.episode_id).frontiers
+        offered = self.caller("mapper", self.ports.mapper.frontiers, state.episode_id).frontiers
+        now = state.step.step
+        frontiers = [f for f in offered if state.unreachable_until.get(f.id, now) <= now]
+        excluded = sorted({f.id for f in offered} - {f.id for f in frontiers})
         if not frontiers:
             state.goal = random_point_goal(ctx)
+            rule = "every frontier unreachable: random sample" if offered else "no frontier: random sample"
             trajectory.decisions.append(
-                {"step": state.step.step, "rule": "no frontier: random sample", "goal": state.goal.cells}
+                {"step": now, "rule": rule, "goal": state.goal.cells, "excluded": excluded}
             )
             return
         choice = choose_frontier(policy, ctx, frontiers)
         state.goal = choice.goal
-        trajectory.decisions.append({"step": state.step.step, **choice.record})
+        state.goal_frontier_id = str(choice.record["chosen"])
+        record = {"step": now, **choice.record}
+        if excluded:
+            record["excluded"] = excluded
+        trajectory.decisions.append(record)
 
     def _context(self, state: LoopState) -> PolicyContext:
         def score(request: ScoreDescriptionsRequest) -> ScoreResponse:

@@ -104,3 +104,45 @@ def test_results_carry_the_scenes_protocol(wired: Wired) -> None:
     assert result.protocol == "gibson-semexp"
     procgen = EpisodeSpec(scene=SCENE, goal="bed", detector=DetectorKind.GROUND_TRUTH, max_steps=2)
     assert EpisodeRunner(wired.ports).run(procgen)[0].protocol == "objnav-procgen"
+
+
+class _OneFrontierUnreachable:
+    """The real planner, except that the first frontier goal it is asked for is unreachable."""
+
+    def __init__(self, planner: object) -> None:
+        self.planner = planner
+        self.blocked: list[list[int]] | None = None
+        self.asked_blocked = 0
+
+    def plan(self, request: object) -> object:
+        from objnav.contracts.planner import GoalKind, PlanStatus
+
+        goal = request.goal  # type: ignore[attr-defined]
+        if goal.kind == GoalKind.FRONTIER and self.blocked is None:
+            self.blocked = goal.cells
+        if goal.kind == GoalKind.FRONTIER and goal.cells == self.blocked:
+            self.asked_blocked += 1
+            real = self.planner.plan(request)  # type: ignore[attr-defined]
+            return real.model_copy(update={"status": PlanStatus.UNREACHABLE, "action": None})
+        return self.planner.plan(request)  # type: ignore[attr-defined]
+
+
+def test_a_frontier_found_unreachable_is_not_chosen_again_for_a_while(wired: Wired) -> None:
+    import dataclasses
+
+    from services.orchestrator.episode import UNREACHABLE_COOLDOWN_STEPS
+
+    planner = _OneFrontierUnreachable(wired.ports.planner)
+    ports = dataclasses.replace(wired.ports, planner=planner)  # type: ignore[arg-type]
+    spec = EpisodeSpec(
+        scene=SCENE, goal="tv", policy=Policy.NEAREST_FRONTIER, detector=DetectorKind.GROUND_TRUTH,
+        max_steps=15,
+    )
+    result, trajectory = EpisodeRunner(ports).run(spec)
+    assert result.failure_reason is None
+    first = trajectory.decisions[0]
+    blocked_id = first["chosen"]
+    assert planner.asked_blocked == 1  # asked once, then left alone
+    later = [d for d in trajectory.decisions[1:] if d["step"] < UNREACHABLE_COOLDOWN_STEPS]
+    assert later and all(d.get("chosen") != blocked_id for d in later)
+    assert blocked_id in later[0].get("excluded", [])
