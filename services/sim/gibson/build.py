@@ -12,8 +12,8 @@
   through which agents saw goals in the next room); and, for every instance farther than
   that ring from the floor (but within :data:`SIGHT_MAX_GAP_M`), the lens of cells between it
   and the floor (within its gap + :data:`SIGHT_MARGIN_M` of both) stays open, so no goal is
-  walled in: before, 40% of potted plants, 43% of tvs and 12% of toilets of the 25 training
-  houses had walls on every side and could not be seen from anywhere;
+  walled in: before, 47 of the 373 goal instances within 1 m of the floor in the 25 training
+  houses (30% of potted plants, 23% of tvs, 7% of toilets) had no wall-free way to the floor;
 - objects: every 8-connected footprint of a category channel -> one instance of that
   category's procedural mesh, fitted to the footprint's minimum-area rectangle, its
   front (+y of :mod:`~services.sim.core.meshes`) turned towards the open floor, with a
