@@ -9,7 +9,6 @@ means ONNX on CPU and PyTorch elsewhere. ``.pt`` weights are exported to ONNX on
 
 from __future__ import annotations
 
-import hashlib
 import importlib.util
 import logging
 import os
@@ -18,6 +17,8 @@ import tempfile
 from enum import StrEnum
 from pathlib import Path
 
+from objnav.files import file_sha256
+
 log = logging.getLogger("objnav.detector")
 
 
@@ -25,14 +26,6 @@ class Runtime(StrEnum):
     AUTO = "auto"
     PYTORCH = "pytorch"
     ONNX = "onnx"
-
-
-def file_digest(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as handle:
-        for chunk in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 def onnxruntime_installed() -> bool:
@@ -79,16 +72,22 @@ def cached_onnx(weights: Path, digest: str, image_size_px: int, cache_dir: Path)
 
 
 def weights_for_runtime(
-    weights: Path, requested: Runtime, device: str, image_size_px: int, cache_dir: Path | None
+    weights: Path,
+    requested: Runtime,
+    device: str,
+    image_size_px: int,
+    cache_dir: Path | None,
+    digest: str | None = None,
 ) -> tuple[Runtime, Path, str | None]:
     """(runtime, file it loads, note): for ONNX from ``.pt`` weights, the cached export (made now
-    if missing). An export that fails falls back to PyTorch, and the note says why."""
+    if missing). An export that fails falls back to PyTorch, and the note says why. ``digest``:
+    the weights' sha256 if the caller has it already."""
     runtime = resolve_runtime(requested, weights, device)
     if runtime != Runtime.ONNX or weights.suffix.lower() == ".onnx":
         return runtime, weights, None
     folder = Path(cache_dir).expanduser() if cache_dir else weights.parent
     try:
-        return runtime, cached_onnx(weights, file_digest(weights), image_size_px, folder), None
+        return runtime, cached_onnx(weights, digest or file_sha256(weights), image_size_px, folder), None
     except Exception as exc:  # export needs the onnx package and a writable cache folder
         note = (
             f"ONNX export of {weights} into {folder} failed ({type(exc).__name__}: {exc}); running on PyTorch"

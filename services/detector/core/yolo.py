@@ -20,8 +20,9 @@ import numpy as np
 
 from objnav.contracts.common import Detection
 from objnav.devices import resolve_device
+from objnav.files import file_sha256
 from services.detector.core.backend import FrameData, WeightsError
-from services.detector.core.runtime import Runtime, file_digest, weights_for_runtime
+from services.detector.core.runtime import Runtime, weights_for_runtime
 from services.detector.core.vocabulary import map_class_names
 
 log = logging.getLogger("objnav.detector")
@@ -128,7 +129,7 @@ class YoloBackend:
     def load(self) -> None:
         try:
             check_weights_file(self.weights_path)
-            digest = file_digest(self.weights_path)
+            digest = file_sha256(self.weights_path)
             ultralytics = import_ultralytics()
             self.device = resolve_device(self.requested_device)
             runtime, path, self.runtime_note = weights_for_runtime(
@@ -137,6 +138,7 @@ class YoloBackend:
                 self.device,
                 self.image_size_px,
                 self.onnx_cache_dir,
+                digest,
             )
             try:
                 model = ultralytics.YOLO(str(path), task="detect")

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import hashlib
 import json
 import math
 import re
@@ -36,6 +35,7 @@ from objnav.contracts.gibson import (
 )
 from objnav.contracts.sim import SimError
 from objnav.errors import ObjnavError
+from objnav.files import file_sha256
 from services.sim.gibson.housemap import HouseMap
 from services.sim.gibson.safe_pickle import load_bz2_pickle
 
@@ -136,14 +136,6 @@ def read_info(path: Path) -> list[HouseMap]:
     return parse_info(path, load_bz2_pickle(path))
 
 
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
-
-
 @contextlib.contextmanager
 def _locked(out_dir: Path) -> Iterator[None]:
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -193,7 +185,7 @@ def _write_house(out_dir: Path, house: str, floors: list[HouseMap], source: dict
 def import_info(path: Path, out_dir: Path) -> list[str]:
     """Import every house of a SemExp file into ``out_dir``; returns the scene ids written."""
     maps = read_info(path)  # everything validated before anything is written
-    source = {"file": path.name, "sha256": _sha256(path)}
+    source = {"file": path.name, "sha256": file_sha256(path)}
     by_house: dict[str, list[HouseMap]] = {}
     for m in maps:
         by_house.setdefault(m.house, []).append(m)
@@ -263,7 +255,7 @@ def ensure_house(data_dir: Path, out_dir: Path, house: str, floor: int = 0) -> H
         manifest = _read_manifest(out_dir)
         for path in sorted(data_dir.glob(INFO_GLOB)) if data_dir.is_dir() else []:
             done = manifest.get(path.name, {})
-            if done.get("sha256") == _sha256(path):
+            if done.get("sha256") == file_sha256(path):
                 continue
             import_info(path, out_dir)
             if (out_dir / house / "house.json").is_file():
@@ -282,7 +274,7 @@ def all_scene_ids(data_dir: Path, out_dir: Path) -> list[str]:
     """Every floor of every house, after importing the data folder's files not yet imported."""
     manifest = _read_manifest(out_dir)
     for path in sorted(data_dir.glob(INFO_GLOB)) if data_dir.is_dir() else []:
-        if manifest.get(path.name, {}).get("sha256") != _sha256(path):
+        if manifest.get(path.name, {}).get("sha256") != file_sha256(path):
             import_info(path, out_dir)
     ids = []
     for house in imported_houses(out_dir):

@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from objnav.files import file_sha256
 from services.detector.core import runtime as runtime_module
 from services.detector.core.backend import FrameData
-from services.detector.core.runtime import Runtime, cached_onnx, file_digest, resolve_runtime
+from services.detector.core.runtime import Runtime, cached_onnx, resolve_runtime
 from services.detector.core.vocabulary import build_aliases
 from services.detector.core.yolo import YoloBackend
 from tests.unit.detector.synthetic import SIDE_PX, draw
@@ -85,8 +86,8 @@ def test_the_export_is_named_by_content_and_size(tmp_path: Path, monkeypatch: py
         return out
 
     monkeypatch.setattr(runtime_module, "export_onnx", fake)
-    a = cached_onnx(weights, file_digest(weights), 320, tmp_path / "c")
-    assert cached_onnx(weights, file_digest(weights), 320, tmp_path / "c") == a and len(calls) == 1
-    assert cached_onnx(weights, file_digest(weights), 640, tmp_path / "c") != a
+    a = cached_onnx(weights, file_sha256(weights), 320, tmp_path / "c")
+    assert cached_onnx(weights, file_sha256(weights), 320, tmp_path / "c") == a and len(calls) == 1
+    assert cached_onnx(weights, file_sha256(weights), 640, tmp_path / "c") != a
     weights.write_bytes(b"retrained")
-    assert cached_onnx(weights, file_digest(weights), 320, tmp_path / "c") != a and len(calls) == 3
+    assert cached_onnx(weights, file_sha256(weights), 320, tmp_path / "c") != a and len(calls) == 3
