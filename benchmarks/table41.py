@@ -21,12 +21,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from services.orchestrator.core.summary import format_table, policy_label, summarise
 
-THESIS_GIBSON = {  # Table 4.1 and the ablation (SR, SPL, DTG m)
-    "random-walk": ("Random walking", 0.030, 0.030, 2.580),
-    "nearest-frontier": ("Frontier based", 0.417, 0.214, 2.634),
-    "random-map-sample": ("Random sample on map", 0.544, 0.288, 1.918),
-    "random-rgb": ("Random RGB (ablation)", 0.549, 0.102, 2.097),
-    "llm-frontier": ("Thesis method", 0.784, 0.393, 0.750),
+THESIS_GIBSON = {  # (SR, SPL, DTG m): Table 4.1's Random walking, Frontier based, Random sample
+    # on map, the Random RGB ablation and the thesis's method
+    "random-walk": (0.030, 0.030, 2.580),
+    "nearest-frontier": (0.417, 0.214, 2.634),
+    "random-map-sample": (0.544, 0.288, 1.918),
+    "random-rgb": (0.549, 0.102, 2.097),
+    "llm-frontier": (0.784, 0.393, 0.750),
 }
 
 
@@ -54,7 +55,7 @@ def common_episodes(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [r for r in records if episode_of(r) in shared]
 
 
-def side_by_side(summary: dict[str, Any]) -> str:
+def side_by_side(summary: dict[str, Any], houses: int) -> str:
     lines = [
         "| method | episodes | houses | SR | SPL | DTG (m) | thesis SR | thesis SPL | thesis DTG (m) |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -64,8 +65,8 @@ def side_by_side(summary: dict[str, Any]) -> str:
         policy = label.split(" (")[0]
         thesis = THESIS_GIBSON.get(policy) if "(" not in label else None
         ours = f"{cell.success_rate:.3f} | {cell.spl:.3f} | {cell.dtg_m:.3f}"
-        theirs = " | ".join(f"{v:.3f}" for v in thesis[1:]) if thesis else "- | - | -"
-        lines.append(f"| {label} | {cell.episodes} | {{houses}} | {ours} | {theirs} |")
+        theirs = " | ".join(f"{v:.3f}" for v in thesis) if thesis else "- | - | -"
+        lines.append(f"| {label} | {cell.episodes} | {houses} | {ours} | {theirs} |")
     return "\n".join(lines)
 
 
@@ -83,7 +84,7 @@ def main() -> int:
     houses = len({r["scene"] for r in counted})
     scope = "every finished episode" if args.all else "episodes finished by every setting"
     print(f"{len(counted)} records, {scope}; {houses} houses\n")
-    print(side_by_side(summary).replace("{houses}", str(houses)))
+    print(side_by_side(summary, houses))
     print()
     print(format_table(summary))
     return 0

@@ -28,6 +28,6 @@ def test_only_episodes_every_setting_finished_are_counted() -> None:
     assert sorted((r["policy"], r["detector"]) for r in kept) == [
         ("llm-frontier", "ground-truth"), ("llm-frontier", "yolo"), ("nearest-frontier", "yolo"),
     ]  # fmt: skip
-    table = side_by_side(summarise(kept))
-    assert "| llm-frontier | 1 | {houses} | 1.000 | 0.500 | 0.000 | 0.784 | 0.393 | 0.750 |" in table
-    assert "| llm-frontier (ground-truth) | 1 | {houses} | 0.000 | 0.000 | 3.000 | - | - | - |" in table
+    table = side_by_side(summarise(kept), houses=1)
+    assert "| llm-frontier | 1 | 1 | 1.000 | 0.500 | 0.000 | 0.784 | 0.393 | 0.750 |" in table
+    assert "| llm-frontier (ground-truth) | 1 | 1 | 0.000 | 0.000 | 3.000 | - | - | - |" in table
