@@ -118,6 +118,27 @@ def _val_count(n_houses: int, fraction: float) -> int:
     return max(1, round(n_houses * fraction))
 
 
+RENDER_ATTEMPTS = 3
+
+
+def _render_retrying(loaded: Any, state: Any, attempts: int = RENDER_ATTEMPTS) -> Any:
+    """One frame; a renderer that timed out or died (it restarts on the next call) gets
+    ``attempts`` tries, so that one slow frame on a loaded machine does not lose a house."""
+    from objnav.contracts.sim import SimError
+    from objnav.errors import ObjnavError
+
+    for attempt in range(attempts):
+        try:
+            return loaded.render(state)
+        except ObjnavError as exc:
+            if exc.code not in (SimError.RENDER_TIMEOUT, SimError.RENDERER_UNAVAILABLE):
+                raise
+            if attempt == attempts - 1:
+                raise
+            print(f"render failed ({exc.code}: {exc.message}); retrying", flush=True)
+    raise AssertionError("unreachable")
+
+
 def dataset(args: argparse.Namespace) -> int:
     import cv2
     import numpy as np
@@ -153,7 +174,7 @@ def dataset(args: argparse.Namespace) -> int:
             split = "val" if is_val else "train"
             rng = np.random.default_rng(rng_seed)
             for j, state in enumerate(sample_poses(loaded.scene, loaded.nav, args.frames, rng)):
-                obs = loaded.render(state)
+                obs = _render_retrying(loaded, state)
                 boxes = boxes_from_mask(obs.semantic, loaded.scene, state, world.camera)
                 stem = f"{prefix}_{j:04d}"
                 cv2.imwrite(

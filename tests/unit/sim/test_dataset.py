@@ -59,3 +59,43 @@ def test_val_fraction_zero_holds_out_no_house() -> None:
     assert _val_count(48, 0.1) == 5
     assert _val_count(3, 0.01) == 1  # a positive share keeps at least one house
     assert _val_count(1, 0.5) == 0
+
+
+class _FlakyScene:
+    """Fails its first ``failures`` renders the way an overrun or dead renderer does."""
+
+    def __init__(self, failures: int, code: str) -> None:
+        self.failures, self.code, self.calls = failures, code, 0
+
+    def render(self, state: AgentState) -> str:
+        from objnav.errors import ObjnavError
+
+        self.calls += 1
+        if self.calls <= self.failures:
+            raise ObjnavError(self.code, "rendering a frame took longer than 10 s")
+        return f"frame at {state.x_m}"
+
+
+def test_dataset_render_retries_a_renderer_that_timed_out_or_died() -> None:
+    from objnav.contracts.sim import SimError
+    from services.sim.cli import RENDER_ATTEMPTS, _render_retrying
+
+    for code in (SimError.RENDER_TIMEOUT, SimError.RENDERER_UNAVAILABLE):
+        scene = _FlakyScene(RENDER_ATTEMPTS - 1, code)
+        assert _render_retrying(scene, AgentState(1.5, 0.0, 0.0)) == "frame at 1.5"
+        assert scene.calls == RENDER_ATTEMPTS
+
+
+def test_dataset_render_gives_up_after_its_attempts_and_never_retries_other_errors() -> None:
+    from objnav.contracts.sim import SimError
+    from objnav.errors import ObjnavError
+    from services.sim.cli import RENDER_ATTEMPTS, _render_retrying
+
+    always = _FlakyScene(RENDER_ATTEMPTS, SimError.RENDER_TIMEOUT)
+    with pytest.raises(ObjnavError) as info:
+        _render_retrying(always, AgentState(0.0, 0.0, 0.0))
+    assert info.value.code == SimError.RENDER_TIMEOUT and always.calls == RENDER_ATTEMPTS
+    other = _FlakyScene(1, "SCENE_NOT_FOUND")
+    with pytest.raises(ObjnavError):
+        _render_retrying(other, AgentState(0.0, 0.0, 0.0))
+    assert other.calls == 1
