@@ -1,11 +1,13 @@
 """The thesis's Table 4.1 (Gibson column) beside objnav's figures from finished evaluation runs.
 
-    .venv/bin/python benchmarks/table41.py RUN_DIR [RUN_DIR ...] [--all]
+    .venv/bin/python benchmarks/table41.py RUN_DIR [RUN_DIR ...] [--all] [--max-steps 500]
 
 Each RUN_DIR holds the ``results.jsonl`` that ``objnav eval`` (or ``objnav eval --report`` on a
 run still going) writes. By default only the episodes that *every* setting (policy, detector) has
 finished are counted, so a run that is still going compares like with like. ``--all`` counts
 every finished episode instead. The thesis's numbers are those in ../shared/PROTOCOL.md.
+A second table says how each setting's episodes ended (success, a stop outside the success
+region, the step limit with or without having seen the goal).
 """
 
 from __future__ import annotations
@@ -19,7 +21,13 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from services.orchestrator.core.summary import format_table, policy_label, summarise
+from services.orchestrator.core.summary import (
+    format_outcomes,
+    format_table,
+    outcomes,
+    policy_label,
+    summarise,
+)
 
 THESIS_GIBSON = {  # (SR, SPL, DTG m): Table 4.1's Random walking, Frontier based, Random sample
     # on map, the Random RGB ablation and the thesis's method
@@ -74,6 +82,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--all", action="store_true", help="every finished episode, not only shared ones")
+    parser.add_argument("--max-steps", type=int, default=500, help="the runs' step limit (PROTOCOL.md: 500)")
     args = parser.parse_args()
     records = load(args.runs)
     counted = records if args.all else common_episodes(records)
@@ -87,6 +96,8 @@ def main() -> int:
     print(side_by_side(summary, houses))
     print()
     print(format_table(summary))
+    print("How the episodes ended:\n")
+    print(format_outcomes(outcomes(counted, args.max_steps)))
     return 0
 
 

@@ -82,3 +82,50 @@ def format_table(summary: Mapping[str, Mapping[str, Cell]], title: str = "") -> 
             )
         lines.append(f"| {label} | " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
+
+
+OUTCOMES = (
+    "success",
+    "stopped within 1 m of the region",
+    "stopped elsewhere",
+    "step limit, goal seen",
+    "step limit, goal never seen",
+    "system failure",
+)
+NEAR_MISS_M = 1.0
+
+
+def outcome(record: Mapping[str, Any], max_steps: int) -> str:
+    """Why an episode ended as it did, one of :data:`OUTCOMES`.
+
+    An episode that ended before ``max_steps`` called ``stop`` (or had nothing left to explore);
+    its DTG says whether it stopped just outside the success region or somewhere else. An
+    episode that ran out of steps either saw the goal category at some point (it then failed
+    to get there) or never saw it (exploration, or the detector, failed).
+    """
+    if record.get("failure_reason"):
+        return "system failure"
+    if record["success"]:
+        return "success"
+    if int(record["steps"]) < max_steps:
+        near = float(record["dtg_m"]) <= NEAR_MISS_M
+        return "stopped within 1 m of the region" if near else "stopped elsewhere"
+    if record.get("goal_seen_at_step") is not None:
+        return "step limit, goal seen"
+    return "step limit, goal never seen"
+
+
+def outcomes(records: Iterable[Mapping[str, Any]], max_steps: int) -> dict[str, dict[str, int]]:
+    """``{policy_label: {outcome: episodes}}``, every outcome present (0 if none)."""
+    counts: dict[str, dict[str, int]] = defaultdict(lambda: dict.fromkeys(OUTCOMES, 0))
+    for record in records:
+        counts[policy_label(record)][outcome(record, max_steps)] += 1
+    return dict(counts)
+
+
+def format_outcomes(counts: Mapping[str, Mapping[str, int]]) -> str:
+    """A markdown table of episodes per outcome, one row per setting."""
+    lines = ["| method | " + " | ".join(OUTCOMES) + " |", "|---|" + "---|" * len(OUTCOMES)]
+    for label, row in counts.items():
+        lines.append(f"| {label} | " + " | ".join(str(row[o]) for o in OUTCOMES) + " |")
+    return "\n".join(lines) + "\n"
