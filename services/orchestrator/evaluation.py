@@ -19,7 +19,7 @@ from objnav.contracts.gibson import GibsonError
 from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec, OrchestratorError, RunRequest
 from objnav.contracts.sim import SCENE_ID_PATTERN, ScenePose
 from objnav.errors import ObjnavError
-from services.orchestrator.core.summary import Cell, format_table, summarise
+from services.orchestrator.core.summary import Cell, format_outcomes, format_table, outcomes, summarise
 
 MAX_SCENES = 10_000
 MAX_FILE_EPISODE_ID = 200
@@ -173,7 +173,9 @@ def summary_json(summary: dict[str, dict[str, Cell]]) -> dict[str, dict[str, Any
     return {label: {cat: vars(cell) for cat, cell in cells.items()} for label, cells in summary.items()}
 
 
-def write_run_outputs(out_dir: Path, results: Sequence[EpisodeResult], title: str) -> dict[str, Any]:
+def write_run_outputs(
+    out_dir: Path, results: Sequence[EpisodeResult], title: str, max_steps: int
+) -> dict[str, Any]:
     out_dir.mkdir(parents=True, exist_ok=True)
     ordered = sorted(results, key=lambda r: r.episode_key)
     with (out_dir / "results.jsonl").open("w") as handle:
@@ -183,7 +185,8 @@ def write_run_outputs(out_dir: Path, results: Sequence[EpisodeResult], title: st
     summary = summarise(records)
     as_json = summary_json(summary)
     (out_dir / "summary.json").write_text(json.dumps(as_json, indent=2))
-    (out_dir / "table.md").write_text(format_table(summary, title))
+    ended = format_outcomes(outcomes(records, max_steps))
+    (out_dir / "table.md").write_text(f"{format_table(summary, title)}\nHow the episodes ended:\n\n{ended}")
     plot_summary(summary, out_dir / "sr_spl.png")
     return as_json
 

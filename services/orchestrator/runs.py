@@ -170,7 +170,7 @@ def run_evaluation(args: argparse.Namespace) -> int:
                 worker.terminate()
                 worker.wait(timeout=30)
     results = [EpisodeResult.model_validate(r) for r in queue.results()]
-    write_run_outputs(args.out, results, f"run {queue.run_id}")
+    write_run_outputs(args.out, results, f"run {queue.run_id}", request.max_steps)
     print((args.out / "table.md").read_text())
     print(f"results: {args.out.resolve()}/ (results.jsonl, summary.json, table.md, sr_spl.png)")
     return 0 if len(results) >= total else 1
@@ -182,7 +182,9 @@ def _report(queue: RunQueue, out: Path) -> int:
         return 2
     config = queue.store.get_json(queue.config_key)
     results = [EpisodeResult.model_validate(r) for r in queue.results()]
-    write_run_outputs(out, results, f"run {queue.run_id} ({len(results)} of {config.get('total')} episodes)")
+    max_steps = int(config.get("request", {}).get("max_steps", RunRequest.model_fields["max_steps"].default))
+    title = f"run {queue.run_id} ({len(results)} of {config.get('total')} episodes)"
+    write_run_outputs(out, results, title, max_steps)
     print((out / "table.md").read_text())
     return 0
 

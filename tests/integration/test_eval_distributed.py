@@ -78,7 +78,12 @@ def test_killed_worker_loses_nothing_and_nothing_counts_twice(tmp_path: Path) ->
             + summary["nearest-frontier (ground-truth)"]["all"]["system_failures"]
             == total
         )
-        assert (out / "table.md").read_text().startswith("## run kill-test")
+        table = (out / "table.md").read_text()
+        assert table.startswith("## run kill-test")
+        ended = table.split("How the episodes ended:")[1]
+        label = "| nearest-frontier (ground-truth) |"
+        row = next(line for line in ended.splitlines() if line.startswith(label))
+        assert sum(int(n) for n in row.strip(" |").split(" | ")[1:]) == total  # every episode has one outcome
 
         started = time.monotonic()
         again = subprocess.run(
