@@ -101,7 +101,9 @@ def outcome(record: Mapping[str, Any], max_steps: int) -> str:
     An episode that ended before ``max_steps`` called ``stop`` (or had nothing left to explore);
     its DTG says whether it stopped just outside the success region or somewhere else. An
     episode that ran out of steps either saw the goal category at some point (it then failed
-    to get there) or never saw it (exploration, or the detector, failed).
+    to get there) or never saw it (exploration, or the detector, failed). A record does not say
+    whether its last action was ``stop``, so a ``stop`` as the very last allowed action counts as
+    the step limit.
     """
     if record.get("failure_reason"):
         return "system failure"
