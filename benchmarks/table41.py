@@ -21,6 +21,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from objnav.contracts.orchestrator import RunRequest
 from services.orchestrator.core.summary import (
     format_outcomes,
     format_table,
@@ -82,7 +83,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--all", action="store_true", help="every finished episode, not only shared ones")
-    parser.add_argument("--max-steps", type=int, default=500, help="the runs' step limit (PROTOCOL.md: 500)")
+    parser.add_argument("--max-steps", type=int, default=RunRequest.model_fields["max_steps"].default,
+                        help="the runs' step limit (default: objnav eval's, PROTOCOL.md's 500)")
     args = parser.parse_args()
     records = load(args.runs)
     counted = records if args.all else common_episodes(records)

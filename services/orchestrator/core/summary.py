@@ -84,15 +84,16 @@ def format_table(summary: Mapping[str, Mapping[str, Cell]], title: str = "") -> 
     return "\n".join(lines) + "\n"
 
 
+NEAR_MISS_M = 1.0
+STOPPED_NEAR = f"stopped within {NEAR_MISS_M:g} m of the region"
 OUTCOMES = (
     "success",
-    "stopped within 1 m of the region",
+    STOPPED_NEAR,
     "stopped elsewhere",
     "step limit, goal seen",
     "step limit, goal never seen",
     "system failure",
 )
-NEAR_MISS_M = 1.0
 
 
 def outcome(record: Mapping[str, Any], max_steps: int) -> str:
@@ -111,7 +112,7 @@ def outcome(record: Mapping[str, Any], max_steps: int) -> str:
         return "success"
     if int(record["steps"]) < max_steps:
         near = float(record["dtg_m"]) <= NEAR_MISS_M
-        return "stopped within 1 m of the region" if near else "stopped elsewhere"
+        return STOPPED_NEAR if near else "stopped elsewhere"
     if record.get("goal_seen_at_step") is not None:
         return "step limit, goal seen"
     return "step limit, goal never seen"
