@@ -1,13 +1,16 @@
 """The thesis's Table 4.1 (Gibson column) beside objnav's figures from finished evaluation runs.
 
     .venv/bin/python benchmarks/table41.py RUN_DIR [RUN_DIR ...] [--all] [--max-steps 500]
+                                           [--reference llm-frontier]
 
 Each RUN_DIR holds the ``results.jsonl`` that ``objnav eval`` (or ``objnav eval --report`` on a
 run still going) writes. By default only the episodes that *every* setting (policy, detector) has
 finished are counted, so a run that is still going compares like with like. ``--all`` counts
 every finished episode instead. The thesis's numbers are those in ../shared/PROTOCOL.md.
 A second table says how each setting's episodes ended (success, a stop outside the success
-region, the step limit with or without having seen the goal).
+region, the step limit with or without having seen the goal). A third compares every setting with
+``--reference`` (default llm-frontier) episode by episode: the exact McNemar test on success and a
+bootstrap interval on the SPL difference (services/orchestrator/core/paired.py).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from objnav.contracts.orchestrator import RunRequest
+from services.orchestrator.core.paired import compare, episode_of, format_paired
 from services.orchestrator.core.summary import (
     format_outcomes,
     format_table,
@@ -38,13 +42,6 @@ THESIS_GIBSON = {  # (SR, SPL, DTG m): Table 4.1's Random walking, Frontier base
     "random-rgb": (0.549, 0.102, 2.097),
     "llm-frontier": (0.784, 0.393, 0.750),
 }
-
-
-def episode_of(record: dict[str, Any]) -> tuple[str, str, str]:
-    """The episode a record ran (the same for every setting)."""
-    given = record.get("file_episode_id")
-    which = f"file-{given}" if given is not None else str(record["episode_index"])
-    return str(record["scene"]), str(record["goal"]), which
 
 
 def load(run_dirs: list[Path]) -> list[dict[str, Any]]:
@@ -83,8 +80,17 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--all", action="store_true", help="every finished episode, not only shared ones")
-    parser.add_argument("--max-steps", type=int, default=RunRequest.model_fields["max_steps"].default,
-                        help="the runs' step limit (default: objnav eval's, PROTOCOL.md's 500)")
+    parser.add_argument(
+        "--max-steps",
+        type=int,
+        default=RunRequest.model_fields["max_steps"].default,
+        help="the runs' step limit (default: objnav eval's, PROTOCOL.md's 500)",
+    )
+    parser.add_argument(
+        "--reference",
+        default="llm-frontier",
+        help="the setting the others are compared with, episode by episode",
+    )
     args = parser.parse_args()
     records = load(args.runs)
     counted = records if args.all else common_episodes(records)
@@ -100,6 +106,13 @@ def main() -> int:
     print(format_table(summary))
     print("How the episodes ended:\n")
     print(format_outcomes(outcomes(counted, args.max_steps)))
+    try:
+        paired = compare(counted, args.reference)
+    except ValueError as exc:
+        print(f"\nno paired comparison: {exc}", file=sys.stderr)
+        return 0
+    print("\nEpisode by episode (exact McNemar test on success; SPL difference, bootstrap 95% CI):\n")
+    print(format_paired(paired))
     return 0
 
 

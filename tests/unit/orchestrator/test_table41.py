@@ -52,3 +52,37 @@ def test_outcomes_tell_a_stop_short_of_the_region_from_the_step_limit() -> None:
     assert list(counts.values()) == [1, 1, 1, 1, 1, 1] and list(counts) == list(OUTCOMES)
     assert outcomes(records[3:4], max_steps=1000)["llm-frontier"]["stopped elsewhere"] == 1
     assert "| llm-frontier | 1 | 1 | 1 | 1 | 1 | 1 |" in format_outcomes(outcomes(records, 500))
+
+
+def test_paired_comparison_counts_only_the_episodes_where_the_settings_differ() -> None:
+    from services.orchestrator.core.paired import compare, format_paired, mcnemar_exact_p
+
+    # episodes 0-9: llm-frontier solves 0-7, nearest-frontier solves 0-5 and 8; 9 solved by neither
+    records = [_record("llm-frontier", str(i), i < 8) for i in range(10)]
+    records += [_record("nearest-frontier", str(i), i < 6 or i == 8) for i in range(10)]
+    records.append(_record("nearest-frontier", "99", True))  # llm-frontier has not run it: not paired
+    (row,) = compare(records, "llm-frontier")
+    assert (row.other, row.episodes, row.only_reference, row.only_other) == ("nearest-frontier", 10, 2, 1)
+    assert (row.reference_sr, row.other_sr) == (0.8, 0.7)
+    assert row.mcnemar_p == mcnemar_exact_p(2, 1) == 1.0  # 2 against 1 is no evidence of a difference
+    assert abs(row.spl_diff - (-0.05)) < 1e-12  # SPL 0.5 per success: (0.5 - 1.0) / 10
+    assert row.spl_diff_low <= row.spl_diff <= row.spl_diff_high
+    assert "| nearest-frontier | 10 | 0.800 | 0.700 | 2 | 1 | 1.000 |" in format_paired([row])
+
+
+def test_mcnemar_exact_p_matches_the_binomial_tail() -> None:
+    from services.orchestrator.core.paired import mcnemar_exact_p
+
+    assert mcnemar_exact_p(0, 0) == 1.0
+    assert abs(mcnemar_exact_p(0, 5) - 2 / 32) < 1e-12  # all 5 discordant one way: 2 * 0.5**5
+    assert abs(mcnemar_exact_p(1, 9) - 2 * 11 / 1024) < 1e-12
+    assert mcnemar_exact_p(9, 1) == mcnemar_exact_p(1, 9)
+
+
+def test_paired_comparison_names_a_missing_reference() -> None:
+    import pytest
+
+    from services.orchestrator.core.paired import compare
+
+    with pytest.raises(ValueError, match="llm-frontier"):
+        compare([_record("nearest-frontier", "0", True)], "llm-frontier")
