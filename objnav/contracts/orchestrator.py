@@ -45,6 +45,10 @@ class OrchestratorError(StrEnum):
     EPISODE_NOT_FOUND = "EPISODE_NOT_FOUND"
     DUPLICATE_EPISODE = "DUPLICATE_EPISODE"
     """Two given episodes of one scene share an episode id (their results would share a key)."""
+    RESTORE_INVALID = "RESTORE_INVALID"
+    """A line of a ``--restore`` results file is not an episode result."""
+    RESTORE_MISMATCH = "RESTORE_MISMATCH"
+    """A restored result is not an episode of this run (another run's file, or another start)."""
 
 
 register_codes(
@@ -56,6 +60,8 @@ register_codes(
         OrchestratorError.RUN_NOT_FOUND: 404,
         OrchestratorError.EPISODE_NOT_FOUND: 404,
         OrchestratorError.DUPLICATE_EPISODE: 422,
+        OrchestratorError.RESTORE_INVALID: 422,
+        OrchestratorError.RESTORE_MISMATCH: 422,
     }
 )
 

@@ -64,6 +64,12 @@ def register(subparsers: Any) -> None:
     evaluate.add_argument(
         "--report", action="store_true", help="queue and run nothing: write the outputs of what has finished"
     )
+    evaluate.add_argument(
+        "--restore",
+        type=Path,
+        default=None,
+        help="results.jsonl of this run written elsewhere (its Redis lost): those episodes are not run again",
+    )
     _add_common(evaluate)
     evaluate.set_defaults(handler=_eval)
 

@@ -69,6 +69,14 @@ class RunQueue:
             count += 1
         return count
 
+    def restore(self, results: Iterable[dict[str, Any]]) -> int:
+        """Record results finished elsewhere (a lost Redis's run, from its results.jsonl); an
+        episode already recorded here keeps its result. Returns how many were new."""
+        pipe = self.redis.pipeline()
+        for result in results:
+            pipe.hsetnx(self.results_key, str(result["episode_key"]), json.dumps(result))
+        return sum(bool(added) for added in pipe.execute())
+
     def _queued_keys(self) -> set[str]:
         """Episodes still waiting or in progress: finished entries are deleted from the stream."""
         return {

@@ -32,6 +32,7 @@ from services.orchestrator.evaluation import (
 from services.orchestrator.outputs import run_episode
 from services.orchestrator.ports import SimPort
 from services.orchestrator.queue import Job, RunQueue, active_runs
+from services.orchestrator.restore import check_restored, read_results
 from services.orchestrator.settings import OrchestratorSettings
 from services.orchestrator.wiring import Wired, http_ports, local_ports, sim_only
 
@@ -95,9 +96,11 @@ def queue_run(
     store: Store,
     out_dir: Path | None,
     read_episode: EpisodeReader | None = None,
+    restored: list[EpisodeResult] | None = None,
 ) -> tuple[RunQueue, int, int]:
     """Validate and queue a run; returns the queue, its total episodes and how many were added.
-    Nothing is queued unless every episode is valid."""
+    Nothing is queued unless every episode is valid; ``restored`` results (checked against the
+    run's episodes first) count as finished and are not queued."""
     cache: dict[str, list[str]] = {}
 
     def goals_in(scene: str) -> list[str]:
@@ -111,6 +114,11 @@ def queue_run(
     if skipped:
         log.info("skipped %d episodes whose goal is absent from their scene", skipped)
     queue = RunQueue(store, run_id_of(request))
+    if restored:
+        checked = check_restored(restored, specs)
+        added_back = queue.restore(r.model_dump(mode="json") for r in checked)
+        already = len(checked) - added_back
+        log.info("restored %d finished episodes (%d were already recorded)", added_back, already)
     config = {
         "request": request.model_dump(mode="json"),
         "out": str(out_dir.resolve()) if out_dir else None,
@@ -138,8 +146,9 @@ def run_evaluation(args: argparse.Namespace) -> int:
     if args.report:
         return _report(RunQueue(store, run_id_of(request)), args.out)
     try:
+        restored = read_results(args.restore) if args.restore else None
         with sim_only(settings, args.in_process) as sim:
-            queue, total, added = queue_run(request, sim, store, args.out)
+            queue, total, added = queue_run(request, sim, store, args.out, restored=restored)
     except ObjnavError as exc:
         print(f"objnav eval: {exc.code}: {exc.message}", file=sys.stderr)
         return 2

@@ -161,3 +161,55 @@ def test_bad_files_are_refused_naming_the_episode_and_queue_nothing(
     code, err = _eval(capsys, *ARGS, "--out", str(tmp_path))
     assert code == 2 and "--scenes, --episodes-file" in err
     assert _run_keys(env) == []  # nothing was queued
+
+
+def _finished(episode: GibsonEpisode, start: ScenePose) -> EpisodeResult:
+    return EpisodeResult(
+        episode_key=f"{HOUSE}/{episode.goal}/file-0/nearest-frontier/ground-truth", episode_id="ep-elsewhere",
+        scene=HOUSE, goal=episode.goal, episode_index=0, policy="nearest-frontier", detector="ground-truth",
+        success=True, spl=0.5, dtg_m=0.0, steps=4, path_length_m=1.0, geodesic_start_m=0.5,
+        wall_time_s=1.0, step_time_ms_median=100.0, protocol="gibson-semexp", start_scene=start,
+        file_episode_id="0",
+    )  # fmt: skip
+
+
+def test_a_run_whose_redis_was_lost_is_restored_from_its_results_file(
+    env: str, houses: HouseTasks, episode: GibsonEpisode, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "val_episodes.json.gz"
+    write_habitat_episodes(path, [episode], houses)
+    given = read_habitat_episodes(path, houses)[0].start
+    start = ScenePose(x_m=given.x_m, y_m=given.y_m, yaw_rad=given.yaw_rad)
+    base = ["--episodes-file", str(path), *ARGS, "--workers", "0", "--out", str(tmp_path / "out")]
+
+    # refused, naming the problem, before anything is queued or restored
+    moved = tmp_path / "moved.jsonl"
+    moved.write_text(_finished(episode, start.model_copy(update={"x_m": start.x_m + 0.5})).model_dump_json())
+    foreign = tmp_path / "foreign.jsonl"
+    other = _finished(episode, start).model_copy(update={"episode_key": "gibson:Cosmos/bed/file-0/x/y"})
+    foreign.write_text(other.model_dump_json())
+    broken = tmp_path / "broken.jsonl"
+    broken.write_text(_finished(episode, start).model_dump_json() + '\n{"episode_key": "a"}\n')
+    cases = {
+        moved: ["RESTORE_MISMATCH", "started at"],
+        foreign: ["RESTORE_MISMATCH", "gibson:Cosmos/bed/file-0/x/y", "not an episode of this run"],
+        broken: ["RESTORE_INVALID", "broken.jsonl line 2: not an episode result"],
+        tmp_path / "none.jsonl": ["RESTORE_INVALID", "none.jsonl: no such file"],
+    }
+    for file, needles in cases.items():
+        code, err = _eval(capsys, *base, "--restore", str(file))
+        assert code == 2, err
+        assert all(needle in err for needle in needles), (file.name, err)
+    assert _run_keys(env) == []
+
+    # restored: the episode counts as finished, nothing is queued, the outputs carry its result
+    results = tmp_path / "results.jsonl"
+    results.write_text(_finished(episode, start).model_dump_json() + "\n")
+    code, err = _eval(capsys, *base, "--restore", str(results), "--run-id", "lost-redis")
+    assert code == 0, err
+    assert "1 episodes, 1 already finished, 0 queued" in err
+    (line,) = (tmp_path / "out" / "results.jsonl").read_text().splitlines()
+    assert EpisodeResult.model_validate_json(line) == _finished(episode, start)
+    # restoring again changes nothing
+    code, err = _eval(capsys, *base, "--restore", str(results), "--run-id", "lost-redis")
+    assert code == 0 and "1 episodes, 1 already finished, 0 queued" in err
