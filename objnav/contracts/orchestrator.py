@@ -66,6 +66,12 @@ register_codes(
 )
 
 
+GOAL_MIN_FRAMES = 2
+"""A goal instance is gone to (and stopped at) only once it was detected in this many frames. In the
+Gibson run of record (which went at first sight), 26 of the 40 stops far from the goal (149 episodes,
+5 policies, yolo) had come from a goal seen in a single frame, and none of its 35 successes had."""
+
+
 class EpisodeSpec(BaseModel):
     scene: str
     goal: str
@@ -80,6 +86,12 @@ class EpisodeSpec(BaseModel):
     )
     file_episode_id: str | None = Field(
         None, max_length=200, description="The episode's id in its episode file (Habitat's episode_id)."
+    )
+    goal_min_frames: int = Field(
+        GOAL_MIN_FRAMES,
+        ge=1,
+        le=100,
+        description="Go to a goal instance only once it was detected in this many frames (1: first sight).",
     )
 
     @property
@@ -128,6 +140,9 @@ class EpisodeResult(BaseModel):
         None, description="Where the sim started the episode (scene frame), drawn or given."
     )
     file_episode_id: str | None = Field(None, description="The episode's id in its episode file, if any.")
+    goal_min_frames: int | None = Field(
+        None, description="The spec's goal_min_frames; None in records written before it existed (1)."
+    )
 
 
 class RunRequest(BaseModel):
@@ -154,6 +169,9 @@ class RunRequest(BaseModel):
     policies: list[Policy] = Field(default_factory=lambda: [Policy.LLM_FRONTIER], min_length=1)
     detector: DetectorKind = DetectorKind.YOLO
     max_steps: int = Field(500, ge=1, le=5000)
+    goal_min_frames: int = Field(
+        GOAL_MIN_FRAMES, ge=1, le=100, description="Frames a goal instance needs before the agent goes to it."
+    )
     run_id: str | None = Field(None, description="Default: derived from the request (re-running resumes).")
 
     @model_validator(mode="after")

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from objnav.contracts.orchestrator import DetectorKind, Policy
+from objnav.contracts.orchestrator import GOAL_MIN_FRAMES, DetectorKind, Policy
 
 DEFAULT_SCENE = "procgen:100000"
 """The first validation house: the README's main job runs there."""
@@ -23,6 +23,12 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
         "--detector", choices=[d.value for d in DetectorKind], default=DetectorKind.YOLO.value
     )
     parser.add_argument("--max-steps", type=int, default=500, help="episode limit (protocol: 500)")
+    parser.add_argument(
+        "--goal-min-frames",
+        type=int,
+        default=GOAL_MIN_FRAMES,
+        help=f"go to a goal once it was seen in this many frames (default {GOAL_MIN_FRAMES}; 1: first sight)",
+    )
     parser.add_argument(
         "--in-process", action="store_true", help="run every core in this process instead of the services"
     )
@@ -98,6 +104,7 @@ def _run(args: argparse.Namespace) -> int:
         detector=DetectorKind(args.detector),
         seed=args.seed,
         max_steps=args.max_steps,
+        goal_min_frames=args.goal_min_frames,
     )
     detector = DetectorKind(args.detector)
     wiring = local_ports(detector) if args.in_process else http_ports(OrchestratorSettings(), detector)

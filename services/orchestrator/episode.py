@@ -24,6 +24,7 @@ from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
 from objnav.contracts.sim import EpisodeStep
 from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
+from services.orchestrator.core.goals import confirmed_goal
 from services.orchestrator.policies import PolicyContext, choose_frontier, random_action, random_point_goal
 from services.orchestrator.ports import Ports
 from services.orchestrator.retry import Caller, ServiceFailureError
@@ -167,7 +168,8 @@ class EpisodeRunner:
         trajectory.frame_keys.append(state.step.frame_key)
 
     def _decide(self, state: LoopState, trajectory: Trajectory) -> Action:
-        instance = state.objects.nearest(state.spec.goal) if state.objects else None
+        spec = state.spec
+        instance = confirmed_goal(state.objects, spec.goal, spec.goal_min_frames) if state.objects else None
         if instance is not None:
             if state.goal_seen_at is None:
                 state.goal_seen_at = state.step.step
@@ -302,4 +304,5 @@ class EpisodeRunner:
             protocol=metrics.protocol if metrics else "unknown",
             start_scene=metrics.start_scene if metrics else spec.start_scene,
             file_episode_id=spec.file_episode_id,
+            goal_min_frames=spec.goal_min_frames,
         )

@@ -108,6 +108,7 @@ def given_specs(request: RunRequest, read_episode: EpisodeReader) -> list[Episod
                     detector=request.detector,
                     seed=i,
                     max_steps=request.max_steps,
+                    goal_min_frames=request.goal_min_frames,
                     start_scene=given.start_scene,
                     file_episode_id=file_id,
                 )
@@ -156,6 +157,7 @@ def _drawn_specs(
                             detector=request.detector,
                             seed=index,
                             max_steps=request.max_steps,
+                            goal_min_frames=request.goal_min_frames,
                         )
                     )
     return specs, skipped

@@ -4,8 +4,8 @@ A run's results live in Redis. When that Redis is gone (another machine, a lost 
 ``results.jsonl`` that ``objnav eval`` (or ``--report``) wrote still holds every finished episode.
 Restoring it puts those results back, so the same command runs only the episodes that are missing.
 Every record is checked first, and nothing is restored unless all are episodes of this run: the
-same episode key, and for a given start the same start (another episode file with the same ids
-is refused).
+same episode key, for a given start the same start (another episode file with the same ids is
+refused), and the same ``goal_min_frames`` (1 for records written before it existed).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from objnav.errors import ObjnavError
 
 START_TOLERANCE_M = 1e-6
 START_TOLERANCE_RAD = 1e-6
+FIRST_SIGHT = 1
 
 
 def read_results(path: Path) -> list[EpisodeResult]:
@@ -60,6 +61,13 @@ def check_restored(results: Iterable[EpisodeResult], specs: Iterable[EpisodeSpec
                 OrchestratorError.RESTORE_MISMATCH,
                 f"{result.episode_key!r} started at ({ran.x_m:.3f}, {ran.y_m:.3f}, {ran.yaw_rad:.4f}), "
                 f"this run's episode at ({given.x_m:.3f}, {given.y_m:.3f}, {given.yaw_rad:.4f})",
+            )
+        ran_with = result.goal_min_frames or FIRST_SIGHT  # older records went at first sight
+        if ran_with != spec.goal_min_frames:
+            raise ObjnavError(
+                OrchestratorError.RESTORE_MISMATCH,
+                f"{result.episode_key!r} ran with goal_min_frames {ran_with}, "
+                f"this run with {spec.goal_min_frames} (--goal-min-frames)",
             )
         checked.append(result)
     return checked

@@ -56,6 +56,7 @@ def _request(args: argparse.Namespace) -> RunRequest:
         policies=[Policy(p) for p in (args.policies or [Policy.LLM_FRONTIER.value])],
         detector=DetectorKind(args.detector),
         max_steps=args.max_steps,
+        goal_min_frames=args.goal_min_frames,
         run_id=args.run_id,
     )
 

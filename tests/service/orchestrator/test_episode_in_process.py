@@ -146,3 +146,42 @@ def test_a_frontier_found_unreachable_is_not_chosen_again_for_a_while(wired: Wir
     later = [d for d in trajectory.decisions[1:] if d["step"] < UNREACHABLE_COOLDOWN_STEPS]
     assert later and all(d.get("chosen") != blocked_id for d in later)
     assert blocked_id in later[0].get("excluded", [])
+
+
+class _FalseGoalOnce:
+    """The real detector, plus one false detection of the goal in the frame of step ``at``: the
+    first real object of that frame, mistaken for the goal."""
+
+    def __init__(self, detector: object, goal: str, at: int) -> None:
+        self.detector, self.goal, self.at, self.calls = detector, goal, at, 0
+
+    def detect(self, frame_key: str) -> object:
+        from objnav.contracts.common import Detection
+
+        real = self.detector.detect(frame_key)  # type: ignore[attr-defined]
+        self.calls += 1
+        if self.calls - 1 != self.at:  # call 0 is the start frame
+            return real
+        assert real.detections, "the test needs a frame with an object to mistake for the goal"
+        seen = real.detections[0]  # mistaken for the goal: a box with depth on a real object
+        ghost = Detection(category=self.goal, confidence=0.9, box_xyxy_px=seen.box_xyxy_px, source="test")
+        return real.model_copy(update={"detections": [*real.detections, ghost]})
+
+
+@pytest.mark.parametrize("min_frames", [1, 2])
+def test_a_goal_seen_in_one_frame_only_is_gone_to_only_at_first_sight(wired: Wired, min_frames: int) -> None:
+    import dataclasses
+
+    detector = _FalseGoalOnce(wired.ports.detector, goal="toilet", at=4)  # a frame with depth in the box
+    ports = dataclasses.replace(wired.ports, detector=detector)  # type: ignore[arg-type]
+    spec = EpisodeSpec(
+        scene=SCENE, goal="toilet", policy=Policy.NEAREST_FRONTIER, detector=DetectorKind.GROUND_TRUTH,
+        max_steps=8, goal_min_frames=min_frames,
+    )  # fmt: skip
+    result, trajectory = EpisodeRunner(ports).run(spec)
+    assert result.failure_reason is None and result.goal_min_frames == min_frames
+    went_for_object = [g for g in trajectory.goals if g and g["kind"] == "object"]
+    if min_frames == 1:  # the thesis's rule: the ghost becomes the goal at once
+        assert result.goal_seen_at_step == 4 and went_for_object
+    else:  # seen in one frame only: the agent keeps exploring
+        assert result.goal_seen_at_step is None and not went_for_object
