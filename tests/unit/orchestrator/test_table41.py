@@ -86,3 +86,32 @@ def test_paired_comparison_names_a_missing_reference() -> None:
 
     with pytest.raises(ValueError, match="llm-frontier"):
         compare([_record("nearest-frontier", "0", True)], "llm-frontier")
+
+
+def test_goal_sightings_counts_the_frames_that_saw_the_goal(tmp_path: Any, capsys: Any, monkeypatch: Any) -> None:
+    import json
+
+    from benchmarks import goal_sightings
+
+    def episode(name: str, success: bool, steps: int, dtg_m: float, goal_in: list[int]) -> None:
+        folder = tmp_path / "episodes" / name
+        folder.mkdir(parents=True)
+        record = {**_record("llm-frontier", name, success), "steps": steps, "dtg_m": dtg_m,
+                  "goal_seen_at_step": goal_in[0] if goal_in else None}  # fmt: skip
+        (folder / "result.json").write_text(json.dumps(record))
+        keys = [f"f{i}" for i in range(steps + 1)]
+        bed = {"category": "bed", "confidence": 0.3}
+        detections = {keys[i]: [bed, {"category": "chair", "confidence": 0.9}] for i in goal_in}
+        (folder / "trajectory.json").write_text(json.dumps({"frame_keys": keys, "detections": detections}))
+
+    episode("a", False, 12, 4.0, [3])  # one sighting, a stop far away: a false detection
+    episode("b", True, 20, 0.0, [5, 6, 7])
+    episode("c", False, 500, 6.0, [])
+    rows = [goal_sightings.sightings(p, 500) for p in sorted((tmp_path / "episodes").iterdir())]
+    assert [(r["outcome"], r["frames_with_goal"], r["first_confidence"]) for r in rows] == [
+        ("stopped elsewhere", 1, 0.3), ("success", 3, 0.3), ("step limit, goal never seen", 0, None),
+    ]  # fmt: skip
+    monkeypatch.setattr("sys.argv", ["goal_sightings.py", str(tmp_path)])
+    assert goal_sightings.main() == 0
+    table = capsys.readouterr().out
+    assert "| stopped elsewhere | 1 | 0 | 1 | 0 |" in table and "| success | 1 | 0 | 0 | 1 |" in table
