@@ -88,7 +88,9 @@ def test_paired_comparison_names_a_missing_reference() -> None:
         compare([_record("nearest-frontier", "0", True)], "llm-frontier")
 
 
-def test_goal_sightings_counts_the_frames_that_saw_the_goal(tmp_path: Any, capsys: Any, monkeypatch: Any) -> None:
+def test_goal_sightings_counts_the_frames_that_saw_the_goal(
+    tmp_path: Any, capsys: Any, monkeypatch: Any
+) -> None:
     import json
 
     from benchmarks import goal_sightings
