@@ -1,6 +1,6 @@
 """The thesis's Table 4.1 (Gibson column) beside objnav's figures from finished evaluation runs.
 
-    .venv/bin/python benchmarks/table41.py RUN_DIR [RUN_DIR ...] [--all] [--max-steps 500]
+    .venv/bin/python benchmarks/table41.py RUN_DIR[=NAME] [RUN_DIR[=NAME] ...] [--all] [--max-steps 500]
                                            [--reference llm-frontier]
 
 Each RUN_DIR holds the ``results.jsonl`` that ``objnav eval`` (or ``objnav eval --report`` on a
@@ -44,11 +44,19 @@ THESIS_GIBSON = {  # (SR, SPL, DTG m): Table 4.1's Random walking, Frontier base
 }
 
 
-def load(run_dirs: list[Path]) -> list[dict[str, Any]]:
+def load(run_dirs: list[str]) -> list[dict[str, Any]]:
+    """Records of each ``RUN_DIR`` or ``RUN_DIR=NAME``; NAME tells a run's settings apart from another
+    run of the same policy and detector (its records show as ``<policy> [NAME]``)."""
     records = []
-    for run_dir in run_dirs:
-        path = run_dir / "results.jsonl"
-        records += [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    for given in run_dirs:
+        folder, _, name = given.partition("=")
+        path = Path(folder) / "results.jsonl"
+        for line in path.read_text().splitlines():
+            if line.strip():
+                record = json.loads(line)
+                if name:
+                    record["policy"] = f"{record['policy']} [{name}]"
+                records.append(record)
     return records
 
 
@@ -78,7 +86,7 @@ def side_by_side(summary: dict[str, Any], houses: int) -> str:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("runs", nargs="+", help="RUN_DIR or RUN_DIR=NAME (NAME: a label for its settings)")
     parser.add_argument("--all", action="store_true", help="every finished episode, not only shared ones")
     parser.add_argument(
         "--max-steps",

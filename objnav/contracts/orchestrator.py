@@ -68,8 +68,8 @@ register_codes(
 
 GOAL_MIN_FRAMES = 2
 """A goal instance is gone to (and stopped at) only once it was detected in this many frames. In the
-Gibson run of record (which went at first sight), 26 of the 40 stops far from the goal (149 episodes,
-5 policies, yolo) had come from a goal seen in a single frame, and none of its 35 successes had."""
+Gibson run of record (which went at first sight), 42 of the 70 stops far from the goal (231 episodes,
+5 policies, yolo) had come from a goal category seen in a single frame, and none of its 59 successes."""
 
 
 class EpisodeSpec(BaseModel):
