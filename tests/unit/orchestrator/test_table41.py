@@ -117,3 +117,18 @@ def test_goal_sightings_counts_the_frames_that_saw_the_goal(
     assert goal_sightings.main() == 0
     table = capsys.readouterr().out
     assert "| stopped elsewhere | 1 | 0 | 1 | 0 |" in table and "| success | 1 | 0 | 0 | 1 |" in table
+
+
+def test_two_runs_of_the_same_policy_are_told_apart_by_their_names(tmp_path: Any) -> None:
+    import json
+
+    from benchmarks.table41 import load
+
+    for name, success in (("first", False), ("second", True)):
+        (tmp_path / name).mkdir()
+        record = _record("llm-frontier", "0", success)
+        (tmp_path / name / "results.jsonl").write_text(json.dumps(record) + "\n")
+    records = load([str(tmp_path / "first"), f"{tmp_path / 'second'}=goal_min_frames_2"])
+    summary = summarise(common_episodes(records))
+    assert summary["llm-frontier"]["all"].success_rate == 0.0
+    assert summary["llm-frontier [goal_min_frames_2]"]["all"].success_rate == 1.0
