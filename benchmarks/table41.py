@@ -27,6 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from objnav.contracts.orchestrator import RunRequest
 from services.orchestrator.core.paired import compare, episode_of, format_paired
 from services.orchestrator.core.summary import (
+    RUN_NAME,
     format_outcomes,
     format_table,
     outcomes,
@@ -46,7 +47,7 @@ THESIS_GIBSON = {  # (SR, SPL, DTG m): Table 4.1's Random walking, Frontier base
 
 def load(run_dirs: list[str]) -> list[dict[str, Any]]:
     """Records of each ``RUN_DIR`` or ``RUN_DIR=NAME``; NAME tells a run's settings apart from another
-    run of the same policy and detector (its records show as ``<policy> [NAME]``)."""
+    run of the same policy and detector (its rows show as ``<policy> [NAME]``, summary.policy_label)."""
     records = []
     for given in run_dirs:
         folder, _, name = given.partition("=")
@@ -55,7 +56,7 @@ def load(run_dirs: list[str]) -> list[dict[str, Any]]:
             if line.strip():
                 record = json.loads(line)
                 if name:
-                    record["policy"] = f"{record['policy']} [{name}]"
+                    record[RUN_NAME] = name
                 records.append(record)
     return records
 

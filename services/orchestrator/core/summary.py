@@ -48,9 +48,16 @@ def summarise(records: Iterable[Mapping[str, Any]]) -> dict[str, dict[str, Cell]
     return {label: {cat: _cell(rs) for cat, rs in sorted(cats.items())} for label, cats in groups.items()}
 
 
+RUN_NAME = "run_name"
+"""Optional record field (set by benchmarks/table41.py, never by a run): tells two runs of the same
+policy and detector apart in a table."""
+
+
 def policy_label(record: Mapping[str, Any]) -> str:
     detector = record.get("detector", "yolo")
-    return str(record["policy"]) if detector == "yolo" else f"{record['policy']} ({detector})"
+    label = str(record["policy"]) if detector == "yolo" else f"{record['policy']} ({detector})"
+    name = record.get(RUN_NAME)
+    return f"{label} [{name}]" if name else label
 
 
 def _fmt(value: float, digits: int = 3) -> str:
