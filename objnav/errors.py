@@ -113,3 +113,18 @@ class UpstreamUnavailableError(ObjnavError):
         super().__init__(
             CommonError.UPSTREAM_UNAVAILABLE, f"{service} unavailable: {reason}", service=service
         )
+
+
+def first_validation_problem(exc: Any) -> str:
+    """``'<field>: <message>'`` of a pydantic ``ValidationError``'s first error (what a command
+    line or a file reader prints instead of a traceback)."""
+    first = exc.errors()[0]
+    field = ".".join(str(p) for p in first["loc"]) or "value"
+    return f"{field}: {first['msg']}"
+
+
+class InvalidValueError(ObjnavError):
+    """A value outside its contract (a pydantic ``ValidationError`` at a command line)."""
+
+    def __init__(self, exc: Any) -> None:
+        super().__init__(CommonError.VALIDATION_ERROR, first_validation_problem(exc))

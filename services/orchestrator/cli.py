@@ -88,24 +88,29 @@ def register(subparsers: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
     from tqdm import tqdm
 
     from objnav.contracts.orchestrator import EpisodeSpec
-    from objnav.errors import ObjnavError
+    from objnav.errors import ObjnavError, first_validation_problem
     from services.orchestrator.outputs import run_episode
     from services.orchestrator.settings import OrchestratorSettings
     from services.orchestrator.wiring import http_ports, local_ports
 
-    spec = EpisodeSpec(
-        scene=args.scene,
-        goal=args.goal,
-        episode_index=args.episode,
-        policy=Policy(args.policy),
-        detector=DetectorKind(args.detector),
-        seed=args.seed,
-        max_steps=args.max_steps,
-        goal_min_frames=args.goal_min_frames,
-    )
+    try:
+        spec = EpisodeSpec(
+            scene=args.scene,
+            goal=args.goal,
+            episode_index=args.episode,
+            policy=Policy(args.policy),
+            detector=DetectorKind(args.detector),
+            seed=args.seed,
+            max_steps=args.max_steps,
+            goal_min_frames=args.goal_min_frames,
+        )
+    except ValidationError as exc:
+        print(f"objnav run: VALIDATION_ERROR: {first_validation_problem(exc)}", file=sys.stderr)
+        return 2
     detector = DetectorKind(args.detector)
     wiring = local_ports(detector) if args.in_process else http_ports(OrchestratorSettings(), detector)
     bar = tqdm(total=spec.max_steps, unit="step", desc=f"{spec.policy.value} -> {spec.goal}", file=sys.stderr)

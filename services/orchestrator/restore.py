@@ -17,7 +17,7 @@ from pydantic import ValidationError
 
 from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec, OrchestratorError
 from objnav.contracts.sim import ScenePose
-from objnav.errors import ObjnavError
+from objnav.errors import ObjnavError, first_validation_problem
 
 START_TOLERANCE_M = 1e-6
 START_TOLERANCE_RAD = 1e-6
@@ -35,11 +35,9 @@ def read_results(path: Path) -> list[EpisodeResult]:
         try:
             results.append(EpisodeResult.model_validate_json(line))
         except ValidationError as exc:
-            first = exc.errors()[0]
-            where = ".".join(str(p) for p in first["loc"]) or "line"
             raise ObjnavError(
                 OrchestratorError.RESTORE_INVALID,
-                f"{path.name} line {number}: not an episode result ({where}: {first['msg']})",
+                f"{path.name} line {number}: not an episode result ({first_validation_problem(exc)})",
             ) from None
     return results
 

@@ -17,10 +17,12 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
+from pydantic import ValidationError
+
 from objnav.contracts.gibson import GibsonError
 from objnav.contracts.orchestrator import DetectorKind, EpisodeResult, EpisodeSpec, Policy, RunRequest
 from objnav.contracts.sim import ScenePose
-from objnav.errors import ObjnavError
+from objnav.errors import InvalidValueError, ObjnavError
 from objnav.store import Store, connect
 from services.orchestrator.evaluation import (
     EpisodeReader,
@@ -46,19 +48,23 @@ def _store(settings: OrchestratorSettings) -> Store:
 
 
 def _request(args: argparse.Namespace) -> RunRequest:
+    """The run the command line asks for; a value outside the contract is a VALIDATION_ERROR."""
     episodes, source = read_episodes_file(args.episodes_file) if args.episodes_file else (None, None)
-    return RunRequest(
-        scenes=args.scenes,
-        goals=args.goals,
-        episodes_per_goal=args.episodes_per_goal,
-        episodes=episodes,
-        episodes_source=source,
-        policies=[Policy(p) for p in (args.policies or [Policy.LLM_FRONTIER.value])],
-        detector=DetectorKind(args.detector),
-        max_steps=args.max_steps,
-        goal_min_frames=args.goal_min_frames,
-        run_id=args.run_id,
-    )
+    try:
+        return RunRequest(
+            scenes=args.scenes,
+            goals=args.goals,
+            episodes_per_goal=args.episodes_per_goal,
+            episodes=episodes,
+            episodes_source=source,
+            policies=[Policy(p) for p in (args.policies or [Policy.LLM_FRONTIER.value])],
+            detector=DetectorKind(args.detector),
+            max_steps=args.max_steps,
+            goal_min_frames=args.goal_min_frames,
+            run_id=args.run_id,
+        )
+    except ValidationError as exc:
+        raise InvalidValueError(exc) from None
 
 
 def read_episodes_file(path: Path) -> tuple[list[dict[str, Any]], str]:

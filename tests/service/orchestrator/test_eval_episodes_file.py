@@ -160,6 +160,13 @@ def test_bad_files_are_refused_naming_the_episode_and_queue_nothing(
     assert code == 2 and "missing.json.gz: not readable" in err
     code, err = _eval(capsys, *ARGS, "--out", str(tmp_path))
     assert code == 2 and "--scenes, --episodes-file" in err
+    for flag, field in (("--max-steps", "max_steps"), ("--goal-min-frames", "goal_min_frames")):
+        path = tmp_path / "floor.json"  # a readable file: the value is refused before anything is queued
+        code, err = _eval(capsys, "--episodes-file", str(path), *ARGS, flag, "0", "--out", str(tmp_path))
+        assert code == 2 and f"VALIDATION_ERROR: {field}: Input should be greater than or equal to 1" in err
+    run = build_parser().parse_args(["run", "--goal-min-frames", "0", "--in-process", "--out", str(tmp_path)])
+    assert int(run.handler(run)) == 2  # objnav run refuses it too, before any service is wired
+    assert "objnav run: VALIDATION_ERROR: goal_min_frames" in capsys.readouterr().err
     assert _run_keys(env) == []  # nothing was queued
 
 
