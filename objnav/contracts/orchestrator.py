@@ -143,6 +143,9 @@ class EpisodeResult(BaseModel):
     goal_min_frames: int | None = Field(
         None, description="The spec's goal_min_frames; None in records written before it existed (1)."
     )
+    max_steps: int | None = Field(
+        None, description="The spec's step budget; None in records written before it was recorded."
+    )
 
 
 class RunRequest(BaseModel):

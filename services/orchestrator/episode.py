@@ -305,4 +305,5 @@ class EpisodeRunner:
             start_scene=metrics.start_scene if metrics else spec.start_scene,
             file_episode_id=spec.file_episode_id,
             goal_min_frames=spec.goal_min_frames,
+            max_steps=spec.max_steps,
         )

@@ -5,7 +5,8 @@ A run's results live in Redis. When that Redis is gone (another machine, a lost 
 Restoring it puts those results back, so the same command runs only the episodes that are missing.
 Every record is checked first, and nothing is restored unless all are episodes of this run: the
 same episode key, for a given start the same start (another episode file with the same ids is
-refused), and the same ``goal_min_frames`` (1 for records written before it existed).
+refused), the same ``goal_min_frames`` (1 for records written before it existed) and the same
+``max_steps`` (records written before it was recorded cannot be checked for it).
 """
 
 from __future__ import annotations
@@ -66,6 +67,12 @@ def check_restored(results: Iterable[EpisodeResult], specs: Iterable[EpisodeSpec
                 OrchestratorError.RESTORE_MISMATCH,
                 f"{result.episode_key!r} ran with goal_min_frames {ran_with}, "
                 f"this run with {spec.goal_min_frames} (--goal-min-frames)",
+            )
+        if result.max_steps is not None and result.max_steps != spec.max_steps:
+            raise ObjnavError(
+                OrchestratorError.RESTORE_MISMATCH,
+                f"{result.episode_key!r} ran with max_steps {result.max_steps}, "
+                f"this run with {spec.max_steps} (--max-steps)",
             )
         checked.append(result)
     return checked
