@@ -42,6 +42,7 @@ def _train(args: argparse.Namespace) -> int:
             amp=args.amp,
             initial_weights=Path(args.weights) if args.weights else None,
             extra=_extra(args),
+            threads=args.threads,
         )
     print(
         f"weights: {result.weights}  epochs: {result.epochs_done}  time: {result.seconds:.0f} s  "
@@ -104,6 +105,13 @@ def _f(value: float | None) -> str:
     return "  -  " if value is None else f"{value:.3f}"
 
 
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def _export(args: argparse.Namespace) -> int:
     from services.detector.core.yolo import output_to_stderr
     from services.detector.training import export_onnx
@@ -158,7 +166,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         metavar="KEY=VALUE",
         help="another ultralytics train argument, e.g. --set lr0=0.002 (repeatable)",
     )
-    train.add_argument("--workers", type=int, default=2, help="data loader processes")
+    train.add_argument(
+        "--workers", type=int, default=2, help="data loader processes (on GPU; ultralytics uses none on CPU)"
+    )
+    train.add_argument(
+        "--threads", type=_positive_int, default=None, help="torch threads on CPU (default: every core)"
+    )
     train.add_argument("--device", default="auto", help="auto (GPU if present), cpu, 0, ...")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument(

@@ -38,7 +38,7 @@ from objnav.devices import resolve_device
 from services.detector.core.backend import FrameData
 from services.detector.core.runtime import Runtime, weights_for_runtime
 from services.detector.core.vocabulary import build_aliases, to_category
-from services.detector.core.yolo import YoloBackend, import_ultralytics
+from services.detector.core.yolo import YoloBackend, import_ultralytics, use_cpu_threads
 from services.detector.datasets import Dataset, list_images, load_dataset, read_labels
 
 MIN_OBJECT_SIDE_PX = 32
@@ -290,6 +290,7 @@ def _average_precision(
             )
         )
         model = ultralytics.YOLO(str(weights), task="detect")
+        use_cpu_threads(model, None)
         metrics = model.val(
             data=str(yaml_path),
             split="val",

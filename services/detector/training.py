@@ -17,7 +17,7 @@ from typing import Any
 
 from objnav.devices import resolve_device
 from services.detector.core.runtime import export_onnx as export_onnx  # re-exported: the CLI and tests
-from services.detector.core.yolo import import_ultralytics
+from services.detector.core.yolo import import_ultralytics, use_cpu_threads
 from services.detector.datasets import load_dataset, write_training_yaml
 
 log = logging.getLogger("objnav.detector")
@@ -68,11 +68,13 @@ def train(
     amp: bool = False,
     initial_weights: Path | None = None,
     extra: dict[str, Any] | None = None,
+    threads: int | None = None,
 ) -> TrainResult:
     """Train (or resume) and copy the best checkpoint to ``out`` (``.pt``, or ``.onnx`` exported).
 
     ``amp`` stays off by default: ultralytics' AMP check wants to download a model,
-    which fails offline.
+    which fails offline. On CPU, ``threads`` torch threads (None: every core) do the work; ultralytics
+    loads the data in the same process there (it ignores ``workers`` on CPU).
     """
     ultralytics = import_ultralytics()
     run_dir = (run_dir or default_run_dir(out)).resolve()
@@ -84,7 +86,9 @@ def train(
             log.info("%s: training already finished; copying its best weights", run_dir)
         else:
             log.info("resuming %s after epoch %d", last, epochs_done(run_dir))
-            ultralytics.YOLO(str(last)).train(resume=True, workers=workers)
+            model = ultralytics.YOLO(str(last))
+            use_cpu_threads(model, threads)
+            model.train(resume=True, workers=workers)
     else:
         datas = [data] if isinstance(data, Path) else list(data)
         vals = None if val is None else ([val] if isinstance(val, Path) else list(val))
@@ -95,6 +99,7 @@ def train(
         )
         # From the model definition (random weights), or fine-tuning given weights.
         model = ultralytics.YOLO(str(initial_weights) if initial_weights else MODEL_DEFINITION, task="detect")
+        use_cpu_threads(model, threads)
         model.train(
             data=str(yaml_path),
             epochs=epochs,

@@ -39,6 +39,26 @@ def import_ultralytics() -> Any:
     return ultralytics
 
 
+def use_cpu_threads(model: Any, threads: int | None) -> int:
+    """Run ``model``'s training and validation on ``threads`` torch threads (None: every core).
+
+    Whenever ultralytics selects a CPU device it sets torch to ``os.cpu_count() - 1`` threads,
+    one on a 2-core machine, leaving half of it idle (measured there: a YOLOv8n forward and backward
+    pass, batch 16 at 320 px, 1.6 s on one thread, 1.0 s on two). Callbacks that run just after
+    that choice set the count back. Returns the count.
+    """
+    import torch
+
+    count = threads or os.cpu_count() or 1
+
+    def _set(_: Any) -> None:
+        torch.set_num_threads(count)
+
+    for event in ("on_pretrain_routine_start", "on_train_start", "on_val_start"):
+        model.add_callback(event, _set)
+    return count
+
+
 @contextlib.contextmanager
 def output_to_stderr() -> Iterator[None]:
     """Send ultralytics' logs and progress bars to stderr while a CLI's stdout carries its result."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -94,3 +95,23 @@ def test_threshold_sweep_only_loses_detections_as_the_threshold_rises(
     for category in ("chair", "couch"):
         recalls = [sweep[t][category][0] or 0.0 for t in sweep]
         assert recalls == sorted(recalls, reverse=True)
+
+
+def test_training_runs_on_the_requested_torch_threads(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # ultralytics itself would set os.cpu_count() - 1 threads on CPU (1 of a 2-core machine's 2)
+    import torch
+    from ultralytics.utils.callbacks import base
+
+    seen: list[int] = []
+    recorders = [*base.default_callbacks["on_train_batch_end"], lambda _: seen.append(torch.get_num_threads())]
+    monkeypatch.setitem(base.default_callbacks, "on_train_batch_end", recorders)
+    wanted = (os.cpu_count() or 1) + 1  # never ultralytics' own choice
+    before = torch.get_num_threads()
+    data = write_dataset(tmp_path / "ds", n_train=8, n_val=2)
+    try:
+        assert run(["detector", "train", "--data", str(data), "--epochs", "1", "--imgsz", "64", "--out",
+                    str(tmp_path / "t.pt"), "--run-dir", str(tmp_path / "run"), "--device", "cpu",
+                    "--batch", "4", "--threads", str(wanted), "--set", "val=False"]) == 0  # fmt: skip
+    finally:
+        torch.set_num_threads(before)
+    assert seen and set(seen) == {wanted}
