@@ -97,13 +97,16 @@ def test_threshold_sweep_only_loses_detections_as_the_threshold_rises(
         assert recalls == sorted(recalls, reverse=True)
 
 
-def test_training_runs_on_the_requested_torch_threads(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_training_runs_on_the_requested_torch_threads(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     # ultralytics itself would set os.cpu_count() - 1 threads on CPU (1 of a 2-core machine's 2)
     import torch
     from ultralytics.utils.callbacks import base
 
     seen: list[int] = []
-    recorders = [*base.default_callbacks["on_train_batch_end"], lambda _: seen.append(torch.get_num_threads())]
+    record = [lambda _: seen.append(torch.get_num_threads())]
+    recorders = [*base.default_callbacks["on_train_batch_end"], *record]
     monkeypatch.setitem(base.default_callbacks, "on_train_batch_end", recorders)
     wanted = (os.cpu_count() or 1) + 1  # never ultralytics' own choice
     before = torch.get_num_threads()
