@@ -10,9 +10,12 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from objnav.contracts.orchestrator import GOAL_MIN_FRAMES, DetectorKind, Policy
+
+if TYPE_CHECKING:
+    from objnav.errors import ObjnavError
 
 DEFAULT_SCENE = "procgen:100000"
 """The first validation house: the README's main job runs there."""
@@ -92,7 +95,7 @@ def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from objnav.contracts.orchestrator import EpisodeSpec
-    from objnav.errors import ObjnavError, first_validation_problem
+    from objnav.errors import InvalidValueError, ObjnavError
     from services.orchestrator.outputs import run_episode
     from services.orchestrator.settings import OrchestratorSettings
     from services.orchestrator.wiring import http_ports, local_ports
@@ -109,8 +112,7 @@ def _run(args: argparse.Namespace) -> int:
             goal_min_frames=args.goal_min_frames,
         )
     except ValidationError as exc:
-        print(f"objnav run: VALIDATION_ERROR: {first_validation_problem(exc)}", file=sys.stderr)
-        return 2
+        return _refused(InvalidValueError(exc))
     detector = DetectorKind(args.detector)
     wiring = local_ports(detector) if args.in_process else http_ports(OrchestratorSettings(), detector)
     bar = tqdm(total=spec.max_steps, unit="step", desc=f"{spec.policy.value} -> {spec.goal}", file=sys.stderr)
@@ -125,8 +127,7 @@ def _run(args: argparse.Namespace) -> int:
             result = run_episode(wired, spec, args.out, animate=not args.no_animation, progress=progress)
     except ObjnavError as exc:
         bar.close()
-        print(f"objnav run: {exc.code}: {exc.message}", file=sys.stderr)
-        return 2
+        return _refused(exc)
     bar.close()
     verdict = "SUCCESS" if result.success else "failure"
     print(
@@ -140,6 +141,12 @@ def _run(args: argparse.Namespace) -> int:
         + ")"
     )
     return 0 if not result.failure_reason else 1
+
+
+def _refused(exc: ObjnavError) -> int:
+    """Print a typed error (an ``ObjnavError``) as ``objnav run: CODE: message``; exit status 2."""
+    print(f"objnav run: {exc.code}: {exc.message}", file=sys.stderr)
+    return 2
 
 
 def _eval(args: argparse.Namespace) -> int:

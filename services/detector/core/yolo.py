@@ -39,13 +39,13 @@ def import_ultralytics() -> Any:
     return ultralytics
 
 
-def use_cpu_threads(model: Any, threads: int | None) -> int:
+def use_cpu_threads(model: Any, threads: int | None) -> None:
     """Run ``model``'s training and validation on ``threads`` torch threads (None: every core).
 
     Whenever ultralytics selects a CPU device it sets torch to ``os.cpu_count() - 1`` threads,
     one on a 2-core machine, leaving half of it idle (measured there: a YOLOv8n forward and backward
     pass, batch 16 at 320 px, 1.6 s on one thread, 1.0 s on two). Callbacks that run just after
-    that choice set the count back. Returns the count.
+    that choice set the count back.
     """
     import torch
 
@@ -56,7 +56,6 @@ def use_cpu_threads(model: Any, threads: int | None) -> int:
 
     for event in ("on_pretrain_routine_start", "on_train_start", "on_val_start"):
         model.add_callback(event, _set)
-    return count
 
 
 @contextlib.contextmanager
