@@ -9,13 +9,16 @@ from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
+# The 25 Gibson training houses' SemExp file ships inside the package (PROVENANCE.md beside it), so any
+# clone or install, in any folder, has `gibson:` scenes.
+PACKAGED_DATA = Path(__file__).resolve().parent / "data"
 
 
 class GibsonSettings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="OBJNAV_SIM_GIBSON_", extra="ignore")
 
     data: Path = Field(
-        REPO_ROOT.parent / "shared" / "data" / "gibson_semexp",
+        PACKAGED_DATA,
         description="Folder of SemExp *_info.pbz2 files, imported on first use of a house.",
     )
     scene_dir: Path = Field(

@@ -1,4 +1,4 @@
-"""The shared SemExp training file, found through the same setting the simulator uses."""
+"""The packaged SemExp training file, found through the same setting the simulator uses."""
 
 from __future__ import annotations
 
