@@ -24,6 +24,7 @@ from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
 from objnav.contracts.sim import EpisodeStep
 from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
+from services.orchestrator.core.frontier_memory import FrontierMemory
 from services.orchestrator.core.goals import confirmed_goal
 from services.orchestrator.policies import PolicyContext, choose_frontier, random_action, random_point_goal
 from services.orchestrator.ports import Ports
@@ -77,8 +78,8 @@ class LoopState:
     frames: list[str] = field(default_factory=list)
     distance_m: float = 0.0
     goal_frontier_id: str | None = None
-    unreachable_until: dict[str, int] = field(default_factory=dict)
-    """Frontier id -> the step from which it may be chosen again."""
+    frontier_memory: FrontierMemory = field(default_factory=FrontierMemory)
+    """Frontiers reached (never offered again) or found unreachable (left alone for a while)."""
 
 
 StepHook = Callable[[LoopState, Trajectory], None]
@@ -190,8 +191,12 @@ class EpisodeRunner:
                 trajectory.goals.append(state.goal.model_dump(mode="json"))
                 return plan.action
             # Reached a frontier or point, or the goal is unreachable: choose again.
-            if plan.status == PlanStatus.UNREACHABLE and not state.goal_is_object and state.goal_frontier_id:
-                state.unreachable_until[state.goal_frontier_id] = state.step.step + UNREACHABLE_COOLDOWN_STEPS
+            if not state.goal_is_object and state.goal_frontier_id and state.goal.cells:
+                cell = state.goal.cells[0]
+                if plan.status == PlanStatus.UNREACHABLE:
+                    state.frontier_memory.unreachable(cell, state.step.step + UNREACHABLE_COOLDOWN_STEPS)
+                elif plan.status == PlanStatus.REACHED:
+                    state.frontier_memory.reached(cell)
             state.goal = None
             state.goal_is_object = False
             state.objects = None if plan.status == PlanStatus.UNREACHABLE else state.objects
@@ -224,11 +229,13 @@ class EpisodeRunner:
             return
         offered = self.caller("mapper", self.ports.mapper.frontiers, state.episode_id).frontiers
         now = state.step.step
-        frontiers = [f for f in offered if state.unreachable_until.get(f.id, now) <= now]
-        excluded = sorted({f.id for f in offered} - {f.id for f in frontiers})
+        frontiers, left_out = state.frontier_memory.split(offered, now)
+        excluded = sorted(left_out)
         if not frontiers:
             state.goal = random_point_goal(ctx)
-            rule = "every frontier unreachable: random sample" if offered else "no frontier: random sample"
+            rule = "no frontier: random sample"
+            if offered:
+                rule = "every frontier reached or unreachable: random sample"
             trajectory.decisions.append(
                 {"step": now, "rule": rule, "goal": state.goal.cells, "excluded": excluded}
             )
@@ -239,6 +246,7 @@ class EpisodeRunner:
         record = {"step": now, **choice.record}
         if excluded:
             record["excluded"] = excluded
+            record["excluded_why"] = left_out
         trajectory.decisions.append(record)
 
     def _context(self, state: LoopState) -> PolicyContext:

@@ -240,3 +240,6 @@ def register(subparsers: Any) -> None:
     from services.sim.gibson.cli import register as register_gibson  # objnav sim import-gibson
 
     register_gibson(sub)
+    from services.sim.audit_cli import register as register_audit  # objnav sim audit
+
+    register_audit(sub)

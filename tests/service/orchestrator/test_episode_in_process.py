@@ -185,3 +185,41 @@ def test_a_goal_seen_in_one_frame_only_is_gone_to_only_at_first_sight(wired: Wir
         assert result.goal_seen_at_step == 4 and went_for_object
     else:  # seen in one frame only: the agent keeps exploring
         assert result.goal_seen_at_step is None and not went_for_object
+
+
+class _FirstFrontierReached:
+    """The real planner, except that the first frontier goal it is asked for is reported reached
+    at once, and stays on offer (the mapper still lists it)."""
+
+    def __init__(self, planner: object) -> None:
+        self.planner = planner
+        self.reached: list[list[int]] | None = None
+        self.asked_reached = 0
+
+    def plan(self, request: object) -> object:
+        from objnav.contracts.planner import GoalKind, PlanStatus
+
+        goal = request.goal  # type: ignore[attr-defined]
+        if goal.kind == GoalKind.FRONTIER and self.reached is None:
+            self.reached = goal.cells
+        real = self.planner.plan(request)  # type: ignore[attr-defined]
+        if goal.kind == GoalKind.FRONTIER and goal.cells == self.reached:
+            self.asked_reached += 1
+            return real.model_copy(update={"status": PlanStatus.REACHED, "action": None})
+        return real
+
+
+def test_a_frontier_reached_is_never_chosen_again(wired: Wired) -> None:
+    import dataclasses
+
+    planner = _FirstFrontierReached(wired.ports.planner)
+    ports = dataclasses.replace(wired.ports, planner=planner)  # type: ignore[arg-type]
+    spec = EpisodeSpec(
+        scene=SCENE, goal="tv", policy=Policy.NEAREST_FRONTIER, detector=DetectorKind.GROUND_TRUTH,
+        max_steps=30,
+    )
+    result, trajectory = EpisodeRunner(ports).run(spec)
+    assert result.failure_reason is None
+    reached_id = trajectory.decisions[0]["chosen"]
+    assert planner.asked_reached == 1  # the loop moved on at once and never came back
+    assert all(d.get("chosen") != reached_id for d in trajectory.decisions[1:])

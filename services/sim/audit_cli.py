@@ -1,0 +1,133 @@
+"""``objnav sim audit --scenes ...``: which goal instances can be seen from their success region."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+
+def audit_grids(loaded: Any) -> Any:
+    """The audit's grids of a loaded scene (``World.scene``)."""
+    from services.sim.audit import grids_of
+
+    return grids_of(loaded.scene, loaded.nav)
+
+
+def _scenes(args: argparse.Namespace) -> list[str]:
+    from services.sim.gibson.cli import expand_scenes
+
+    scenes = [f"procgen:{s}" for s in (args.seeds or [])] + expand_scenes(args.scenes)
+    return list(dict.fromkeys(scenes))
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    with os.fdopen(fd, "w") as out:
+        out.write(text)
+    os.replace(tmp, path)
+
+
+def summary(audits: list[Any]) -> dict[str, Any]:
+    from services.sim.audit import SMALL_FRACTION
+
+    instances = [i for a in audits for i in a.instances]
+    standable = [i for i in instances if i.stand_cells > 0]
+    frames = sum(a.frames for a in audits)
+    leaks = sum(a.leak_frames for a in audits)
+    by_category: dict[str, dict[str, int]] = {}
+    for inst in standable:
+        row = by_category.setdefault(inst.category, {"instances": 0, "never_visible": 0})
+        row["instances"] += 1
+        row["never_visible"] += int(not inst.visible)
+    return {
+        "scenes": len(audits),
+        "instances": len(instances),
+        "instances_without_stand_cell": len(instances) - len(standable),
+        "never_visible": sum(len(a.never_visible) for a in audits),
+        "small": sum(1 for i in standable if i.visible and i.best_fraction < SMALL_FRACTION),
+        "frames": frames,
+        "leak_frames": leaks,
+        "leak_fraction": leaks / frames if frames else 0.0,
+        "by_category": by_category,
+    }
+
+
+def audit(args: argparse.Namespace) -> int:
+    from objnav.errors import ObjnavError
+    from services.sim.audit import audit_scene
+    from services.sim.cli import _world
+
+    try:
+        scenes = _scenes(args)
+    except ObjnavError as exc:
+        print(f"audit: {exc.code}: {exc.message}", file=sys.stderr)
+        return 2
+    if not scenes:
+        print("audit: give --scenes and/or --seeds", file=sys.stderr)
+        return 2
+    world = _world()
+    audits, failed = [], []
+    try:
+        for scene_id in scenes:
+            try:
+                loaded = world.scene(scene_id)
+                grids = audit_grids(loaded)
+                result = audit_scene(
+                    scene_id, loaded.scene.objects, grids, loaded.render, world.camera, args.views
+                )
+            except ObjnavError as exc:
+                failed.append(f"{scene_id}: {exc.code}: {exc.message}")
+                print(f"audit: {scene_id}: {exc.code}: {exc.message}", file=sys.stderr)
+                continue
+            audits.append(result)
+            if not args.json:
+                _print_scene(result)
+    finally:
+        world.close()
+    report = {
+        "summary": summary(audits),
+        "failed_scenes": failed,
+        "warnings": [w for a in audits for w in a.warnings],
+        "scenes": [a.to_json() for a in audits],
+    }
+    if args.out:
+        _write_atomic(Path(args.out), json.dumps(report, indent=1))
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(json.dumps(report["summary"]))
+    return 2 if failed and not audits else 0
+
+
+def _print_scene(result: Any) -> None:
+    hidden = ", ".join(
+        f"{i.category} #{i.instance_id} ({i.x_m:.2f}, {i.y_m:.2f})" for i in result.never_visible
+    )
+    print(
+        f"{result.scene}: {len(result.instances)} goal instances, never visible {len(result.never_visible)}"
+        f"{': ' + hidden if hidden else ''}; leak frames {result.leak_frames}/{result.frames}",
+        flush=True,
+    )
+    for warning in result.warnings:
+        print(f"  warning: {warning}", flush=True)
+
+
+def register(sim_subparsers: Any) -> None:
+    from services.sim.audit import VIEWS_PER_INSTANCE
+    from services.sim.cli import _seed_range
+
+    a = sim_subparsers.add_parser(
+        "audit", help="visibility audit: goal instances never visible from their success region, and leaks"
+    )
+    a.add_argument("--scenes", default="", help="comma list of scene ids; gibson:* for every Gibson house")
+    a.add_argument("--seeds", type=_seed_range, help="procedural house seeds A-B")
+    a.add_argument("--views", type=int, default=VIEWS_PER_INSTANCE, help="views per instance")
+    a.add_argument("--json", action="store_true", help="print the whole report as JSON")
+    a.add_argument("--out", help="also write the whole report (JSON) to this file")
+    a.set_defaults(handler=audit)

@@ -1,0 +1,32 @@
+"""The episode loop's memory of frontiers it reached or could not reach, on literal frontiers."""
+
+from __future__ import annotations
+
+from objnav.contracts.mapper import Frontier
+from services.orchestrator.core.frontier_memory import FrontierMemory
+
+
+def _frontier(row: int, col: int) -> Frontier:
+    return Frontier(
+        id=f"r{row}c{col}", rank=0, cell=(row, col), x_m=0.0, y_m=0.0, centroid_cell=(row, col),
+        centroid_xy_m=(0.0, 0.0), size_cells=10, distance_m=1.0, utility=10.0, cells=[(row, col)],
+        observation_keys=[], observation_indices=[],
+    )
+
+
+def test_a_reached_frontier_is_never_offered_again_even_under_a_new_id() -> None:
+    memory = FrontierMemory()
+    memory.reached((100, 100))
+    same_place_grown = _frontier(103, 104)  # the chain gained cells: new candidate cell, new id
+    elsewhere = _frontier(100, 130)  # 1.5 m away
+    kept, left_out = memory.split([same_place_grown, elsewhere], step=400)
+    assert kept == [elsewhere]
+    assert left_out == {"r103c104": "reached"}
+
+
+def test_an_unreachable_frontier_comes_back_after_its_cool_down() -> None:
+    memory = FrontierMemory()
+    memory.unreachable((50, 60), until_step=30)
+    frontier = _frontier(50, 62)
+    assert memory.avoided(frontier, step=29) == "unreachable"
+    assert memory.avoided(frontier, step=30) is None
