@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage
 
 from objnav.contracts.common import GOAL_CATEGORIES, TILT_ANGLE_DEG, Camera
 from services.sim.core.agent import AgentState
@@ -98,6 +99,16 @@ def footprint_cells(obj: SceneObject, frame: GridFrame, margin_m: float = 0.0) -
     return obj.box.contains(points, margin_m).reshape(h, w)
 
 
+def success_region(obj: SceneObject, frame: GridFrame, distance_m: float) -> BoolGrid:
+    """Cells within ``distance_m`` of the object's footprint (the protocol's disk dilation)."""
+    footprint = footprint_cells(obj, frame)
+    if not footprint.any():  # thinner than a cell: its centre's cell
+        row, col = frame.cell_of(*obj.box.center_xy)
+        if frame.contains(row, col):
+            footprint[row, col] = True
+    return np.asarray(ndimage.distance_transform_edt(~footprint) * frame.cell_size_m <= distance_m)
+
+
 def grids_of(scene: Scene, nav: NavGrid) -> AuditGrids:
     """Stand cells (where the agent may be), open space (the grid's free floor or a footprint) and the
     success distance of a scene (its task's, or 1 m)."""
@@ -126,7 +137,7 @@ def view_poses(
 ) -> tuple[int, list[AgentState]]:
     """Stand cells of the instance's success region, and up to ``count`` poses spread over them,
     each looking at the instance's centre (tilt: the agent's nearest tilt step)."""
-    region = footprint_cells(obj, grids.frame, grids.success_distance_m) & grids.stand
+    region = success_region(obj, grids.frame, grids.success_distance_m) & grids.stand
     cells = np.argwhere(region)
     if len(cells) == 0:
         return 0, []

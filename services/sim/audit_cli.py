@@ -30,6 +30,7 @@ def _write_atomic(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     with os.fdopen(fd, "w") as out:
         out.write(text)
+    os.chmod(tmp, 0o644)
     os.replace(tmp, path)
 
 

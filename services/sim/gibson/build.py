@@ -1,19 +1,9 @@
 """A Gibson house map -> a 2.5D :class:`~services.sim.core.scene.Scene` (pure, deterministic).
 
 - floor: one slab under every cell inside the wall outline;
-- walls: one merged mesh of room height on the cells that are neither navigable nor
-  object footprints, within :data:`WALL_BAND_M` of the floor; set back from the
-  navigable floor by :data:`WALL_SETBACK_M` (2 cells: Gibson's navmesh was eroded by
-  less than our agent's radius, and partitions between rooms leave gaps of only a few
-  cells; at 0.18 m they vanished and agents saw goals through them) and from objects
-  by :data:`OBJECT_CLEARANCE_M` where they lie within :data:`OBJECT_RING_M` of the
-  floor (the ring the agent's radius leaves round each object stays open, but the
-  partition behind a bed stays: removing every wall cell near an object opened holes
-  through which agents saw goals in the next room); and, for every instance farther than
-  that ring from the floor (but within :data:`SIGHT_MAX_GAP_M`), the lens of cells between it
-  and the floor (within its gap + :data:`SIGHT_MARGIN_M` of both) stays open, so no goal is
-  walled in: before, 47 of the 373 goal instances within 1 m of the floor in the 25 training
-  houses (30% of potted plants, 23% of tvs, 7% of toilets) had no wall-free way to the floor;
+- walls: one merged mesh of room height on the cells :func:`~services.sim.gibson.walls.wall_cells`
+  picks (a band round the floor closed over its speckle, thin partitions closed, rings and lenses
+  round objects left open: the rules and the audit that chose them are in :mod:`.walls`);
 - objects: every 8-connected footprint of a category channel -> one instance of that
   category's procedural mesh, fitted to the footprint's minimum-area rectangle, its
   front (+y of :mod:`~services.sim.core.meshes`) turned towards the open floor, with a
@@ -37,6 +27,7 @@ from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry import box as shapely_box
 from shapely.ops import unary_union
 
+from objnav.contracts.common import GOAL_CATEGORIES
 from objnav.contracts.gibson import OBJNAV_CATEGORY, SEMEXP_CATEGORIES, scene_id_of
 from services.sim.core import meshes
 from services.sim.core.episode import stable_seed
@@ -44,15 +35,11 @@ from services.sim.core.meshes import RGB, Part
 from services.sim.core.navgrid import GridFrame
 from services.sim.core.scene import OrientedBox, Scene, SceneObject, merge_parts
 from services.sim.gibson.housemap import HouseMap
+from services.sim.gibson.overlaps import BURIED_SHARE, SOLID_CATEGORIES, trim_around
+from services.sim.gibson.walls import wall_cells
 
 WALL_HEIGHT_M = 2.6
-WALL_SETBACK_M = 0.10
-OBJECT_CLEARANCE_M = 0.25
-OBJECT_RING_M = 0.25
 WALL_BAND_M = 0.5
-SIGHT_MAX_GAP_M = 1.0
-"""Instances farther than this from the floor get no sight lens (the success radius is 1 m)."""
-SIGHT_MARGIN_M = 0.10
 PAD_CELLS = 14
 """Cells added round the map so walls at its border fit in the grid."""
 FLOOR_THICKNESS_M = 0.02
@@ -64,6 +51,8 @@ CEILING_RGB: RGB = (244, 244, 240)
 SUPPORT_RGB: RGB = (128, 96, 70)
 FRONT_SEARCH_M = 1.5
 PLANT_MAX_HEIGHT_M = 2.2
+COUNTER_MAX_M = 1.0
+"""A plant stands on solid furniture up to this high (a sink's counter; not a refrigerator)."""
 
 
 @dataclass(frozen=True)
@@ -107,6 +96,7 @@ class GibsonGrids:
     objects: BoolGrid  # (15, H, W)
     walls: BoolGrid
     floor: BoolGrid
+    partitions: BoolGrid  # thin walls between rooms a few cells apart (rendered; see walls.py)
 
 
 def padded_grids(house: HouseMap) -> GibsonGrids:
@@ -118,40 +108,10 @@ def padded_grids(house: HouseMap) -> GibsonGrids:
     nav = np.pad(house.to_grid(house.navigable_map), p)
     objects = np.pad(house.to_grid(house.objects_map), ((0, 0), (p, p), (p, p)))
     any_obj = objects.any(axis=0)
-    occupied = nav | any_obj
-    dist_nav = ndimage.distance_transform_edt(~nav) * cs
-    dist_obj = ndimage.distance_transform_edt(~any_obj) * cs if any_obj.any() else np.full(nav.shape, np.inf)
-    dist_occ = np.minimum(dist_nav, dist_obj)
-    # the ring the agent's radius leaves between the floor and an object stays open; farther
-    # from the floor (a partition behind a bed, say) a cell near an object is still wall
-    object_ring = (dist_obj <= OBJECT_CLEARANCE_M) & (dist_nav <= OBJECT_RING_M)
-    walls = ~occupied & (dist_nav > WALL_SETBACK_M) & ~object_ring & (dist_occ <= WALL_BAND_M)
-    walls &= ~sight_lenses(objects, dist_nav, cs)
-    floor = dist_occ <= WALL_BAND_M + cs
-    return GibsonGrids(frame, nav, objects, walls, floor)
-
-
-def sight_lenses(objects: BoolGrid, dist_nav_m: FloatGrid, cell_size_m: float) -> BoolGrid:
-    """Cells to keep free of walls so every instance can be seen from the floor: for an
-    instance whose footprint lies ``gap`` (> :data:`OBJECT_RING_M`, <= :data:`SIGHT_MAX_GAP_M`)
-    from the navigable floor, the cells within ``gap`` + :data:`SIGHT_MARGIN_M` of both the
-    instance and the floor. The wall behind the instance (farther from the floor) stays."""
-    out = np.zeros(dist_nav_m.shape, bool)
-    reach = math.ceil((SIGHT_MAX_GAP_M + SIGHT_MARGIN_M) / cell_size_m) + 1
-    for channel in objects:
-        labels, count = ndimage.label(channel, structure=np.ones((3, 3)))
-        for box, index in zip(ndimage.find_objects(labels), range(1, count + 1), strict=True):
-            r0, c0 = max(box[0].start - reach, 0), max(box[1].start - reach, 0)
-            r1, c1 = box[0].stop + reach, box[1].stop + reach
-            mask = labels[r0:r1, c0:c1] == index
-            near = dist_nav_m[r0:r1, c0:c1]
-            gap = float(near[mask].min())
-            if gap <= OBJECT_RING_M or gap > SIGHT_MAX_GAP_M:
-                continue
-            limit = gap + SIGHT_MARGIN_M
-            to_instance = ndimage.distance_transform_edt(~mask) * cell_size_m
-            out[r0:r1, c0:c1] |= (to_instance <= limit) & (near <= limit)
-    return out
+    dist_occ = ndimage.distance_transform_edt(~(nav | any_obj)) * cs
+    walls, partitions = wall_cells(nav, objects, cs)
+    floor = (dist_occ <= WALL_BAND_M + cs) | walls | partitions
+    return GibsonGrids(frame, nav, objects, walls, floor, partitions)
 
 
 def mask_polygons(mask: BoolGrid, frame: GridFrame, simplify_m: float = SIMPLIFY_M) -> list[Polygon]:
@@ -233,11 +193,25 @@ def _instance_parts(category: str, box: OrientedBox, rng: np.random.Generator) -
     return tuple(out)
 
 
+def _cell_points(cells: npt.NDArray[np.int64], frame: GridFrame) -> npt.NDArray[np.float64]:
+    """(N, 3) world points at the centres of (N, 2) (row, col) cells, on the floor."""
+    cs = frame.cell_size_m
+    xs = frame.x_min_m + (cells[:, 1] + 0.5) * cs
+    ys = frame.y_max_m - (cells[:, 0] + 0.5) * cs
+    return np.stack([xs, ys, np.zeros(len(cells))], axis=1)
+
+
 def _objects(house: HouseMap, grids: GibsonGrids) -> tuple[list[SceneObject], list[Part]]:
     frame = grids.frame
     objects: list[SceneObject] = []
     supports: list[Part] = []
     tops = np.zeros(frame.shape)  # top height of the big objects, for small ones to stand on
+    goal_boxes: list[OrientedBox] = []  # built first (channel order): solid furniture is cut round them
+    solid_top = np.zeros(frame.shape)  # a plant whose footprint lies in solid furniture's stands on it
+    for channel, category in enumerate(OBJNAV_NAMES):
+        if category in SOLID_CATEGORIES:
+            mask = grids.objects[channel]
+            solid_top[mask] = np.maximum(solid_top[mask], SPECS[category].height_m)
     order = sorted(range(len(OBJNAV_NAMES)), key=lambda i: SPECS[OBJNAV_NAMES[i]].supported)
     for channel in order:
         category = OBJNAV_NAMES[channel]
@@ -260,14 +234,31 @@ def _objects(house: HouseMap, grids: GibsonGrids) -> tuple[list[SceneObject], li
                     mesh.apply_transform(support.transform())
                     supports.append(Part(mesh, SUPPORT_RGB))
             height = spec.height_m
+            under_solid = solid_top[cells[:, 0], cells[:, 1]]
+            on_furniture = (
+                category == "potted plant"
+                and float((under_solid > 0).mean()) > BURIED_SHARE
+                and float(under_solid.max()) <= COUNTER_MAX_M
+            )
+            if on_furniture:  # e.g. a plant on a sink's counter
+                base = float(under_solid.max())
             if category == "potted plant":  # the plant builder needs height >~ 0.9 x width
                 height = min(PLANT_MAX_HEIGHT_M, max(height, w, d))
                 w, d = min(w, height), min(d, height)
             box = OrientedBox(center, yaw, (w, d, height), base)
+            if category in SOLID_CATEGORIES:
+                trimmed = trim_around(box, goal_boxes, spec.min_side_m)
+                if trimmed is None:
+                    continue
+                box = trimmed
+            elif category in GOAL_CATEGORIES and not on_furniture:
+                goal_boxes.append(box)
             rng = np.random.default_rng(stable_seed(house.house, house.floor, channel, k))
             objects.append(SceneObject(0, category, box, _instance_parts(category, box, rng)))
             if not spec.supported:
-                tops[cells[:, 0], cells[:, 1]] = np.maximum(tops[cells[:, 0], cells[:, 1]], box.top_z_m)
+                under = box.contains(_cell_points(cells, frame))
+                rows, cols = cells[under, 0], cells[under, 1]
+                tops[rows, cols] = np.maximum(tops[rows, cols], box.top_z_m)
     objects.sort(key=lambda o: (OBJNAV_NAMES.index(o.category), o.box.center_xy))
     numbered = [SceneObject(i + 1, o.category, o.box, o.parts) for i, o in enumerate(objects)]
     return numbered, supports
@@ -277,7 +268,7 @@ def build_scene(house: HouseMap, grids: GibsonGrids | None = None) -> Scene:
     """The scene of one floor: same map, same scene, on any machine."""
     grids = grids or padded_grids(house)
     frame = grids.frame
-    wall_polys = mask_polygons(grids.walls, frame)
+    wall_polys = mask_polygons(grids.walls | grids.partitions, frame)
     # floor and ceiling: one slab each over the floor's bounding box (the walls enclose the
     # house, and navigation reads the map, not these triangles): 12 triangles instead of thousands
     rows, cols = np.nonzero(grids.floor)

@@ -64,7 +64,10 @@ class GibsonTask:
         cs = frame.cell_size_m
         to_wall_m = ndimage.distance_transform_edt(~self.grids.walls) * cs - cs / 2
         self.motion_grid = (
-            self.geodesic_grid & ~dilate_disk(self.grids.objects.any(axis=0), 1) & (to_wall_m > NEAR_CLIP_M)
+            self.geodesic_grid
+            & ~dilate_disk(self.grids.objects.any(axis=0), 1)
+            & (to_wall_m > NEAR_CLIP_M)
+            & ~self.grids.partitions
         )
         self.start_cells = self.grids.navigable & self.motion_grid
         self.navgrid = NavGrid(frame, self.grids.floor, self.geodesic_grid, self.motion_grid, AGENT_RADIUS_M)

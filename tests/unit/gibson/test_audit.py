@@ -34,6 +34,7 @@ def audit_house(tmp_path_factory: pytest.TempPathFactory) -> Iterator[object]:
         if open_cols is not None:  # take the walls out of these columns of the house map
             pad = (grids.walls.shape[1] - W) // 2
             grids.walls[:, open_cols.start + pad : open_cols.stop + pad] = False
+            grids.partitions[:, open_cols.start + pad : open_cols.stop + pad] = False
         scene = build_scene(house, grids)
         scene.task = GibsonTask(grids)
         camera = Camera()
