@@ -1,4 +1,4 @@
-"""HTTP edge of the orchestrator: evaluation runs, live episodes, and frame upload for robots.
+"""HTTP edge of the orchestrator: evaluation runs, live episodes, frame upload, robot sessions.
 
 ``POST /v1/runs`` validates and queues a run in Redis (the same code as ``objnav eval``;
 Habitat episodes come inline in ``RunRequest.episodes``, the server reads no file)
@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from typing import Any
 
 from fastapi import APIRouter, FastAPI, Request
@@ -20,6 +20,7 @@ from fastapi import APIRouter, FastAPI, Request
 from objnav import keys
 from objnav.contracts.common import ErrorResponse
 from objnav.contracts.orchestrator import (
+    DetectorKind,
     EpisodeResult,
     LiveEpisode,
     OrchestratorError,
@@ -30,13 +31,16 @@ from objnav.errors import ObjnavError
 from objnav.service.app import create_service_app
 from objnav.service.deps import JsonBody, StoreDep
 from objnav.service.frames import router as frames_router
+from services.orchestrator.agent import AgentPorts
+from services.orchestrator.agents import AgentSessions
+from services.orchestrator.agents_api import router as agents_router
 from services.orchestrator.core.summary import format_table, summarise
 from services.orchestrator.evaluation import summary_json
 from services.orchestrator.outputs import LIVE_PART
 from services.orchestrator.queue import RunQueue
 from services.orchestrator.runs import queue_run, work_on
 from services.orchestrator.settings import OrchestratorSettings
-from services.orchestrator.wiring import sim_only
+from services.orchestrator.wiring import agent_ports, sim_only
 
 log = logging.getLogger("objnav.orchestrator")
 router = APIRouter(prefix="/v1", tags=["runs"])
@@ -89,9 +93,23 @@ def get_episode(episode_id: str, store: StoreDep) -> LiveEpisode:
     return LiveEpisode.model_validate(store.get_json(key))
 
 
-def create_app(settings: OrchestratorSettings) -> FastAPI:
+def create_app(
+    settings: OrchestratorSettings,
+    agent_ports_for: Callable[[DetectorKind], AgentPorts] | None = None,
+) -> FastAPI:
+    """``agent_ports_for``: the services robot sessions use (tests pass in-process clients);
+    default: HTTP clients to the URLs of ``settings``."""
+
     @contextmanager
     def resources(app: FastAPI) -> Iterator[None]:
+        with ExitStack() as stack:
+            ports_for = agent_ports_for or stack.enter_context(agent_ports(settings, app.state.store))
+            app.state.agents = AgentSessions(ports_for, settings.max_agents, settings.agent_idle_s)
+            with _run_workers(app):
+                yield
+
+    @contextmanager
+    def _run_workers(app: FastAPI) -> Iterator[None]:
         stop = threading.Event()
         pool = ThreadPoolExecutor(max_workers=settings.workers, thread_name_prefix="run-worker")
         active: set[str] = set()
@@ -123,6 +141,6 @@ def create_app(settings: OrchestratorSettings) -> FastAPI:
         settings,
         title="objnav orchestrator",
         description="Runs episodes through the services; accepts frames from robots and recordings.",
-        routers=[router, frames_router],
+        routers=[router, frames_router, agents_router],
         resources=resources,
     )

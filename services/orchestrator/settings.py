@@ -26,3 +26,7 @@ class OrchestratorSettings(ServiceSettings):
     request_timeout_s: float = Field(30.0, gt=0, description="Timeout of one call to a service.")
     workers: int = Field(1, ge=1, le=64, description="Worker threads taking episodes of runs posted here.")
     claim_idle_s: float = Field(120.0, gt=0, description="Redo an episode whose worker is silent this long.")
+    max_agents: int = Field(16, ge=1, le=1024, description="Robot sessions (/v1/agents) open at once.")
+    agent_idle_s: float = Field(
+        900.0, gt=0, description="A robot session idle this long is closed when a new one is opened."
+    )

@@ -13,7 +13,7 @@ whichever mode the rest runs in.
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from typing import Any
@@ -24,12 +24,14 @@ from objnav.clients.detector import DetectorClient
 from objnav.clients.mapper import MapperClient
 from objnav.clients.planner import PlannerClient
 from objnav.clients.scorer import ScorerClient
+from objnav.contracts.detector import DetectResponse
 from objnav.contracts.orchestrator import DetectorKind
 from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
 from objnav.memory_store import MemoryStore
 from objnav.native import preload_before_egl
 from objnav.store import Store, connect
-from services.orchestrator.ports import DetectorPort, Ports, SimPort
+from services.orchestrator.agent import AgentPorts
+from services.orchestrator.ports import DetectorPort, MapperPort, PlannerPort, Ports, ScorerPort, SimPort
 from services.orchestrator.settings import OrchestratorSettings
 
 
@@ -75,6 +77,55 @@ def http_ports(settings: OrchestratorSettings, detector: DetectorKind) -> Iterat
             planner=PlannerClient(http(settings.planner_url)),
         )
         yield Wired(ports, store, "http")
+
+
+@contextmanager
+def agent_ports(
+    settings: OrchestratorSettings, store: Store
+) -> Iterator[Callable[[DetectorKind], AgentPorts]]:
+    """The services a robot session steps through (HTTP clients, shared by every session), by
+    detector kind: the detector service, or the ground-truth detector over ``store``."""
+    with ExitStack() as stack:
+        timeout = httpx.Timeout(settings.request_timeout_s, connect=min(5.0, settings.request_timeout_s))
+
+        def http(url: str) -> httpx.Client:
+            return stack.enter_context(httpx.Client(base_url=url, timeout=timeout))
+
+        detectors: dict[DetectorKind, DetectorPort] = {
+            DetectorKind.YOLO: DetectorClient(http(settings.detector_url)),
+            DetectorKind.GROUND_TRUTH: _LazyGroundTruth(store),
+        }
+        mapper = MapperClient(http(settings.mapper_url))
+        scorer = ScorerClient(http(settings.scorer_url))
+        planner = PlannerClient(http(settings.planner_url))
+
+        def ports_for(detector: DetectorKind) -> AgentPorts:
+            return SessionPorts(mapper, detectors[detector], scorer, planner)
+
+        yield ports_for
+
+
+@dataclass
+class SessionPorts:
+    mapper: MapperPort
+    detector: DetectorPort
+    scorer: ScorerPort
+    planner: PlannerPort
+
+
+class _LazyGroundTruth:
+    """The ground-truth detector, built at its first frame (most robot sessions never use it)."""
+
+    def __init__(self, store: Store) -> None:
+        self.store = store
+        self._detector: DetectorPort | None = None
+        self._lock = threading.Lock()
+
+    def detect(self, frame_key: str) -> DetectResponse:
+        with self._lock:
+            if self._detector is None:
+                self._detector = _ground_truth_detector(self.store)
+        return self._detector.detect(frame_key)
 
 
 @contextmanager
