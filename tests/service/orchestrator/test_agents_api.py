@@ -197,8 +197,8 @@ def test_png_frames_are_read_as_rgb_and_millimetres(agents: AgentClient, recorde
         depth=png_part("depth", depth_png.tobytes()),
     )
     assert answer.action.value == recorded.actions[0] and answer.detections > 0
+    _, eight_bit = cv2.imencode(".png", (frame["depth"] * 40).astype(np.uint8))
     with pytest.raises(ObjnavError) as info:  # an 8-bit PNG is not depth in millimetres
-        ok3, eight_bit = cv2.imencode(".png", (frame["depth"] * 40).astype(np.uint8))
         _send(agents, agent_id, recorded, 1, depth=png_part("depth", eight_bit.tobytes()))
     assert _code(info) == (422, "ARRAY_SPEC_MISMATCH")
 
