@@ -183,6 +183,16 @@ class Store:
             raise KeyNotFoundError(key)
         return json.loads(blob)
 
+    def keys_matching(self, pattern: str, limit: int) -> list[str]:
+        """Up to ``limit`` keys matching a glob ``pattern`` (SCAN: never blocks Redis)."""
+        found: list[str] = []
+        with redis_errors():
+            for key in self.redis.scan_iter(match=pattern, count=500):
+                found.append(_as_bytes(key).decode())
+                if len(found) >= limit:
+                    break
+        return found
+
     def delete(self, *keys_: str) -> None:
         with redis_errors():
             if keys_:

@@ -40,4 +40,15 @@ if ! command -v redis-server >/dev/null 2>&1; then
     exit 1
   fi
 fi
+# The viewer's browser test drives Debian's chromium (Playwright cannot download a browser here).
+if ! command -v chromium >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    echo "[bootstrap] installing chromium with apt-get (the viewer's browser test)" >&2
+    apt-get update -qq >/dev/null
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+  else
+    echo "[bootstrap] chromium is missing: the viewer's browser test will fail;" \
+      "run 'sudo apt-get install -y chromium' (Debian/Ubuntu)" >&2
+  fi
+fi
 echo "$VENV"

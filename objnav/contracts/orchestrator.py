@@ -194,6 +194,8 @@ class RunStatus(BaseModel):
 
 
 class LiveEpisode(BaseModel):
+    """What the episode loop publishes after every step (``objnav:episode:{id}:live``)."""
+
     episode_id: str
     spec: EpisodeSpec
     step: int
@@ -201,3 +203,15 @@ class LiveEpisode(BaseModel):
     current_goal: dict[str, Any] | None
     distance_travelled_m: float
     done: bool
+    frame_key: str | None = Field(None, description="The step's frame (RGB at /viewer/frames/<id>.png).")
+    detections: list[dict[str, Any]] = Field(default_factory=list, description="In the step's frame.")
+    decision: dict[str, Any] | None = Field(
+        None, description="The latest frontier decision: offered frontiers, objects, context, scores, rule."
+    )
+    decisions: int = 0
+    path_xy_m: list[tuple[float, float]] = Field(default_factory=list, description="Episode frame.")
+    collisions: int = 0
+    goal_seen_at_step: int | None = None
+    last_action: str | None = None
+    updated_at_s: float | None = Field(None, description="Unix time of the update.")
+    result: dict[str, Any] | None = Field(None, description="success, spl, dtg_m once the episode ended.")

@@ -15,9 +15,11 @@ from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack, contextmanager
 from typing import Any
 
+import httpx
 from fastapi import APIRouter, FastAPI, Request
 
 from objnav import keys
+from objnav.clients.mapper import MapperClient
 from objnav.contracts.common import ErrorResponse
 from objnav.contracts.orchestrator import (
     DetectorKind,
@@ -36,13 +38,16 @@ from services.orchestrator.agents import AgentSessions
 from services.orchestrator.agents_api import router as agents_router
 from services.orchestrator.core.summary import format_table, summarise
 from services.orchestrator.evaluation import summary_json
-from services.orchestrator.outputs import LIVE_PART
+from services.orchestrator.outputs import LIVE_PART, live_state, publish_live
 from services.orchestrator.queue import RunQueue
 from services.orchestrator.runs import queue_run, work_on
 from services.orchestrator.settings import OrchestratorSettings
+from services.orchestrator.viewer.api import router as viewer_router
 from services.orchestrator.wiring import agent_ports, sim_only
 
 log = logging.getLogger("objnav.orchestrator")
+VIEWER_MAPPER_TIMEOUT_S = 5.0
+"""The viewer asks the mapper for a map picture; a slow mapper must not hold a page long."""
 router = APIRouter(prefix="/v1", tags=["runs"])
 _ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorResponse} for code in (404, 422, 503)}
 
@@ -104,7 +109,17 @@ def create_app(
     def resources(app: FastAPI) -> Iterator[None]:
         with ExitStack() as stack:
             ports_for = agent_ports_for or stack.enter_context(agent_ports(settings, app.state.store))
-            app.state.agents = AgentSessions(ports_for, settings.max_agents, settings.agent_idle_s)
+            store = app.state.store
+            app.state.agents = AgentSessions(
+                ports_for,
+                settings.max_agents,
+                settings.agent_idle_s,
+                on_step=lambda _, state, trajectory: publish_live(store, live_state(state, trajectory)),
+            )
+            viewer_http = stack.enter_context(
+                httpx.Client(base_url=settings.mapper_url, timeout=VIEWER_MAPPER_TIMEOUT_S)
+            )
+            app.state.viewer_mapper = MapperClient(viewer_http)
             with _run_workers(app):
                 yield
 
@@ -141,6 +156,6 @@ def create_app(
         settings,
         title="objnav orchestrator",
         description="Runs episodes through the services; accepts frames from robots and recordings.",
-        routers=[router, frames_router, agents_router],
+        routers=[router, frames_router, agents_router, viewer_router],
         resources=resources,
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -14,17 +15,24 @@ from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec
 from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
 from objnav.layout_map import LayoutMap
+from objnav.memory_store import MemoryStore
+from objnav.store import Store
 from services.orchestrator.episode import EpisodeRunner, LoopState, Trajectory
 from services.orchestrator.pictures import Animation, summary_picture
 from services.orchestrator.wiring import Wired
 
 log = logging.getLogger("objnav.orchestrator")
 LIVE_PART = "live"
+"""The live state of an episode (JSON, rewritten after every step): what the viewer shows."""
+TRAJECTORY_PART = "trajectory"
+"""The trajectory of a finished episode (JSON, written once): what the viewer replays."""
 Progress = Callable[[int, float, dict[str, Any] | None], None]
 """step, distance travelled (m), current goal."""
 
 
-def live_state(state: LoopState, trajectory: Trajectory) -> dict[str, Any]:
+def live_state(state: LoopState, trajectory: Trajectory, done: bool | None = None) -> dict[str, Any]:
+    """One small JSON per step (its size grows only with the path, 500 points at most)."""
+    frame_key = state.step.frame_key
     return {
         "episode_id": state.episode_id,
         "spec": state.spec.model_dump(mode="json"),
@@ -32,8 +40,25 @@ def live_state(state: LoopState, trajectory: Trajectory) -> dict[str, Any]:
         "pose": state.step.pose.model_dump(),
         "current_goal": trajectory.goals[-1] if trajectory.goals else None,
         "distance_travelled_m": round(state.distance_m, 3),
-        "done": state.step.done,
+        "done": state.step.done if done is None else done,
+        "frame_key": frame_key,
+        "detections": trajectory.detections.get(frame_key, []),
+        "decision": trajectory.decisions[-1] if trajectory.decisions else None,
+        "decisions": len(trajectory.decisions),
+        "path_xy_m": [(round(p["x_m"], 3), round(p["y_m"], 3)) for p in trajectory.poses],
+        "collisions": sum(trajectory.collided),
+        "goal_seen_at_step": state.goal_seen_at,
+        "last_action": trajectory.actions[-1] if trajectory.actions else None,
+        "updated_at_s": round(time.time(), 3),
     }
+
+
+def publish_live(store: Store | MemoryStore, live: dict[str, Any]) -> None:
+    """Best effort: a lost live state costs the viewer a frame, never the episode a step."""
+    try:
+        store.put_json(keys.episode(str(live["episode_id"]), LIVE_PART), live)
+    except ObjnavError as exc:
+        log.warning("live state not stored: %s", exc.message)
 
 
 def run_episode(
@@ -52,10 +77,8 @@ def run_episode(
         pose = state.step.pose
         path_cells.append(geometry.cell_of(pose.x_m, pose.y_m))
         live = live_state(state, trajectory)
-        try:
-            wired.store.put_json(keys.episode(state.episode_id, LIVE_PART), live)
-        except ObjnavError as exc:  # live state is best effort; the episode goes on
-            log.warning("live state not stored: %s", exc.message)
+        publish_live(wired.store, live)
+        last[:] = [state]
         if animation is not None:
             rgb = wired.store.get_frame(state.step.frame_key, ["rgb"])["rgb"]
             caption = f"step {state.step.step}  {trajectory.actions[-1] if trajectory.actions else ''}"
@@ -71,8 +94,17 @@ def run_episode(
         if extra_hook is not None:
             extra_hook(state, trajectory)
 
+    last: list[LoopState] = []
     runner = EpisodeRunner(wired.ports, on_step=on_step, geometry=geometry)
     result, trajectory = runner.run(spec)
+    if last:
+        final = live_state(last[0], trajectory, done=True)
+        final["result"] = {"success": result.success, "spl": result.spl, "dtg_m": result.dtg_m}
+        publish_live(wired.store, final)
+    try:
+        wired.store.put_json(keys.episode(result.episode_id, TRAJECTORY_PART), trajectory.to_json())
+    except ObjnavError as exc:
+        log.warning("trajectory not stored for the viewer: %s", exc.message)
     if out_dir is not None:
         write_outputs(wired, out_dir, result, trajectory, path_cells, animation)
     return result
