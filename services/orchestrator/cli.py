@@ -48,6 +48,9 @@ def register(subparsers: Any) -> None:
     run.add_argument("--seed", type=int, default=0, help="seed of the policy's own randomness")
     run.add_argument("--out", type=Path, default=Path("runs/demo"))
     run.add_argument("--no-animation", action="store_true", help="skip animation.gif")
+    run.add_argument(
+        "--viewer", action="store_true", help="print the URL of the episode's live page"
+    )
     _add_common(run)
     run.set_defaults(handler=_run)
 
@@ -95,7 +98,7 @@ def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from objnav.contracts.orchestrator import EpisodeSpec
-    from objnav.errors import InvalidValueError, ObjnavError
+    from objnav.errors import CommonError, InvalidValueError, ObjnavError
     from services.orchestrator.outputs import run_episode
     from services.orchestrator.settings import OrchestratorSettings
     from services.orchestrator.wiring import http_ports, local_ports
@@ -122,9 +125,15 @@ def _run(args: argparse.Namespace) -> int:
         kind = goal.get("kind") if goal else "-"
         bar.set_postfix_str(f"travelled {distance_m:.1f} m, goal {kind}", refresh=True)
 
+    if args.viewer and args.in_process:
+        message = "--viewer shows episodes run through the services: drop --in-process"
+        return _refused(ObjnavError(CommonError.VALIDATION_ERROR, message))
+    hook = _viewer_hook(OrchestratorSettings(), bar) if args.viewer else None
     try:
         with wiring as wired:
-            result = run_episode(wired, spec, args.out, animate=not args.no_animation, progress=progress)
+            result = run_episode(
+                wired, spec, args.out, animate=not args.no_animation, progress=progress, extra_hook=hook
+            )
     except ObjnavError as exc:
         bar.close()
         return _refused(exc)
@@ -141,6 +150,33 @@ def _run(args: argparse.Namespace) -> int:
         + ")"
     )
     return 0 if not result.failure_reason else 1
+
+
+def viewer_url(settings: Any, episode_id: str) -> str:
+    """The live page of an episode on the orchestrator of ``settings`` (0.0.0.0 shown as 127.0.0.1)."""
+    host = "127.0.0.1" if settings.host in ("0.0.0.0", "::") else settings.host
+    return f"http://{host}:{settings.port}/viewer/episodes/{episode_id}"
+
+
+def _viewer_hook(settings: Any, bar: Any) -> Any:
+    """Prints the live page's URL once the episode exists (its first step)."""
+    import httpx
+
+    shown: list[str] = []
+
+    def hook(state: Any, _: Any) -> None:
+        if shown:
+            return
+        shown.append(state.episode_id)
+        url = viewer_url(settings, state.episode_id)
+        try:
+            up = httpx.get(url.split("/viewer/")[0] + "/healthz", timeout=1.0).status_code == 200
+        except httpx.HTTPError:
+            up = False
+        note = "" if up else " (no orchestrator answers there: start the services with `objnav up`)"
+        bar.write(f"viewer: {url}{note}", file=sys.stderr)
+
+    return hook
 
 
 def _refused(exc: ObjnavError) -> int:

@@ -67,6 +67,7 @@ def test_objnav_run_through_the_services(
             "40",
             "--out",
             str(out),
+            "--viewer",
         ],
         env={**os.environ, **env},
         capture_output=True,
@@ -83,6 +84,7 @@ def test_objnav_run_through_the_services(
     live = httpx.get(f"{urls['orchestrator']}/v1/episodes/{result['episode_id']}").json()
     assert live["step"] == result["steps"] and live["spec"]["scene"] == SCENE
     assert "results:" in done.stdout
+    assert f"viewer: http://127.0.0.1:8100/viewer/episodes/{result['episode_id']}" in done.stderr
 
 
 def test_runs_api_queues_works_and_reports(stack: tuple[dict[str, str], dict[str, str]]) -> None:
