@@ -5,8 +5,9 @@ runs it (the episode loop stepping the sim, ``EpisodeRunner`` over HTTP), then a
 (the frames that episode rendered, replayed through the orchestrator's step API, timed at the
 client: upload included). Score caches are emptied before each path so neither reuses the
 other's language-model scores. Prints the median step of each path, their ratio (target: robot
-<= 1.15x objnav run), the sim's share of a run step (the robot path has none, it uploads a frame
-instead), and whether the two action sequences are the same.
+<= 1.15x objnav run), a run step without the sim's act (the robot path has none, it uploads a frame
+instead), and whether the two action sequences are the same. It also compares the same work on both
+paths: the robot step inside the orchestrator against the run step less its ``sim.act`` call.
 
     .venv/bin/python benchmarks/bench_robot_step.py [--scene procgen:100000] [--goal bed]
         [--policy llm-frontier] [--detector yolo] [--max-steps 150] [--repeats 2] [--running]
@@ -31,12 +32,13 @@ from objnav import keys
 from objnav.clients.agents import AgentClient
 from objnav.contracts.agents import AgentRequest
 from objnav.contracts.common import Camera, Pose
-from objnav.contracts.orchestrator import DetectorKind, EpisodeSpec, Policy
+from objnav.contracts.orchestrator import DetectorKind, EpisodeResult, EpisodeSpec, Policy
 from objnav.native import preload_before_egl
 from objnav.registry import SERVICES
 from objnav.store import Store, connect
 from objnav.testing import RedisServer, ServiceProcess, free_port, wait_until
 from services.orchestrator.episode import EpisodeRunner, Trajectory
+from services.orchestrator.ports import Ports
 from services.orchestrator.settings import OrchestratorSettings
 from services.orchestrator.wiring import http_ports
 
@@ -152,17 +154,17 @@ def main() -> None:
             agents = AgentClient(http)
             for repeat in range(args.repeats):
                 _forget_scores(store)
-                result, trajectory = EpisodeRunner(wired.ports).run(spec)
+                result, trajectory, loop_ms = _run(wired.ports, spec)
                 _forget_scores(store)
                 actions, client_ms, server_ms = _replay(agents, store, spec, trajectory)
                 run_ms = result.step_time_ms_median
                 robot_ms = statistics.median(client_ms)
                 ratios.append(robot_ms / run_ms)
-                same_work.append(robot_ms / max(run_ms - result.timings_ms.get("sim", 0.0), 1e-6))
+                same_work.append(statistics.median(server_ms) / statistics.median(loop_ms))
                 same = actions == trajectory.actions
                 print(
                     f"#{repeat}: objnav run {result.steps} steps, median step {run_ms:.1f} ms "
-                    f"(sim act {result.timings_ms.get('sim', 0.0):.1f} ms of it), success {result.success}; "
+                    f"({statistics.median(loop_ms):.1f} ms without the sim's act), success {result.success}; "
                     f"robot API {len(actions)} steps, median step {robot_ms:.1f} ms at the client "
                     f"({statistics.median(server_ms):.1f} ms in the orchestrator); ratio {ratios[-1]:.2f}x; "
                     f"actions {'the same' if same else 'DIFFERENT'}"
@@ -175,9 +177,19 @@ def main() -> None:
                 )
     print(f"\nmedian ratio robot / objnav run step: {statistics.median(ratios):.2f}x (target <= 1.15x)")
     print(
-        f"robot step / (run step - median sim act), the same work without rendering or uploading: "
-        f"{statistics.median(same_work):.2f}x (approximate: a difference of medians)"
+        f"robot step in the orchestrator / run step without the sim's act (the same work, no rendering, "
+        f"no upload): {statistics.median(same_work):.2f}x"
     )
+
+
+def _run(ports: Ports, spec: EpisodeSpec) -> tuple[EpisodeResult, Trajectory, list[float]]:
+    """The episode as ``objnav run`` steps it, and each step's time without its ``sim.act`` (ms)."""
+    ends: list[float] = []
+    runner = EpisodeRunner(ports, on_step=lambda state, trajectory: ends.append(time.perf_counter()))
+    result, trajectory = runner.run(spec)
+    acts_ms = runner.caller.timings_ms["sim"]  # one per action, then the metrics call
+    loop_ms = [(ends[i] - ends[i - 1]) * 1000.0 - acts_ms[i] for i in range(1, len(ends))]
+    return result, trajectory, loop_ms
 
 
 def _first_difference(actions: list[str], trajectory: Trajectory) -> int:
