@@ -136,6 +136,9 @@ def test_replayed_frames_give_the_episode_loops_actions(agents: AgentClient, rec
     assert [a.action.value for a in answers] == recorded.actions
     assert answers[0].decision is not None and answers[0].chosen_frontier is not None
     assert answers[-1].done and agents.info(agent_id).done
+    live = agents.http.get(f"/viewer/episodes/{agent_id}/live").json()  # the viewer follows robots too
+    assert live["step"] == len(answers) - 1 and live["last_action"] == recorded.actions[-1]
+    assert live["decision"] is not None and len(live["path_xy_m"]) == len(answers)
     with pytest.raises(ObjnavError) as info:
         _send(agents, agent_id, recorded, len(recorded.frames) - 1, step=len(recorded.frames))
     assert _code(info) == (409, "AGENT_FINISHED")
