@@ -155,7 +155,7 @@ def _run(args: argparse.Namespace) -> int:
 def viewer_url(settings: Any, episode_id: str) -> str:
     """The live page of an episode on the orchestrator of ``settings`` (0.0.0.0 shown as 127.0.0.1)."""
     host = "127.0.0.1" if settings.host in ("0.0.0.0", "::") else settings.host
-    return f"http://{host}:{settings.port}/viewer/episodes/{episode_id}"
+    return f"http://{host}:{settings.resolved_port()}/viewer/episodes/{episode_id}"
 
 
 def _viewer_hook(settings: Any, bar: Any) -> Any:
