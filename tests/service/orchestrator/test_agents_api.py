@@ -23,7 +23,7 @@ from objnav.contracts.agents import AgentRequest
 from objnav.contracts.common import Camera, Pose
 from objnav.contracts.orchestrator import DetectorKind, EpisodeSpec, Policy
 from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
-from objnav.errors import ObjnavError
+from objnav.errors import ObjnavError, UpstreamUnavailableError
 from objnav.store import Store
 from services.mapper.app import create_app as create_mapper
 from services.mapper.settings import MapperSettings
@@ -228,3 +228,58 @@ def test_sessions_unknown_missing_parts_and_limits(agents: AgentClient, recorded
         agents.info(ids[0])
     assert _code(info) == (404, "AGENT_NOT_FOUND")
     assert _open(agents, recorded).startswith("agent-")
+
+
+class _Down:
+    """Fake: a service that can be switched off (answers 503 UPSTREAM_UNAVAILABLE like a dead one)."""
+
+    def __init__(self, real: Any, name: str) -> None:
+        self.real, self.name, self.down = real, name, False
+
+    def __getattr__(self, method: str) -> Any:
+        def call(*args: Any, **kwargs: Any) -> Any:
+            if self.down:
+                raise UpstreamUnavailableError(self.name, "switched off by the test")
+            return getattr(self.real, method)(*args, **kwargs)
+
+        return call
+
+
+def test_a_service_down_before_the_map_changes_nothing_after_it_fails_the_session(
+    redis_url: str, store: Store, recorded: Recorded
+) -> None:
+    with (
+        TestClient(create_mapper(MapperSettings(redis_url=redis_url))) as mapper_app,
+        TestClient(create_planner(PlannerSettings(redis_url=redis_url))) as planner_app,
+    ):
+        mapper = _Down(MapperClient(mapper_app), "mapper")
+        planner = _Down(PlannerClient(planner_app), "planner")
+        detector = _ground_truth_detector(store)
+
+        def ports_for(kind: DetectorKind) -> AgentPorts:
+            return SessionPorts(mapper, detector, NoScorer(), planner)  # type: ignore[arg-type]
+
+        app = create_app(OrchestratorSettings(redis_url=redis_url), agent_ports_for=ports_for)
+        with TestClient(app) as client:
+            agents = AgentClient(client)
+            agent_id = _open(agents, recorded)
+            _send(agents, agent_id, recorded, 0)
+            version = store.redis.hget(f"objnav:episode:{agent_id}:map", "version")
+            mapper.down = True
+            with pytest.raises(ObjnavError) as info:
+                _send(agents, agent_id, recorded, 1)
+            assert (
+                _code(info) == (503, "UPSTREAM_UNAVAILABLE") and info.value.details["agent_failed"] is False
+            )
+            assert store.redis.hget(f"objnav:episode:{agent_id}:map", "version") == version
+            mapper.down = False
+            assert _send(agents, agent_id, recorded, 1).action.value == recorded.actions[1]  # sent again
+            planner.down = True
+            with pytest.raises(ObjnavError) as info:
+                _send(agents, agent_id, recorded, 2)
+            assert info.value.status == 503 and info.value.details["agent_failed"] is True
+            planner.down = False
+            with pytest.raises(ObjnavError) as info:
+                _send(agents, agent_id, recorded, 2)
+            assert _code(info) == (409, "AGENT_FAILED")
+            assert agents.info(agent_id).failed is not None
