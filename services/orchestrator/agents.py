@@ -204,10 +204,10 @@ class AgentSessions:
         try:
             session.last_used_s = self.clock()
             response = _step(session, meta, arrays, put_frame)
+            if self.on_step is not None and session.state is not None:  # under the lock: a next step
+                self.on_step(agent_id, session.state, session.trajectory)  # may not change what it reads
         finally:
             session.lock.release()
-        if self.on_step is not None and session.state is not None:
-            self.on_step(agent_id, session.state, session.trajectory)
         return response
 
 
