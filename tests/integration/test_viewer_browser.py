@@ -38,6 +38,10 @@ CHROMIUM_ARGS = [
     "--no-first-run",
 ]
 WATCH_S = 5.0
+IMAGES_SHOWN = (
+    "['frame', 'map'].every(id => { const i = document.getElementById(id); "
+    "return i.complete && i.naturalWidth > 0; })"
+)
 UNUSED = (ServiceName.DETECTOR,)
 """Every detection here is ground truth (it runs inside the orchestrator's process)."""
 
@@ -130,15 +134,13 @@ def test_the_live_page_shows_frame_map_and_scored_frontiers(
         while time.monotonic() - started < WATCH_S and thread.is_alive():
             steps.append(int(page.evaluate("document.body.dataset.step")))
             time.sleep(0.1)
+        page.wait_for_function(IMAGES_SHOWN, timeout=30_000)  # not between two pictures
         shot = tmp_path / "viewer_episode.png"
         page.screenshot(path=str(shot), full_page=True)
         print(f"screenshot: {shot}")
-        frame_size = page.evaluate("document.getElementById('frame').naturalWidth")
-        map_size = page.evaluate("document.getElementById('map').naturalWidth")
         page.close()
     finally:
         thread.join(timeout=600)
-    assert frame_size > 0 and map_size > 0
     elapsed = time.monotonic() - started
     distinct = len(set(steps))
     print(f"the page showed {distinct} steps in {min(elapsed, WATCH_S):.1f} s")
@@ -177,6 +179,7 @@ def test_the_run_page_lists_finished_episodes_with_replays(
     page.click("#episodes tbody tr:first-child a")
     page.wait_for_function("document.getElementById('frame').dataset.loaded", timeout=60_000)
     page.wait_for_function("document.getElementById('map').dataset.loaded", timeout=60_000)
+    page.wait_for_function(IMAGES_SHOWN, timeout=30_000)
     assert page.is_visible("#replay")
     replay = tmp_path / "viewer_replay.png"
     page.screenshot(path=str(replay), full_page=True)
