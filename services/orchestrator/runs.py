@@ -137,6 +137,11 @@ def queue_run(
     return queue, len(specs), added
 
 
+def run_page_url(settings: OrchestratorSettings, run_id: str) -> str:
+    host = "127.0.0.1" if settings.host in ("0.0.0.0", "::") else settings.host
+    return f"http://{host}:{settings.resolved_port()}/viewer/runs/{run_id}"
+
+
 def run_evaluation(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -162,6 +167,10 @@ def run_evaluation(args: argparse.Namespace) -> int:
     done_before = len(queue.finished_keys())
     print(
         f"run {queue.run_id}: {total} episodes, {done_before} already finished, {added} queued",
+        file=sys.stderr,
+    )
+    print(
+        f"viewer (with the orchestrator service running): {run_page_url(settings, queue.run_id)}",
         file=sys.stderr,
     )
     workers = [

@@ -70,6 +70,7 @@ def test_an_episode_file_runs_as_given_and_resumes(
     code, err = _eval(capsys, "--episodes-file", str(path), *ARGS, "--workers", "1", "--out", str(out))
     assert code == 0, err
     assert "1 episodes, 0 already finished, 1 queued" in err
+    assert "/viewer/runs/run-" in err  # the run page
     lines = (out / "results.jsonl").read_text().splitlines()
     assert len(lines) == 1
     result = EpisodeResult.model_validate_json(lines[0])
