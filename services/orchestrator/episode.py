@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from statistics import median
 from typing import Any
@@ -92,12 +93,28 @@ class EpisodeRunner:
         num_local_steps: int = NUM_LOCAL_STEPS,
         on_step: StepHook | None = None,
         geometry: MapGeometry | None = None,
+        pipeline: bool = True,
     ) -> None:
+        """``pipeline``: overlap each step's detection with the mapper's integration (False: one
+        call after another, the reference the test of unchanged actions compares against)."""
         self.ports = ports
         self.caller = caller or Caller()
         self.num_local_steps = num_local_steps
         self.on_step = on_step
         self.geometry = geometry or MapGeometry()
+        self.pipeline = pipeline
+        self._executor: ThreadPoolExecutor | None = None
+
+    def _pool(self) -> ThreadPoolExecutor:
+        if self._executor is None:
+            self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="episode-detect")
+        return self._executor
+
+    def close(self) -> None:
+        """Stop the pipeline's thread (a finished ``run`` leaves it idle, ready for the next)."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=True)
+            self._executor = None
 
     def run(self, spec: EpisodeSpec) -> tuple[EpisodeResult, Trajectory]:
         """Run one episode. Bad specs raise ``ObjnavError`` before any step is taken."""
@@ -133,19 +150,36 @@ class EpisodeRunner:
             failure = str(exc)
         except ObjnavError as exc:  # a service refused a request mid-episode: a bug, reported as such
             failure = f"{exc.code}: {exc.message}"
+        finally:
+            self.close()
         return self._result(state, trajectory, failure, started, step_times_ms), trajectory
 
     # -- one step ------------------------------------------------------------------
     def _observe(self, state: LoopState, trajectory: Trajectory, teleport: bool) -> None:
         step = state.step
         integrate = self.ports.mapper.integrate
-        self.caller(
-            "mapper",
-            lambda: integrate(
-                state.episode_id, step.frame_key, step.pose, collided=step.collided, teleport=teleport
-            ),
-        )
-        detected = self.caller("detector", self.ports.detector.detect, step.frame_key)
+
+        def integrate_frame() -> None:
+            self.caller(
+                "mapper",
+                lambda: integrate(
+                    state.episode_id, step.frame_key, step.pose, collided=step.collided, teleport=teleport
+                ),
+            )
+
+        # Detection reads only the frame's RGB, integration only its depth and pose: they overlap
+        # (the detector and the mapper each use a core). Whatever they return is used in the
+        # order the sequential loop used it, so the episode's actions do not change.
+        if self.pipeline:
+            detect = self.ports.detector.detect
+            detecting = self._pool().submit(self.caller, "detector", detect, step.frame_key)
+            try:
+                integrate_frame()
+            finally:
+                detected = detecting.result()  # re-raises the detector's error; never left running
+        else:
+            integrate_frame()
+            detected = self.caller("detector", self.ports.detector.detect, step.frame_key)
         state.detections[step.frame_key] = list(detected.detections)
         state.frames.append(step.frame_key)
         if detected.detections:

@@ -7,6 +7,7 @@ as failed-with-reason, never as a navigation failure, and the run goes on.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections import defaultdict
 from collections.abc import Callable, Sequence
@@ -31,6 +32,8 @@ class Caller:
     backoff_s: Sequence[float] = (0.5, 1.0, 2.0)
     sleep: Callable[[float], None] = time.sleep
     timings_ms: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    """Calls of one step may run on two threads (the episode's pipeline)."""
 
     def __call__(self, service: str, fn: Callable[..., T], *args: object) -> T:
         attempts = len(self.backoff_s) + 1
@@ -45,9 +48,11 @@ class Caller:
                     raise ServiceFailureError(f"{service}: {exc.code}: {exc.message}") from exc
                 self.sleep(self.backoff_s[attempt])
                 continue
-            self.timings_ms[service].append((time.perf_counter() - start) * 1000.0)
+            with self._lock:
+                self.timings_ms[service].append((time.perf_counter() - start) * 1000.0)
             return result
         raise AssertionError("unreachable")
 
     def medians_ms(self) -> dict[str, float]:
-        return {name: round(median(values), 3) for name, values in self.timings_ms.items() if values}
+        with self._lock:
+            return {name: round(median(values), 3) for name, values in self.timings_ms.items() if values}
