@@ -13,6 +13,8 @@ import importlib.util
 import logging
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
 from enum import StrEnum
 from pathlib import Path
@@ -20,6 +22,8 @@ from pathlib import Path
 from objnav.files import file_sha256
 
 log = logging.getLogger("objnav.detector")
+PROJECT_ROOT = Path(__file__).resolve().parents[3]
+EXPORT_TIMEOUT_S = 600.0
 
 
 class Runtime(StrEnum):
@@ -62,13 +66,38 @@ def export_onnx(weights: Path, out: Path, image_size_px: int) -> Path:
     return out
 
 
+def export_in_child(
+    weights: Path, out: Path, image_size_px: int, timeout_s: float = EXPORT_TIMEOUT_S
+) -> Path:
+    """:func:`export_onnx` in a child process: ultralytics and torch (about 0.5 GB) never enter
+    the process that then runs the export on onnxruntime. Raises RuntimeError with the child's
+    last output when the export fails."""
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(PROJECT_ROOT), os.environ.get("PYTHONPATH")])),
+    }
+    module = "services.detector.core.runtime"
+    command = [sys.executable, "-m", module, str(weights), str(out), str(image_size_px)]
+    try:
+        done = subprocess.run(
+            command, env=env, cwd=str(PROJECT_ROOT), capture_output=True, text=True, timeout=timeout_s,
+            check=False,
+        )
+    except subprocess.TimeoutExpired:
+        raise RuntimeError(f"the ONNX export took longer than {timeout_s:g} s") from None
+    if done.returncode != 0 or not out.is_file():
+        tail = (done.stderr or done.stdout or "").strip().splitlines()[-3:]
+        raise RuntimeError(f"the ONNX export failed (exit {done.returncode}): {' | '.join(tail)}")
+    return out
+
+
 def cached_onnx(weights: Path, digest: str, image_size_px: int, cache_dir: Path) -> Path:
     """The ONNX export of ``weights`` (sha256 ``digest``) at ``image_size_px``, made on first use."""
     out = Path(cache_dir) / f"{Path(weights).stem}-{digest[:16]}-{image_size_px}px.onnx"
     if out.is_file():
         return out
-    log.info("detector: exporting %s to %s for onnxruntime (once)", weights, out)
-    return export_onnx(weights, out, image_size_px)
+    log.info("detector: exporting %s to %s for onnxruntime (once, in a child process)", weights, out)
+    return export_in_child(Path(weights).resolve(), out.resolve(), image_size_px)
 
 
 def weights_for_runtime(
@@ -94,3 +123,7 @@ def weights_for_runtime(
         )
         log.warning("detector: %s", note)
         return Runtime.PYTORCH, weights, note
+
+
+if __name__ == "__main__":  # python -m services.detector.core.runtime WEIGHTS OUT IMAGE_SIZE_PX
+    export_onnx(Path(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3]))

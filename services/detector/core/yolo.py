@@ -22,6 +22,7 @@ from objnav.contracts.common import Detection
 from objnav.devices import resolve_device
 from objnav.files import file_sha256
 from services.detector.core.backend import FrameData, WeightsError
+from services.detector.core.onnx_yolo import Boxes
 from services.detector.core.runtime import Runtime, weights_for_runtime
 from services.detector.core.vocabulary import map_class_names
 
@@ -149,7 +150,6 @@ class YoloBackend:
         try:
             check_weights_file(self.weights_path)
             digest = file_sha256(self.weights_path)
-            ultralytics = import_ultralytics()
             self.device = resolve_device(self.requested_device)
             runtime, path, self.runtime_note = weights_for_runtime(
                 self.weights_path,
@@ -159,15 +159,10 @@ class YoloBackend:
                 self.onnx_cache_dir,
                 digest,
             )
-            try:
-                model = ultralytics.YOLO(str(path), task="detect")
-            except Exception as exc:  # ultralytics raises many types for a bad file
-                raise WeightsError(
-                    f"cannot load weights at {self.weights_path} ({type(exc).__name__}: {exc}); "
-                    "is it an ultralytics YOLO detection model?"
-                ) from None
-            if getattr(model, "task", "detect") != "detect":
-                raise WeightsError(f"weights at {self.weights_path} are a {model.task} model, not detect")
+            model = self._open(runtime, path)
+            task = getattr(model, "task", "detect")
+            if task != "detect":
+                raise WeightsError(f"weights at {self.weights_path} are a {task} model, not detect")
             self._model = model
             self._names = {int(k): str(v) for k, v in dict(model.names).items()}
             self._categories = map_class_names(self._names, self.aliases)
@@ -190,14 +185,35 @@ class YoloBackend:
             len(self._names),
         )
 
+    def _open(self, runtime: Runtime, path: Path) -> Any:
+        """onnxruntime alone for ONNX (no ultralytics, no torch in this process); ultralytics otherwise."""
+        try:
+            if runtime == Runtime.ONNX:
+                from services.detector.core.onnx_yolo import OnnxYolo
+
+                return OnnxYolo(path)
+            return import_ultralytics().YOLO(str(path), task="detect")
+        except Exception as exc:  # onnxruntime and ultralytics raise many types for a bad file
+            raise WeightsError(
+                f"cannot load weights at {self.weights_path} ({type(exc).__name__}: {exc}); "
+                "is it an ultralytics YOLO detection model?"
+            ) from None
+
     def class_map(self) -> dict[str, str | None]:
         return {self._names[i]: category for i, category in sorted(self._categories.items())}
 
     def _predict(self, rgb_images: Sequence[np.ndarray]) -> list[Any]:
+        if self.runtime == Runtime.ONNX:
+            with self._lock:  # one onnxruntime session, one batch at a time
+                return list(
+                    self._model.predict(
+                        list(rgb_images), self.image_size_px, self.confidence_threshold, self.iou_threshold
+                    )
+                )
         # ultralytics takes numpy images in OpenCV's BGR order.
         bgr = [np.ascontiguousarray(image[:, :, ::-1]) for image in rgb_images]
         with self._lock:  # an ultralytics predictor is not thread-safe
-            results: list[Any] = self._model.predict(
+            results = self._model.predict(
                 bgr,
                 imgsz=self.image_size_px,
                 conf=self.confidence_threshold,
@@ -205,7 +221,7 @@ class YoloBackend:
                 device=self.device,
                 verbose=False,
             )
-        return results
+        return [_boxes_of(result) for result in results]
 
     def detect_batch(self, frames: Sequence[FrameData]) -> list[list[Detection]]:
         if self._model is None:
@@ -219,13 +235,12 @@ class YoloBackend:
             return []
         return [self._detections(result) for result in self._predict(images)]
 
-    def _detections(self, result: Any) -> list[Detection]:
-        boxes = result.boxes
-        xyxy = boxes.xyxy.cpu().numpy().astype(float)
-        confidences = boxes.conf.cpu().numpy().astype(float)
-        classes = boxes.cls.cpu().numpy().astype(int)
+    def _detections(self, boxes: Boxes) -> list[Detection]:
         out: list[Detection] = []
-        for box, confidence, cls in zip(xyxy, confidences, classes, strict=True):
+        for box, confidence, cls in zip(
+            boxes.xyxy_px.astype(float), boxes.confidence.astype(float), boxes.class_id.astype(int),
+            strict=True,
+        ):
             category = self._categories.get(int(cls))
             if category is None:
                 continue
@@ -239,3 +254,9 @@ class YoloBackend:
                 )
             )
         return out
+
+
+def _boxes_of(result: Any) -> Boxes:
+    """An ultralytics ``Results`` as plain arrays."""
+    boxes = result.boxes
+    return Boxes(boxes.xyxy.cpu().numpy(), boxes.conf.cpu().numpy(), boxes.cls.cpu().numpy().astype(int))

@@ -67,7 +67,7 @@ def test_a_failed_export_falls_back_to_pytorch_and_says_why(
     def broken(weights: Path, out: Path, image_size_px: int) -> Path:
         raise ModuleNotFoundError("No module named 'onnx'")
 
-    monkeypatch.setattr(runtime_module, "export_onnx", broken)
+    monkeypatch.setattr(runtime_module, "export_in_child", broken)
     b = _backend(tiny_weights, Runtime.ONNX, tmp_path / "cache")
     assert b.load_error is None and b.runtime == Runtime.PYTORCH
     assert b.runtime_note is not None and "onnx" in b.runtime_note and str(tiny_weights) in b.runtime_note
@@ -85,7 +85,7 @@ def test_the_export_is_named_by_content_and_size(tmp_path: Path, monkeypatch: py
         out.write_bytes(b"onnx")
         return out
 
-    monkeypatch.setattr(runtime_module, "export_onnx", fake)
+    monkeypatch.setattr(runtime_module, "export_in_child", fake)
     a = cached_onnx(weights, file_sha256(weights), 320, tmp_path / "c")
     assert cached_onnx(weights, file_sha256(weights), 320, tmp_path / "c") == a and len(calls) == 1
     assert cached_onnx(weights, file_sha256(weights), 640, tmp_path / "c") != a

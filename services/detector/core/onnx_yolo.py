@@ -1,0 +1,150 @@
+"""YOLOv8 detection on onnxruntime alone: letterbox, one session run, class-aware NMS in numpy.
+
+The same steps as ultralytics' predictor for a dynamic ONNX export (rectangular letterbox to a
+multiple of the stride, grey 114 padding, RGB in [0, 1]; best class per box above the confidence,
+class-offset NMS, at most 300 boxes, boxes scaled back and clipped), without importing ultralytics
+or torch: a detector process on onnxruntime holds about 0.5 GB less (benchmarks/bench_memory.py).
+Class names and the stride come from the export's metadata.
+"""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+PAD_VALUE = 114
+MAX_DETECTIONS = 300
+MAX_NMS_BOXES = 30_000
+CLASS_OFFSET_PX = 7680.0
+"""ultralytics' ``max_wh``: boxes of different classes never overlap after this offset."""
+
+
+@dataclass(frozen=True)
+class Boxes:
+    """One image's detections: ``xyxy_px`` (N, 4) float32 in the original image, ``confidence`` (N,),
+    ``class_id`` (N,) int."""
+
+    xyxy_px: np.ndarray
+    confidence: np.ndarray
+    class_id: np.ndarray
+
+
+@dataclass(frozen=True)
+class Letterbox:
+    image: np.ndarray
+    """(H', W', 3) uint8 RGB, resized and padded."""
+    gain_xy: tuple[float, float]
+    pad_xy_px: tuple[int, int]
+
+
+def letterbox(rgb: np.ndarray, size_px: int, stride_px: int) -> Letterbox:
+    """Resize ``rgb`` (H, W, 3) to fit ``size_px`` and pad to a multiple of ``stride_px`` (centred)."""
+    height, width = rgb.shape[:2]
+    ratio = min(size_px / height, size_px / width)
+    new_w, new_h = max(round(width * ratio), 1), max(round(height * ratio), 1)
+    dw, dh = (size_px - new_w) % stride_px / 2, (size_px - new_h) % stride_px / 2
+    image = rgb if (new_w, new_h) == (width, height) else cv2.resize(
+        rgb, (new_w, new_h), interpolation=cv2.INTER_LINEAR
+    )
+    top, bottom = round(dh - 0.1), round(dh + 0.1)
+    left, right = round(dw - 0.1), round(dw + 0.1)
+    image = cv2.copyMakeBorder(image, top, bottom, left, right, cv2.BORDER_CONSTANT, value=(PAD_VALUE,) * 3)
+    return Letterbox(image, (new_w / width, new_h / height), (left, top))
+
+
+def nms(boxes_xyxy: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarray:
+    """Indices kept by greedy non-maximum suppression, highest score first (torchvision's rule)."""
+    x1, y1, x2, y2 = boxes_xyxy.T
+    areas = (x2 - x1) * (y2 - y1)
+    order = np.argsort(-scores, kind="stable")
+    keep: list[int] = []
+    while order.size:
+        i = int(order[0])
+        keep.append(i)
+        rest = order[1:]
+        w = np.clip(np.minimum(x2[i], x2[rest]) - np.maximum(x1[i], x1[rest]), 0, None)
+        h = np.clip(np.minimum(y2[i], y2[rest]) - np.maximum(y1[i], y1[rest]), 0, None)
+        inter = w * h
+        iou = inter / (areas[i] + areas[rest] - inter)
+        order = rest[iou <= iou_threshold]
+    return np.asarray(keep, dtype=np.int64)
+
+
+def decode(
+    prediction: np.ndarray, confidence_threshold: float, iou_threshold: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``prediction`` (4 + C, A): centre-size boxes then class scores -> kept (xyxy, conf, cls)."""
+    scores = prediction[4:].T  # (A, C)
+    best = scores.max(axis=1)
+    candidates = best > confidence_threshold
+    boxes_xywh = prediction[:4].T[candidates]
+    class_id = scores[candidates].argmax(axis=1)
+    confidence = best[candidates]
+    if confidence.size > MAX_NMS_BOXES:
+        top = np.argsort(-confidence, kind="stable")[:MAX_NMS_BOXES]
+        boxes_xywh, class_id, confidence = boxes_xywh[top], class_id[top], confidence[top]
+    half = boxes_xywh[:, 2:4] / 2
+    xyxy = np.concatenate([boxes_xywh[:, :2] - half, boxes_xywh[:, :2] + half], axis=1)
+    keep = nms(xyxy + class_id[:, None] * CLASS_OFFSET_PX, confidence, iou_threshold)[:MAX_DETECTIONS]
+    return xyxy[keep], confidence[keep], class_id[keep]
+
+
+def read_metadata(session: Any) -> tuple[dict[int, str], int]:
+    """(class names, stride) written by ultralytics' export into the model's metadata."""
+    meta = session.get_modelmeta().custom_metadata_map
+    if "names" not in meta:
+        raise ValueError("the ONNX model has no 'names' metadata: export it with ultralytics")
+    names = ast.literal_eval(meta["names"])
+    if not isinstance(names, dict):
+        raise ValueError("the ONNX model's 'names' metadata is not a mapping")
+    return {int(k): str(v) for k, v in names.items()}, int(meta.get("stride", 32))
+
+
+class OnnxYolo:
+    """An exported YOLOv8 detection model on onnxruntime's CPU provider."""
+
+    def __init__(self, path: Path, threads: int = 0) -> None:
+        import onnxruntime
+
+        options = onnxruntime.SessionOptions()
+        options.intra_op_num_threads = threads
+        self.session = onnxruntime.InferenceSession(
+            str(path), sess_options=options, providers=["CPUExecutionProvider"]
+        )
+        self.names, self.stride_px = read_metadata(self.session)
+        self.input_name = self.session.get_inputs()[0].name
+        task = self.session.get_modelmeta().custom_metadata_map.get("task", "detect")
+        self.task = str(task)
+
+    def predict(
+        self, rgb_images: list[np.ndarray], size_px: int, confidence_threshold: float, iou_threshold: float
+    ) -> list[Boxes]:
+        """Detections of each (H, W, 3) uint8 RGB image; images of one shape run as one batch."""
+        out: list[Boxes | None] = [None] * len(rgb_images)
+        by_shape: dict[tuple[int, ...], list[int]] = {}
+        for i, image in enumerate(rgb_images):
+            by_shape.setdefault(image.shape, []).append(i)
+        for indices in by_shape.values():
+            boxes = [letterbox(rgb_images[i], size_px, self.stride_px) for i in indices]
+            batch = np.stack([b.image for b in boxes]).transpose(0, 3, 1, 2).astype(np.float32) / 255.0
+            (prediction,) = self.session.run(None, {self.input_name: batch})[:1]
+            for i, box, pred in zip(indices, boxes, prediction, strict=True):
+                out[i] = self._scaled(pred, box, rgb_images[i].shape[:2], confidence_threshold, iou_threshold)
+        return [b for b in out if b is not None]
+
+    @staticmethod
+    def _scaled(
+        prediction: np.ndarray, box: Letterbox, size_hw_px: tuple[int, ...], conf: float, iou: float
+    ) -> Boxes:
+        xyxy, confidence, class_id = decode(prediction, conf, iou)
+        xyxy = xyxy.copy()
+        xyxy[:, [0, 2]] = (xyxy[:, [0, 2]] - box.pad_xy_px[0]) / box.gain_xy[0]
+        xyxy[:, [1, 3]] = (xyxy[:, [1, 3]] - box.pad_xy_px[1]) / box.gain_xy[1]
+        xyxy[:, [0, 2]] = xyxy[:, [0, 2]].clip(0, size_hw_px[1])
+        xyxy[:, [1, 3]] = xyxy[:, [1, 3]].clip(0, size_hw_px[0])
+        return Boxes(xyxy, confidence, class_id)
