@@ -19,7 +19,7 @@ from objnav.contracts.scorer import ScoreMode, ScorerError
 from objnav.devices import resolve_device
 from objnav.errors import ObjnavError
 from services.scorer.core.embedding import MeanPoolingEncoder, is_mean_pooled
-from services.scorer.core.lm import load_causal_lm
+from services.scorer.core.lm import load_causal_lm, release_freed_memory
 from services.scorer.core.modes import LM_MODES, EmbeddingScorer, LanguageScorer
 from services.scorer.settings import PACKAGED_MINILM, ScorerSettings
 
@@ -118,9 +118,8 @@ class Models:
                 cache_dir=settings.model_cache_dir,
                 offline=settings.hf_offline,
                 device=self.device,
+                dtype=self.dtype,
             )
-            if self.dtype == "bfloat16":
-                loaded.model.to(torch.bfloat16)
             self.language = LanguageScorer(loaded.model, loaded.tokenizer, settings.strategy)
             self.source = loaded.source
         except Exception as exc:  # any loader failure is a reason shown by /readyz, not a crash
@@ -135,6 +134,7 @@ class Models:
             except Exception as exc:  # the LM modes still work without it
                 log.exception("embedding model %s failed to load", settings.embedding_model)
                 self.embedding_reason = f"{type(exc).__name__}: {exc}"
+        release_freed_memory()
         self.load_s = time.perf_counter() - started
         self.state, self.reason = LoadState.READY, "ready"
         log.info("scorer models ready in %.1f s (%s)", self.load_s, self.source)
