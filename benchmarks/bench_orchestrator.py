@@ -2,12 +2,15 @@
 
 Starts a redis-server and the five services as real uvicorn processes, runs the same
 episode both ways (deterministic: same scene, goal, index, policy seed), and prints the
-median step time of each path, their ratio (target: service path <= 1.15x), the episode
-time, and the median time per call of each service. Target: under 200 ms per step for
-llm-frontier with the yolo detector.
+median step time of each path, their ratio (target, issue 23: service path <= 1.10x), the
+episode time, and the median time per call of each service. Target: at most 110 ms per step
+through the services for llm-frontier with the yolo detector. ``--no-pipeline`` runs each
+step's calls one after another (detection after the mapper's integration) instead of
+overlapping them; ``--compare-pipeline`` runs both ways on both paths in the same run.
 
     .venv/bin/python benchmarks/bench_orchestrator.py [--scene procgen:100000] [--goal bed]
         [--policy llm-frontier] [--detector yolo] [--max-steps 150] [--repeats 2]
+        [--no-pipeline | --compare-pipeline]
 """
 
 from __future__ import annotations
@@ -69,7 +72,10 @@ def main() -> None:
     parser.add_argument("--detector", default=DetectorKind.YOLO.value)
     parser.add_argument("--max-steps", type=int, default=150)
     parser.add_argument("--repeats", type=int, default=2, help="episodes per path (alternating)")
+    parser.add_argument("--no-pipeline", action="store_true", help="one call after another in each step")
+    parser.add_argument("--compare-pipeline", action="store_true", help="both ways, same run")
     args = parser.parse_args()
+    modes = [True, False] if args.compare_pipeline else [not args.no_pipeline]
     preload_before_egl()
     spec = EpisodeSpec(
         scene=args.scene,
@@ -83,19 +89,28 @@ def main() -> None:
     procs: list[ServiceProcess] = []
     try:
         procs, settings = _start_services(redis.url, Path(tempfile.mkdtemp(prefix="objnav-bench-")))
-        medians: dict[str, list[float]] = {"services": [], "in-process": []}
+        medians: dict[tuple[str, bool], list[float]] = {}
+        actions: dict[tuple[str, bool], list[list[str]]] = {}
         with http_ports(settings, spec.detector) as remote, local_ports(spec.detector) as local:
             for repeat in range(args.repeats):
-                for label, wired in (("services", remote), ("in-process", local)):
-                    result, _ = EpisodeRunner(wired.ports).run(spec)
-                    medians[label].append(result.step_time_ms_median)
-                    print(_line(f"{label}#{repeat}", result), flush=True)
-        service_ms = statistics.median(medians["services"])
-        local_ms = statistics.median(medians["in-process"])
-        print(
-            f"\nmedian step: services {service_ms:.1f} ms, in-process {local_ms:.1f} ms, "
-            f"ratio {service_ms / local_ms:.2f}x (target <= 1.15x; < 200 ms per step)"
-        )
+                for pipeline in modes:
+                    for label, wired in (("services", remote), ("in-process", local)):
+                        result, trajectory = EpisodeRunner(wired.ports, pipeline=pipeline).run(spec)
+                        medians.setdefault((label, pipeline), []).append(result.step_time_ms_median)
+                        actions.setdefault((label, pipeline), []).append(trajectory.actions)
+                        name = f"{label}{'' if pipeline else '/seq'}#{repeat}"
+                        print(_line(name, result), flush=True)
+        print()
+        for pipeline in modes:
+            service_ms = statistics.median(medians["services", pipeline])
+            local_ms = statistics.median(medians["in-process", pipeline])
+            print(
+                f"{'pipelined' if pipeline else 'sequential'}: median step services {service_ms:.1f} ms, "
+                f"in-process {local_ms:.1f} ms, ratio {service_ms / local_ms:.2f}x "
+                f"(targets: <= 110 ms, <= 1.10x)"
+            )
+        runs = [a for runs in actions.values() for a in runs]
+        print(f"same actions in every episode: {all(a == runs[0] for a in runs)}")
     finally:
         for proc in procs:
             proc.stop()

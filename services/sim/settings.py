@@ -28,6 +28,13 @@ class SimSettings(ServiceSettings):
     )
     render_timeout_s: float = Field(10.0, gt=0, le=600, description="Longest a frame may take (isolated).")
     scene_cache_size: int = Field(4, ge=1, le=64, description="Scenes kept loaded per process.")
+    render_workers: int = Field(
+        2,
+        ge=1,
+        le=64,
+        description="Render processes kept alive (isolated renderer): each holds about 0.5 GB, mostly "
+        "the EGL driver; a loaded scene beyond them restarts its renderer when next rendered (seconds).",
+    )
     scene_dir: Path = Field(
         Path("scenes"), description="Where `file:<name>` scenes live (<name>.glb|.obj + .json)."
     )

@@ -144,6 +144,13 @@ class LoadedScene:
         with self.lock:
             return self.renderer.render(state)
 
+    def suspend_renderer(self) -> None:
+        """Free the renderer's process, if it has one, until the next frame of this scene."""
+        suspend = getattr(self.renderer, "suspend", None)
+        if suspend is not None and getattr(self.renderer, "running", False):
+            with self.lock:  # the frame being rendered finishes first
+                suspend()
+
     def close(self) -> None:
         with self.lock:  # an evicted scene finishes the frame it is rendering first
             self.renderer.close()
@@ -177,6 +184,7 @@ class World:
         with self._lock:
             if scene_id in self._scenes:
                 self._scenes.move_to_end(scene_id)
+                self._park_renderers()
                 return self._scenes[scene_id]
         loaded = self._load(scene_id)
         with self._lock:
@@ -187,7 +195,13 @@ class World:
             while len(self._scenes) > self.settings.scene_cache_size:
                 _, old = self._scenes.popitem(last=False)
                 old.close()
+            self._park_renderers()
             return loaded
+
+    def _park_renderers(self) -> None:
+        """Only the most recently used scenes keep a render process (each holds ~0.5 GB)."""
+        for old in list(self._scenes.values())[: -self.settings.render_workers]:
+            old.suspend_renderer()
 
     def _load(self, scene_id: str) -> LoadedScene:
         scene = load_scene(scene_id, self.settings.scene_dir)

@@ -74,11 +74,14 @@ def _gguf_fingerprint(path: Path) -> str:
     return hashlib.sha256(f"{path.name}:{stat.st_size}:{int(stat.st_mtime)}".encode()).hexdigest()[:12]
 
 
-def converted_dir(cache_dir: Path, gguf: Path) -> Path:
-    return cache_dir / f"{gguf.stem}-{_gguf_fingerprint(gguf)}"
+def converted_dir(cache_dir: Path, gguf: Path, dtype: str = "float32") -> Path:
+    """The conversion's folder; a bfloat16 copy has its own (``-bfloat16``), so a process running
+    bfloat16 maps its weights straight from the file instead of converting a float32 copy."""
+    suffix = "" if dtype == "float32" else f"-{dtype}"
+    return cache_dir / f"{gguf.stem}-{_gguf_fingerprint(gguf)}{suffix}"
 
 
-def _convert_gguf(gguf: Path, target: Path) -> None:
+def _convert_gguf(gguf: Path, target: Path, dtype: str = "float32") -> None:
     """De-quantize the GGUF once and save a plain float32 copy (safetensors) at ``target``."""
     import torch
     from transformers import AutoModelForCausalLM, AutoTokenizer
@@ -94,6 +97,7 @@ def _convert_gguf(gguf: Path, target: Path) -> None:
         delattr(config, "quantization_config")
     plain = AutoModelForCausalLM.from_config(config, dtype=torch.float32)
     plain.load_state_dict(quantized.state_dict())
+    plain.to(getattr(torch, dtype))
     target.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".converting-", dir=target.parent))
     try:
@@ -110,7 +114,9 @@ def _convert_gguf(gguf: Path, target: Path) -> None:
     log.info("converted %s to %s in %.1f s", gguf.name, target, time.perf_counter() - started)
 
 
-def convert_in_child(gguf: Path, target: Path, timeout_s: float = CONVERT_TIMEOUT_S) -> None:
+def convert_in_child(
+    gguf: Path, target: Path, dtype: str = "float32", timeout_s: float = CONVERT_TIMEOUT_S
+) -> None:
     """:func:`_convert_gguf` in a child process. De-quantizing holds the GGUF buffers, a float32
     model and its plain copy at once (about 1.2 GB here); the allocator keeps most of that
     after they are freed, so doing it in the process that then serves would keep it for life."""
@@ -118,7 +124,7 @@ def convert_in_child(gguf: Path, target: Path, timeout_s: float = CONVERT_TIMEOU
         **os.environ,
         "PYTHONPATH": os.pathsep.join(filter(None, [str(PROJECT_ROOT), os.environ.get("PYTHONPATH")])),
     }
-    command = [sys.executable, "-m", "services.scorer.core.lm", str(gguf), str(target)]
+    command = [sys.executable, "-m", "services.scorer.core.lm", str(gguf), str(target), dtype]
     try:
         done = subprocess.run(
             command, env=env, cwd=str(PROJECT_ROOT), capture_output=True, text=True, timeout=timeout_s,
@@ -163,10 +169,10 @@ def load_causal_lm(
     started = time.perf_counter()
     if name == PACKAGED_SMOLLM2:
         gguf = packaged_gguf_path()
-        folder = converted_dir(Path(cache_dir).expanduser(), gguf)
+        folder = converted_dir(Path(cache_dir).expanduser(), gguf, dtype)
         source = "cached conversion"
         if not (folder / CONVERTED_MARKER).is_file():
-            convert_in_child(gguf, folder)
+            convert_in_child(gguf, folder, dtype)
             source = "converted from GGUF"
         path = str(folder)
     else:
@@ -195,6 +201,6 @@ def describe_load_failure(name: str, exc: BaseException) -> str:
     return f"language model {name!r} could not be loaded: {type(exc).__name__}: {exc}"
 
 
-if __name__ == "__main__":  # python -m services.scorer.core.lm GGUF TARGET_FOLDER (the one-off conversion)
+if __name__ == "__main__":  # python -m services.scorer.core.lm GGUF TARGET_FOLDER DTYPE (the conversion)
     logging.basicConfig(level=logging.INFO)
-    _convert_gguf(Path(sys.argv[1]), Path(sys.argv[2]))
+    _convert_gguf(Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3])

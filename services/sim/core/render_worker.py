@@ -163,6 +163,16 @@ class IsolatedRenderer:
         del rgb, depth, semantic
         return obs
 
+    @property
+    def running(self) -> bool:
+        return self._proc is not None and self._proc.poll() is None
+
+    def suspend(self) -> None:
+        """Stop the child process (its memory goes back to the system); the next render starts a
+        fresh one on the same scene. Callers serialise this with ``render``."""
+        if self._proc is not None and not self._closed:
+            self._stop_child()
+
     def _kill(self) -> None:
         if self._proc is not None:
             self._proc.kill()
@@ -173,10 +183,7 @@ class IsolatedRenderer:
             self.restarts += 1
         self._proc = None
 
-    def close(self) -> None:
-        if self._closed:
-            return
-        self._closed = True
+    def _stop_child(self) -> None:
         if self._proc is not None:
             if self._proc.stdin is not None:
                 self._proc.stdin.close()  # the child's loop ends at end of input
@@ -188,6 +195,12 @@ class IsolatedRenderer:
             if self._proc.stdout is not None:
                 self._proc.stdout.close()
         self._proc = None
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self._stop_child()
         self._shm.close()
         with contextlib.suppress(FileNotFoundError):
             self._shm.unlink()

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from services.scorer.core.descriptions import describe_words, sentence_parts
 from services.scorer.core.lm import CONVERTED_MARKER, PACKAGED_SMOLLM2, LoadedModel, load_causal_lm
@@ -100,3 +101,16 @@ def test_mean_pooling_encoder_equals_sentence_transformers() -> None:
         texts, normalize_embeddings=True
     )
     np.testing.assert_allclose(ours, reference, atol=1e-5)
+
+
+def test_bfloat16_has_its_own_conversion_and_no_float32_copy(tmp_path: Path) -> None:
+    """A bfloat16 scorer maps a bfloat16 file: its weights are the file's, in the dtype it runs."""
+    loaded = load_causal_lm(PACKAGED_SMOLLM2, cache_dir=tmp_path, dtype="bfloat16")
+    assert loaded.source == "converted from GGUF"
+    (folder,) = [p for p in tmp_path.iterdir() if (p / CONVERTED_MARKER).is_file()]
+    assert folder.name.endswith("-bfloat16")
+    assert {p.dtype for p in loaded.model.parameters()} == {torch.bfloat16}
+    weights = sum(p.numel() for p in loaded.model.parameters())
+    assert (folder / "model.safetensors").stat().st_size < 2.2 * weights  # 2 bytes a weight, not 4
+    again = load_causal_lm(PACKAGED_SMOLLM2, cache_dir=tmp_path, dtype="bfloat16")
+    assert again.source == "cached conversion"
