@@ -202,7 +202,7 @@ class YoloBackend:
     def class_map(self) -> dict[str, str | None]:
         return {self._names[i]: category for i, category in sorted(self._categories.items())}
 
-    def _predict(self, rgb_images: Sequence[np.ndarray]) -> list[Any]:
+    def _predict(self, rgb_images: Sequence[np.ndarray]) -> list[Boxes]:
         if self.runtime == Runtime.ONNX:
             with self._lock:  # one onnxruntime session, one batch at a time
                 return list(
