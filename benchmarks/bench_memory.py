@@ -187,8 +187,8 @@ def main() -> None:
         child_env = {**os.environ, **env}
         run = [sys.executable, "-m", "objnav", "run", "--scene", args.scene, "--goal", args.goal,
                "--max-steps", str(args.max_steps), "--no-animation", "--out", str(work / "run")]
-        with Peaks(system, client).sampling() as episode:
-            subprocess.run(run, env=child_env, check=True, stdout=subprocess.DEVNULL)
+        with Peaks(system, client).sampling() as episode, (work / "run.log").open("wb") as log:
+            subprocess.run(run, env=child_env, check=True, stdout=subprocess.DEVNULL, stderr=log)
         ended_at = time.monotonic()
         after = snapshot()
         total = table("at rest after one episode (objnav run through the services)", after)
@@ -220,10 +220,14 @@ def run_eval(args: argparse.Namespace, env: dict[str, str], work: Path, client: 
     command = [sys.executable, "-m", "objnav", "eval", "--scenes", args.eval_scenes, "--goals", args.goal,
                "--workers", "2", "--in-process", "--max-steps", str(args.max_steps), "--out",
                str(work / "eval"), "--policy", "llm-frontier"]
-    with subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL) as proc:
+    with (work / "eval.log").open("wb") as log, subprocess.Popen(
+        command, env=env, stdout=subprocess.DEVNULL, stderr=log
+    ) as proc:
         peaks = Peaks(lambda: labelled_tree("eval", proc.pid), client)
         with peaks.sampling():
             proc.wait()
+    if proc.returncode != 0:
+        raise RuntimeError(f"objnav eval failed; see {work / 'eval.log'}")
     workers = {k: v for k, v in peaks.rss.items() if "/worker" in k}
     print("\nduring `objnav eval --workers 2 --in-process` (peak per process)")
     print(f"{'process':<34} {'RSS MB':>8} {'PSS MB':>8}")
