@@ -165,7 +165,7 @@ class AgentSessions:
         now = self.clock()
         with self._lock:
             for agent_id in [a for a, s in self._sessions.items() if now - s.last_used_s > self.idle_s]:
-                del self._sessions[agent_id]
+                self._sessions.pop(agent_id).logic.close()
             if len(self._sessions) >= self.max_agents:
                 raise ObjnavError(
                     AgentError.TOO_MANY_AGENTS,
@@ -186,8 +186,10 @@ class AgentSessions:
 
     def close(self, agent_id: str) -> None:
         with self._lock:
-            if self._sessions.pop(agent_id, None) is None:
-                raise _not_found(agent_id)
+            session = self._sessions.pop(agent_id, None)
+        if session is None:
+            raise _not_found(agent_id)
+        session.logic.close()
 
     def step(
         self,

@@ -43,13 +43,16 @@ class EpisodeRunner:
         num_local_steps: int = NUM_LOCAL_STEPS,
         on_step: StepHook | None = None,
         geometry: MapGeometry | None = None,
+        pipeline: bool = True,
     ) -> None:
+        """``pipeline``: overlap each step's detection with the mapper's integration
+        (:class:`~services.orchestrator.agent.StepLogic`)."""
         self.ports = ports
         self.caller = caller or Caller()
         self.num_local_steps = num_local_steps
         self.on_step = on_step
         self.geometry = geometry or MapGeometry()
-        self.logic = StepLogic(ports, self.caller, num_local_steps, self.geometry)
+        self.logic = StepLogic(ports, self.caller, num_local_steps, self.geometry, pipeline)
 
     def run(self, spec: EpisodeSpec) -> tuple[EpisodeResult, Trajectory]:
         """Run one episode. Bad specs raise ``ObjnavError`` before any step is taken."""
@@ -85,6 +88,8 @@ class EpisodeRunner:
             failure = str(exc)
         except ObjnavError as exc:  # a service refused a request mid-episode: a bug, reported as such
             failure = f"{exc.code}: {exc.message}"
+        finally:
+            self.logic.close()
         return self._result(state, trajectory, failure, started, step_times_ms), trajectory
 
     # -- the record ------------------------------------------------------------------
