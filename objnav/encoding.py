@@ -11,12 +11,18 @@ of :data:`ALLOWED_DTYPES`, that ``nbytes == prod(shape) * itemsize`` and that
 the payload decompresses to exactly ``nbytes``; anything else raises
 :class:`~objnav.errors.MalformedArrayError`.
 
+Untrusted bodies cannot make a decoder allocate what the header claims: the header
+alone is checked against the receiver's :class:`ArraySpec` (dtype, fixed axes, the
+largest free axis) and against a cap on the decoded size (``max_nbytes``, 413 beyond)
+before a byte is decompressed, and the decompressor never produces more than that.
+
 On HTTP an encoded array travels as a body of type :data:`ARRAY_MEDIA_TYPE`.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import struct
 from dataclasses import dataclass
 from enum import IntEnum
@@ -25,7 +31,7 @@ import lz4.frame
 import numpy as np
 import numpy.typing as npt
 
-from objnav.errors import ArraySpecMismatchError, MalformedArrayError
+from objnav.errors import ArraySpecMismatchError, CommonError, MalformedArrayError, ObjnavError
 
 MAGIC = b"ONAR"
 VERSION = 1
@@ -33,6 +39,8 @@ ARRAY_MEDIA_TYPE = "application/x-objnav-array"
 _PREFIX = struct.Struct("<4sBBH")
 MAX_NDIM = 4
 MAX_HEADER_BYTES = 1024
+DEFAULT_MAX_DECODED_BYTES = 256 * 1024 * 1024
+"""Cap on one decoded array when the caller names none (arrays read back from Redis)."""
 
 ALLOWED_DTYPES: frozenset[str] = frozenset(
     np.dtype(name).str
@@ -47,27 +55,46 @@ class Codec(IntEnum):
 
 @dataclass(frozen=True)
 class ArraySpec:
-    """What a receiver expects: a dtype and a shape (``None`` for a free axis)."""
+    """What a receiver expects: a dtype and a shape (``None`` for a free axis, at most
+    ``max_side`` long when given)."""
 
     dtype: str
     shape: tuple[int | None, ...]
+    max_side: int | None = None
 
     def check(self, array: npt.NDArray[np.generic], name: str = "array") -> None:
-        if array.dtype != np.dtype(self.dtype):
+        self.check_header(array.dtype, tuple(array.shape), name)
+
+    def check_header(self, dtype: np.dtype[np.generic], shape: tuple[int, ...], name: str = "array") -> None:
+        """The check of :meth:`check` on a dtype and shape alone (before any decoding)."""
+        if dtype != np.dtype(self.dtype):
             raise ArraySpecMismatchError(
-                f"{name} must have dtype {np.dtype(self.dtype).name}, got {array.dtype.name}",
+                f"{name} must have dtype {np.dtype(self.dtype).name}, got {dtype.name}",
                 expected_dtype=np.dtype(self.dtype).name,
-                dtype=array.dtype.name,
+                dtype=dtype.name,
             )
-        ok = array.ndim == len(self.shape) and all(
-            want is None or want == got for want, got in zip(self.shape, array.shape, strict=False)
+        ok = len(shape) == len(self.shape) and all(
+            (got <= self.max_side if self.max_side is not None else True) if want is None else want == got
+            for want, got in zip(self.shape, shape, strict=False)
         )
         if not ok:
+            limit = f" (free axes at most {self.max_side})" if self.max_side is not None else ""
             raise ArraySpecMismatchError(
-                f"{name} must have shape {_fmt_shape(self.shape)}, got {tuple(array.shape)}",
+                f"{name} must have shape {_fmt_shape(self.shape)}{limit}, got {tuple(shape)}",
                 expected_shape=list(self.shape),
-                shape=list(array.shape),
+                shape=list(shape),
             )
+
+
+@dataclass(frozen=True)
+class ArrayHeader:
+    """What an encoded array says about itself, read without decompressing anything."""
+
+    dtype: np.dtype[np.generic]
+    shape: tuple[int, ...]
+    nbytes: int
+    codec: Codec
+    payload_offset: int
 
 
 def _fmt_shape(shape: tuple[int | None, ...]) -> str:
@@ -92,10 +119,8 @@ def encode_array(array: npt.NDArray[np.generic], codec: Codec = Codec.LZ4) -> by
     return _PREFIX.pack(MAGIC, VERSION, int(codec), len(header)) + header + payload
 
 
-def decode_array(
-    data: bytes, spec: ArraySpec | None = None, name: str = "array"
-) -> npt.NDArray[np.generic]:
-    """Decode bytes made by :func:`encode_array`; check them against ``spec`` if given."""
+def read_header(data: bytes, name: str = "array") -> ArrayHeader:
+    """Check the prefix and header of an encoded array (cheap: no decompression)."""
     if len(data) < _PREFIX.size:
         raise MalformedArrayError(f"{name}: {len(data)} bytes is too short for an array header")
     magic, version, codec_id, header_len = _PREFIX.unpack_from(data)
@@ -107,14 +132,32 @@ def decode_array(
         raise MalformedArrayError(f"{name}: unknown codec {codec_id}")
     if header_len > MAX_HEADER_BYTES or _PREFIX.size + header_len > len(data):
         raise MalformedArrayError(f"{name}: truncated header")
-    header = _parse_header(data[_PREFIX.size : _PREFIX.size + header_len], name)
-    dtype, shape, nbytes = header
-    payload = data[_PREFIX.size + header_len :]
-    raw = _decompress(payload, Codec(codec_id), nbytes, name)
-    array = np.frombuffer(raw, dtype=dtype).reshape(shape)
+    dtype, shape, nbytes = _parse_header(data[_PREFIX.size : _PREFIX.size + header_len], name)
+    return ArrayHeader(dtype, shape, nbytes, Codec(codec_id), _PREFIX.size + header_len)
+
+
+def decode_array(
+    data: bytes,
+    spec: ArraySpec | None = None,
+    name: str = "array",
+    max_nbytes: int = DEFAULT_MAX_DECODED_BYTES,
+) -> npt.NDArray[np.generic]:
+    """Decode bytes made by :func:`encode_array`; check them against ``spec`` if given.
+
+    The header is checked against ``spec`` and ``max_nbytes`` (413 PAYLOAD_TOO_LARGE beyond)
+    before the payload is decompressed."""
+    header = read_header(data, name)
     if spec is not None:
-        spec.check(array, name)
-    return array
+        spec.check_header(header.dtype, header.shape, name)
+    if header.nbytes > max_nbytes:
+        raise ObjnavError(
+            CommonError.PAYLOAD_TOO_LARGE,
+            f"{name}: the decoded array would be {header.nbytes} bytes, over the limit of {max_nbytes}",
+            nbytes=header.nbytes,
+            limit_bytes=max_nbytes,
+        )
+    raw = _decompress(memoryview(data)[header.payload_offset :], header.codec, header.nbytes, name)
+    return np.frombuffer(raw, dtype=header.dtype).reshape(header.shape)
 
 
 def _parse_header(blob: bytes, name: str) -> tuple[np.dtype[np.generic], tuple[int, ...], int]:
@@ -123,23 +166,23 @@ def _parse_header(blob: bytes, name: str) -> tuple[np.dtype[np.generic], tuple[i
         dtype = np.dtype(str(header["dtype"]))
         shape = tuple(int(s) for s in header["shape"])
         nbytes = int(header["nbytes"])
-    except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError, OverflowError) as exc:
         raise MalformedArrayError(f"{name}: unreadable header ({exc})") from None
     if dtype.str not in ALLOWED_DTYPES:
         raise MalformedArrayError(f"{name}: dtype {dtype} is not allowed", dtype=str(dtype))
     if len(shape) > MAX_NDIM or any(s < 0 for s in shape):
         raise MalformedArrayError(f"{name}: invalid shape {list(shape)}")
-    if int(np.prod(shape, dtype=np.int64)) * dtype.itemsize != nbytes:
+    needed = math.prod(shape) * dtype.itemsize  # Python ints: no overflow on [2**31, 2**31]
+    if needed != nbytes:
         raise MalformedArrayError(
-            f"{name}: header says {nbytes} bytes but shape {list(shape)} of {dtype.name} "
-            f"needs {int(np.prod(shape, dtype=np.int64)) * dtype.itemsize}"
+            f"{name}: header says {nbytes} bytes but shape {list(shape)} of {dtype.name} needs {needed}"
         )
     return dtype, shape, nbytes
 
 
-def _decompress(payload: bytes, codec: Codec, nbytes: int, name: str) -> bytes:
+def _decompress(payload: memoryview, codec: Codec, nbytes: int, name: str) -> bytes:
     if codec == Codec.RAW:
-        raw = payload
+        raw = bytes(payload)
     else:
         try:
             decompressor = lz4.frame.LZ4FrameDecompressor()

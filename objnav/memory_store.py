@@ -66,6 +66,8 @@ class MemoryStore:
         key = keys.frame(keys.frame_id_of(frame_key))
         with self._lock:
             fields = self._hashes.setdefault(key, {META_FIELD: b"{}"})
+            if channel in fields:
+                raise ConflictError(f"frame {frame_key!r} already has a {channel!r} channel", channel=channel)
             fields[channel] = encode_array(array)
 
     def get_frame_meta(self, frame_key: str) -> dict[str, Any]:

@@ -50,6 +50,14 @@ class ServiceSettings(BaseSettings):
     redis_url: str = Field(DEFAULT_REDIS_URL, description="Redis holding the shared episode state.")
     log_level: str = Field("info", pattern="^(critical|error|warning|info|debug)$")
     max_body_bytes: int = Field(8 * MEBIBYTE, gt=0, description="Largest request body accepted.")
+    max_json_body_bytes: int = Field(
+        4 * MEBIBYTE, gt=0, description="Largest JSON request body (at most max_body_bytes applies too)."
+    )
+    max_array_bytes: int = Field(
+        24 * MEBIBYTE,
+        gt=0,
+        description="Largest decoded array in a request body (checked on its header, before decoding).",
+    )
     episode_ttl_s: int = Field(DAY_S, gt=0, description="Time-to-live of episode keys in Redis.")
     redis_timeout_s: float = Field(2.0, gt=0, description="Socket timeout for Redis commands.")
 

@@ -136,14 +136,17 @@ class Store:
         return {k.decode(): v for k, v in raw.items()}
 
     def put_frame_channel(self, frame_key: str, channel: str, array: npt.NDArray[np.generic]) -> None:
-        """Add or replace one channel of a frame, creating the frame if needed."""
+        """Add one channel to a frame, creating the frame if needed. Channels are write-once:
+        one that exists already is a 409 (nobody rewrites what a frame source recorded)."""
         key = keys.frame(keys.frame_id_of(frame_key))
         with redis_errors():
             pipe = self.redis.pipeline(transaction=True)
-            pipe.hset(key, channel, encode_array(array))
+            pipe.hsetnx(key, channel, encode_array(array))
             pipe.hsetnx(key, META_FIELD, b"{}")
             pipe.expire(key, self.ttl_s)
-            pipe.execute()
+            added, *_ = pipe.execute()
+        if not added:
+            raise ConflictError(f"frame {frame_key!r} already has a {channel!r} channel", channel=channel)
 
     def get_frame_meta(self, frame_key: str) -> dict[str, Any]:
         key = keys.frame(keys.frame_id_of(frame_key))

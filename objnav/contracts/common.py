@@ -13,11 +13,38 @@ from __future__ import annotations
 
 import math
 from enum import StrEnum
+from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from objnav.keys import ID_PATTERN
+
 GOAL_CATEGORIES: tuple[str, ...] = ("chair", "couch", "potted plant", "bed", "toilet", "tv")
 """The 6 ObjectNav goal categories, in SemExp/Habitat order (``object_id`` indexes it)."""
+
+
+MAX_ABS_POSITION_M = 10_000.0
+"""Largest |x| or |y| of a pose or point (m): far beyond any house, small enough for cell maths."""
+MAX_ABS_ANGLE_RAD = 10_000.0
+"""Largest |heading| (rad): unwrapped odometry headings are fine, 1e308 is not."""
+MAX_ABS_PIXEL = 100_000.0
+"""Largest |coordinate| of a box corner (px)."""
+MAX_NAME_CHARS = 64
+"""Longest category or goal name."""
+MAX_ID_CHARS = 128
+ID_REGEX = ID_PATTERN.pattern
+FRAME_KEY_REGEX = r"^(objnav:frame:)?[A-Za-z0-9][A-Za-z0-9._:-]{0,127}$"
+
+PositionM = Annotated[
+    float, Field(ge=-MAX_ABS_POSITION_M, le=MAX_ABS_POSITION_M, allow_inf_nan=False)
+]
+AngleRad = Annotated[float, Field(ge=-MAX_ABS_ANGLE_RAD, le=MAX_ABS_ANGLE_RAD, allow_inf_nan=False)]
+PixelCoord = Annotated[float, Field(ge=-MAX_ABS_PIXEL, le=MAX_ABS_PIXEL, allow_inf_nan=False)]
+Identifier = Annotated[str, Field(pattern=ID_REGEX, max_length=MAX_ID_CHARS)]
+"""An episode, frame or run id (what :func:`objnav.keys.check_id` accepts)."""
+FrameKey = Annotated[str, Field(pattern=FRAME_KEY_REGEX, max_length=141)]
+"""A frame id or a full frame key ``objnav:frame:<id>``."""
+CategoryName = Annotated[str, Field(min_length=1, max_length=MAX_NAME_CHARS)]
 
 
 class Action(StrEnum):
@@ -42,23 +69,23 @@ class Pose(BaseModel):
 
     model_config = ConfigDict(frozen=True)
 
-    x_m: float = Field(allow_inf_nan=False)
-    y_m: float = Field(allow_inf_nan=False)
-    heading_rad: float = Field(allow_inf_nan=False, description="Counter-clockwise from +x.")
+    x_m: PositionM
+    y_m: PositionM
+    heading_rad: AngleRad = Field(description="Counter-clockwise from +x.")
     tilt_rad: float = Field(0.0, ge=-math.pi / 2, le=math.pi / 2, allow_inf_nan=False)
 
 
 class Camera(BaseModel):
     """Pinhole camera (Habitat ObjectNav defaults). Depth is planar, in metres."""
 
-    model_config = ConfigDict(frozen=True)
+    model_config = ConfigDict(frozen=True, allow_inf_nan=False)
 
     width_px: int = Field(640, gt=0, le=4096)
     height_px: int = Field(480, gt=0, le=4096)
     hfov_deg: float = Field(79.0, gt=1.0, lt=179.0)
     sensor_height_m: float = Field(0.88, gt=0.0, le=3.0)
-    min_depth_m: float = Field(0.5, ge=0.0)
-    max_depth_m: float = Field(5.0, gt=0.0)
+    min_depth_m: float = Field(0.5, ge=0.0, le=100.0)
+    max_depth_m: float = Field(5.0, gt=0.0, le=100.0)
 
     @property
     def focal_px(self) -> float:
@@ -68,11 +95,18 @@ class Camera(BaseModel):
 class Detection(BaseModel):
     """One detected object in an image. ``box_xyxy_px``: x1, y1, x2, y2 (pixels, x = column)."""
 
-    category: str
+    model_config = ConfigDict(allow_inf_nan=False)
+
+    category: CategoryName
     confidence: float = Field(ge=0.0, le=1.0)
-    box_xyxy_px: tuple[float, float, float, float]
-    source: str = Field(description="Model that produced it, e.g. 'yolov8n-objnav' or 'ground-truth'.")
-    instance_id: int | None = Field(None, description="Semantic instance id (ground-truth only).")
+    box_xyxy_px: tuple[PixelCoord, PixelCoord, PixelCoord, PixelCoord]
+    source: str = Field(
+        max_length=MAX_ID_CHARS,
+        description="Model that produced it, e.g. 'yolov8n-objnav' or 'ground-truth'.",
+    )
+    instance_id: int | None = Field(
+        None, ge=-(2**31), lt=2**31, description="Semantic instance id (ground-truth only)."
+    )
 
 
 class ErrorBody(BaseModel):

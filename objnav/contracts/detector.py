@@ -6,7 +6,7 @@ from enum import StrEnum
 
 from pydantic import BaseModel, Field
 
-from objnav.contracts.common import Detection
+from objnav.contracts.common import Detection, FrameKey
 from objnav.errors import register_codes
 
 
@@ -36,11 +36,11 @@ register_codes(
 
 
 class DetectRequest(BaseModel):
-    frame_key: str = Field(description="Redis key (or id) of a frame with an `rgb` channel.")
+    frame_key: FrameKey = Field(description="Redis key (or id) of a frame with an `rgb` channel.")
 
 
 class DetectBatchRequest(BaseModel):
-    frame_keys: list[str] = Field(min_length=1)
+    frame_keys: list[FrameKey] = Field(min_length=1)
 
 
 class DetectResponse(BaseModel):

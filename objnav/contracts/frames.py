@@ -22,9 +22,9 @@ class Channel(StrEnum):
 
 
 CHANNEL_SPECS: dict[Channel, ArraySpec] = {
-    Channel.RGB: ArraySpec("uint8", (None, None, 3)),
-    Channel.DEPTH: ArraySpec("float32", (None, None)),
-    Channel.SEMANTIC: ArraySpec("int32", (None, None)),
+    Channel.RGB: ArraySpec("uint8", (None, None, 3), max_side=MAX_FRAME_SIDE_PX),
+    Channel.DEPTH: ArraySpec("float32", (None, None), max_side=MAX_FRAME_SIDE_PX),
+    Channel.SEMANTIC: ArraySpec("int32", (None, None), max_side=MAX_FRAME_SIDE_PX),
 }
 """rgb: (H, W, 3) uint8; depth: (H, W) float32 metres (planar, 0 = no reading);
 semantic: (H, W) int32 instance ids (0 = none)."""

@@ -21,7 +21,7 @@ from enum import StrEnum
 
 from pydantic import BaseModel, Field
 
-from objnav.contracts.common import Camera, Detection, Pose
+from objnav.contracts.common import Camera, Detection, FrameKey, Pose
 from objnav.errors import register_codes
 
 MAP_VERSION_HEADER = "x-map-version"
@@ -62,7 +62,7 @@ Cell = tuple[int, int]
 
 
 class ObservationRequest(BaseModel):
-    frame_key: str = Field(description="Redis key (or id) of a frame with a `depth` channel.")
+    frame_key: FrameKey = Field(description="Redis key (or id) of a frame with a `depth` channel.")
     pose: Pose
     collided: bool = Field(False, description="The forward move that led here was blocked.")
     teleport: bool = Field(False, description="Allow any distance from the previous pose.")
@@ -111,7 +111,7 @@ class FrontiersResponse(BaseModel):
 
 
 class DetectionsRequest(BaseModel):
-    frame_key: str
+    frame_key: FrameKey
     detections: list[Detection] = Field(max_length=256)
     pose: Pose | None = Field(None, description="Default: the pose this frame was integrated with.")
 

@@ -18,10 +18,11 @@ episode frame (:class:`objnav.contracts.common.Pose`).
 from __future__ import annotations
 
 from enum import StrEnum
+from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from objnav.contracts.common import TURN_ANGLE_DEG, Action, Pose
+from objnav.contracts.common import TURN_ANGLE_DEG, Action, Identifier, Pose, PositionM
 from objnav.errors import register_codes
 
 PLANNER_STATE_PART = "planner"
@@ -30,10 +31,15 @@ PLANNER_STATE_PART = "planner"
 INLINE_MAP_CHANNELS: tuple[str, ...] = ("obstacle", "explored", "collision")
 """Order of the channels of an inline map array (same meaning as :mod:`objnav.layout_map`)."""
 
+MAX_STEP = 1_000_000
 MIN_MAP_CELLS = 16
 MAX_MAP_CELLS = 4096
 MAX_GOAL_CELLS = 250_000
+MAX_CELL_INDEX = 1 << 20
+"""Largest |row| or |col| of a goal cell: beyond any map (GOAL_OUTSIDE_MAP), well inside int64."""
+CellIndex = Annotated[int, Field(ge=-MAX_CELL_INDEX, le=MAX_CELL_INDEX)]
 CellRC = tuple[int, int]
+GoalCellRC = tuple[CellIndex, CellIndex]
 
 
 class PlannerError(StrEnum):
@@ -78,8 +84,8 @@ class Goal(BaseModel):
     model_config = ConfigDict(frozen=True)
 
     kind: GoalKind
-    cells: list[CellRC] | None = Field(None, min_length=1, max_length=MAX_GOAL_CELLS)
-    xy_m: list[tuple[float, float]] | None = Field(None, min_length=1, max_length=MAX_GOAL_CELLS)
+    cells: list[GoalCellRC] | None = Field(None, min_length=1, max_length=MAX_GOAL_CELLS)
+    xy_m: list[tuple[PositionM, PositionM]] | None = Field(None, min_length=1, max_length=MAX_GOAL_CELLS)
 
     @model_validator(mode="after")
     def _exactly_one(self) -> Goal:
@@ -117,13 +123,13 @@ class PlanOptions(BaseModel):
 class PlanRequest(BaseModel):
     """``POST /v1/plan``: plan on the episode's map stored in Redis."""
 
-    episode_id: str = Field(description="The map is read from keys.episode(episode_id, 'map').")
+    episode_id: Identifier = Field(description="The map is read from keys.episode(episode_id, 'map').")
     pose: Pose
     goal: Goal
     options: PlanOptions = Field(default_factory=PlanOptions)
     collided: bool = Field(False, description="The last action was a forward move that the sim blocked.")
     step: int | None = Field(
-        None, ge=0,
+        None, ge=0, le=MAX_STEP,
         description="Episode step this plan is for. A second plan for the same step (a retry, or a new "
         "goal chosen within the step) does not count the last move twice.",
     )
@@ -132,14 +138,14 @@ class PlanRequest(BaseModel):
 class InlinePlanRequest(BaseModel):
     """The ``request`` part of ``POST /v1/plan/inline``; the map travels in the ``map`` part."""
 
-    episode_id: str | None = Field(
+    episode_id: Identifier | None = Field(
         None, description="Keep stuck state (collisions, replans) under this episode; none: stateless."
     )
     pose: Pose
     goal: Goal
     options: PlanOptions = Field(default_factory=PlanOptions)
     collided: bool = False
-    step: int | None = Field(None, ge=0, description="As in PlanRequest.")
+    step: int | None = Field(None, ge=0, le=MAX_STEP, description="As in PlanRequest.")
     cell_size_m: float = Field(0.05, gt=0.0, le=1.0, description="Cell size of the inline map.")
 
 

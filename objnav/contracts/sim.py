@@ -11,14 +11,24 @@ frame), ``camera`` (:class:`~objnav.contracts.common.Camera`), ``instance_catego
 
 from __future__ import annotations
 
+import re
 from enum import StrEnum
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from objnav.contracts.common import Action, Camera, Pose
-from objnav.errors import register_codes
+from objnav.contracts.common import (
+    Action,
+    AngleRad,
+    Camera,
+    CategoryName,
+    Identifier,
+    Pose,
+    PositionM,
+)
+from objnav.errors import CommonError, ObjnavError, register_codes
 
 MAX_EPISODE_INDEX = 1_000_000
+MAX_SCENE_ID_CHARS = 140
 SCENE_ID_PATTERN = (
     r"^(procgen:[0-9]{1,10}|file:[A-Za-z0-9][A-Za-z0-9._-]{0,120}"
     r"|gibson:[A-Za-z][A-Za-z0-9_-]{0,63}(/[0-9]{1,3})?)$"
@@ -60,29 +70,47 @@ register_codes(
 )
 
 
+def check_scene_id(scene: str) -> str:
+    """The one check of a scene id (every route and every loader): a 422 unless it matches
+    :data:`SCENE_ID_PATTERN` (so a ``file:`` name has no ``/``, no ``..`` and no absolute path)."""
+    if len(scene) > MAX_SCENE_ID_CHARS or not re.fullmatch(SCENE_ID_PATTERN, scene):
+        shown = scene if len(scene) <= 80 else scene[:77] + "..."
+        raise ObjnavError(
+            CommonError.VALIDATION_ERROR,
+            f"invalid scene id {shown!r}: use procgen:<seed>, file:<name> (letters, digits, . _ -) "
+            "or gibson:<House>[/<floor>]",
+            field="scene",
+        )
+    return scene
+
+
 class ScenePose(BaseModel):
     """A pose in the scene frame: the world frame of :class:`SceneInfo` (metres; yaw
     counter-clockwise from +x), not the episode frame of :class:`EpisodeStep`."""
 
     model_config = ConfigDict(allow_inf_nan=False, frozen=True)
 
-    x_m: float = Field(description="Scene-frame x (m).")
-    y_m: float = Field(description="Scene-frame y (m).")
-    yaw_rad: float = Field(description="Scene-frame heading (rad, counter-clockwise from +x).")
+    x_m: PositionM = Field(description="Scene-frame x (m).")
+    y_m: PositionM = Field(description="Scene-frame y (m).")
+    yaw_rad: AngleRad = Field(description="Scene-frame heading (rad, counter-clockwise from +x).")
 
 
 class CreateEpisodeRequest(BaseModel):
     scene: str = Field(
-        pattern=SCENE_ID_PATTERN, description="'procgen:<seed>', 'file:<name>' or 'gibson:<House>[/<floor>]'."
+        pattern=SCENE_ID_PATTERN,
+        max_length=MAX_SCENE_ID_CHARS,
+        description="'procgen:<seed>', 'file:<name>' or 'gibson:<House>[/<floor>]'.",
     )
-    goal: str = Field(description="Goal category, one of GOAL_CATEGORIES (or any category the scene holds).")
+    goal: CategoryName = Field(
+        description="Goal category, one of GOAL_CATEGORIES (or any category the scene holds)."
+    )
     episode_index: int = Field(
         0,
         ge=0,
         lt=MAX_EPISODE_INDEX,
         description="Picks the start, deterministically (informative only when start_scene is given).",
     )
-    episode_id: str | None = Field(None, description="Optional id to use (default: generated).")
+    episode_id: Identifier | None = Field(None, description="Optional id to use (default: generated).")
     start_scene: ScenePose | None = Field(
         None,
         description=(

@@ -107,7 +107,11 @@ def create_service_app(
 
     for router in routers:
         app.include_router(router)
-    app.add_middleware(BodyLimitMiddleware, limit_bytes=settings.max_body_bytes)
+    app.add_middleware(
+        BodyLimitMiddleware,
+        limit_bytes=settings.max_body_bytes,
+        json_limit_bytes=settings.max_json_body_bytes,
+    )
     app.add_middleware(MetricsMiddleware, metrics=metrics)
     return app
 

@@ -6,8 +6,9 @@ from typing import Annotated, Any
 
 import numpy as np
 import numpy.typing as npt
-from fastapi import Depends, Request
+from fastapi import Depends, Path, Request
 
+from objnav.contracts.common import ID_REGEX, MAX_ID_CHARS
 from objnav.encoding import ARRAY_MEDIA_TYPE, ArraySpec, decode_array
 from objnav.errors import CommonError, ObjnavError
 from objnav.settings import ServiceSettings
@@ -25,6 +26,12 @@ def get_store(request: Request) -> Store:
 
 
 SettingsDep = Annotated[ServiceSettings, Depends(get_settings)]
+EpisodeIdPath = Annotated[
+    str, Path(pattern=ID_REGEX, max_length=MAX_ID_CHARS, description="Episode id (1-128 of A-Za-z0-9._:-).")
+]
+"""An ``{episode_id}`` path parameter: checked (422) and documented in the OpenAPI document."""
+RunIdPath = Annotated[str, Path(pattern=ID_REGEX, max_length=MAX_ID_CHARS, description="Run id.")]
+FrameIdPath = Annotated[str, Path(pattern=ID_REGEX, max_length=MAX_ID_CHARS, description="Frame id.")]
 StoreDep = Annotated[Store, Depends(get_store)]
 
 
@@ -53,11 +60,13 @@ JsonBody = require_media_type("application/json")
 async def read_array_body(
     request: Request, spec: ArraySpec | None = None, name: str = "body"
 ) -> npt.NDArray[np.generic]:
-    """Decode a binary array body (:data:`~objnav.encoding.ARRAY_MEDIA_TYPE`)."""
+    """Decode a binary array body (:data:`~objnav.encoding.ARRAY_MEDIA_TYPE`): its header is
+    checked against ``spec`` and the service's ``max_array_bytes`` before anything is decompressed."""
     got = media_type_of(request)
     if got != ARRAY_MEDIA_TYPE:
         raise ObjnavError(
             CommonError.UNSUPPORTED_MEDIA_TYPE,
             f"Content-Type must be {ARRAY_MEDIA_TYPE}, got {got or 'none'}",
         )
-    return decode_array(await request.body(), spec, name=name)
+    settings: ServiceSettings = request.app.state.settings
+    return decode_array(await request.body(), spec, name=name, max_nbytes=settings.max_array_bytes)

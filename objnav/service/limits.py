@@ -30,22 +30,33 @@ async def _send_error(send: Send, error: ObjnavError) -> None:
     await send({"type": "http.response.body", "body": body})
 
 
+JSON_MEDIA_TYPE = b"application/json"
+
+
 class BodyLimitMiddleware:
-    """Rejects bodies over ``limit_bytes`` with a typed 413.
+    """Rejects bodies over ``limit_bytes`` (JSON bodies: over ``json_limit_bytes``) with a typed 413.
 
     A declared ``Content-Length`` is checked up front; a chunked body is buffered
     up to the limit and refused as soon as it passes it.
     """
 
-    def __init__(self, app: ASGIApp, limit_bytes: int) -> None:
+    def __init__(self, app: ASGIApp, limit_bytes: int, json_limit_bytes: int | None = None) -> None:
         self.app = app
-        self.limit = limit_bytes
+        self.any_limit = limit_bytes
+        self.json_limit = min(limit_bytes, json_limit_bytes or limit_bytes)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
         headers = dict(scope.get("headers") or [])
+        media_type = headers.get(b"content-type", b"").split(b";")[0].strip().lower()
+        limit = self.json_limit if media_type == JSON_MEDIA_TYPE else self.any_limit
+        await self._limited(scope, receive, send, headers, limit)
+
+    async def _limited(
+        self, scope: Scope, receive: Receive, send: Send, headers: dict[bytes, bytes], limit: int
+    ) -> None:
         declared = headers.get(b"content-length")
         if declared is not None:
             try:
@@ -53,8 +64,8 @@ class BodyLimitMiddleware:
             except ValueError:
                 await _send_error(send, ObjnavError(CommonError.VALIDATION_ERROR, "bad Content-Length"))
                 return
-            if size > self.limit:
-                await _send_error(send, _too_large(self.limit, size))
+            if size > limit:
+                await _send_error(send, _too_large(limit, size))
                 return
             await self.app(scope, receive, send)
             return
@@ -69,8 +80,8 @@ class BodyLimitMiddleware:
                 return
             chunk = message.get("body", b"")
             total += len(chunk)
-            if total > self.limit:
-                await _send_error(send, _too_large(self.limit, None))
+            if total > limit:
+                await _send_error(send, _too_large(limit, None))
                 return
             chunks.append(chunk)
             if not message.get("more_body", False):

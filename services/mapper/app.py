@@ -25,7 +25,7 @@ from objnav.contracts.mapper import (
 )
 from objnav.encoding import ARRAY_MEDIA_TYPE, encode_array
 from objnav.service.app import create_service_app
-from objnav.service.deps import JsonBody
+from objnav.service.deps import EpisodeIdPath, JsonBody
 from services.mapper.episodes import RedisEpisodes
 from services.mapper.operations import Mapper
 from services.mapper.settings import MapperSettings
@@ -42,33 +42,37 @@ router = APIRouter(prefix="/v1/episodes/{episode_id}", tags=["mapper"])
 
 
 @router.post("/observations", response_model=ObservationResponse, dependencies=[JsonBody])
-def post_observation(episode_id: str, body: ObservationRequest, mapper: MapperDep) -> ObservationResponse:
+def post_observation(
+    episode_id: EpisodeIdPath, body: ObservationRequest, mapper: MapperDep
+) -> ObservationResponse:
     """Integrate one observation (the frame's depth at ``pose``) into the episode's map."""
     return mapper.integrate(episode_id, body)
 
 
 @router.get("/frontiers", response_model=FrontiersResponse)
-def get_frontiers(episode_id: str, mapper: MapperDep) -> FrontiersResponse:
+def get_frontiers(episode_id: EpisodeIdPath, mapper: MapperDep) -> FrontiersResponse:
     """The best frontiers around the agent's last pose, each with the frames that describe it."""
     return mapper.frontiers(episode_id)
 
 
 @router.post("/detections", response_model=DetectionsResponse, dependencies=[JsonBody])
-def post_detections(episode_id: str, body: DetectionsRequest, mapper: MapperDep) -> DetectionsResponse:
+def post_detections(
+    episode_id: EpisodeIdPath, body: DetectionsRequest, mapper: MapperDep
+) -> DetectionsResponse:
     """Project detection boxes of a frame into the map (object cells per category)."""
     return mapper.add_detections(episode_id, body)
 
 
 @router.get("/objects", response_model=ObjectsResponse)
 def get_objects(
-    episode_id: str, mapper: MapperDep, category: Annotated[str | None, Query(max_length=64)] = None
+    episode_id: EpisodeIdPath, mapper: MapperDep, category: Annotated[str | None, Query(max_length=64)] = None
 ) -> ObjectsResponse:
     """Seen object instances per category, nearest to the agent first."""
     return mapper.objects(episode_id, category)
 
 
 @router.get("/map", response_class=Response, responses={200: {"content": {ARRAY_MEDIA_TYPE: {}}}})
-def get_map(episode_id: str, mapper: MapperDep) -> Response:
+def get_map(episode_id: EpisodeIdPath, mapper: MapperDep) -> Response:
     """The map as an encoded (3, S, S) uint8 array: obstacle, explored, collision."""
     version, stacked = mapper.map_array(episode_id)
     return Response(
@@ -78,7 +82,7 @@ def get_map(episode_id: str, mapper: MapperDep) -> Response:
 
 @router.get("/map.png", response_class=Response, responses={200: {"content": {"image/png": {}}}})
 def get_map_png(
-    episode_id: str,
+    episode_id: EpisodeIdPath,
     mapper: MapperDep,
     request: Request,
     full: bool = False,
@@ -90,7 +94,7 @@ def get_map_png(
 
 
 @router.delete("", status_code=204, response_class=Response)
-def delete_episode(episode_id: str, mapper: MapperDep) -> Response:
+def delete_episode(episode_id: EpisodeIdPath, mapper: MapperDep) -> Response:
     """Forget the episode's map, observations and objects."""
     mapper.delete(episode_id)
     return Response(status_code=204)

@@ -28,7 +28,7 @@ from objnav.contracts.orchestrator import (
 )
 from objnav.errors import ObjnavError
 from objnav.service.app import create_service_app
-from objnav.service.deps import JsonBody, StoreDep
+from objnav.service.deps import EpisodeIdPath, JsonBody, RunIdPath, StoreDep
 from objnav.service.frames import router as frames_router
 from services.orchestrator.core.summary import format_table, summarise
 from services.orchestrator.evaluation import summary_json
@@ -70,7 +70,7 @@ def create_run(body: RunRequest, request: Request, store: StoreDep) -> RunStatus
 
 
 @router.get("/runs/{run_id}", response_model=RunStatus, responses=_ERRORS)
-def get_run(run_id: str, store: StoreDep) -> RunStatus:
+def get_run(run_id: RunIdPath, store: StoreDep) -> RunStatus:
     """Progress and the partial Table 4.1 of a run."""
     queue = RunQueue(store, keys.check_id(run_id, "run id"))
     if not store.exists(queue.config_key):
@@ -79,7 +79,7 @@ def get_run(run_id: str, store: StoreDep) -> RunStatus:
 
 
 @router.get("/episodes/{episode_id}", response_model=LiveEpisode, responses=_ERRORS)
-def get_episode(episode_id: str, store: StoreDep) -> LiveEpisode:
+def get_episode(episode_id: EpisodeIdPath, store: StoreDep) -> LiveEpisode:
     """The live state of an episode being run (or recently run) by any worker."""
     key = keys.episode(episode_id, LIVE_PART)
     if not store.exists(key):

@@ -23,16 +23,15 @@ from objnav.contracts.planner import (
     PlanRequest,
     PlanResponse,
 )
-from objnav.encoding import decode_array
 from objnav.errors import CommonError, KeyNotFoundError, ObjnavError
 from objnav.layout_map import MAP_PART, LayoutMap
 from objnav.service.app import create_service_app
-from objnav.service.deps import JsonBody, StoreDep, media_type_of
+from objnav.service.deps import EpisodeIdPath, JsonBody, StoreDep, media_type_of
 from objnav.store import Store
 from services.planner.core.cache import FieldCache
 from services.planner.core.planner import Planner
 from services.planner.core.stuck import EpisodeState
-from services.planner.planning import debug_picture, layout_of_array, plan_for_episode
+from services.planner.planning import debug_picture, decode_inline_map, layout_of_array, plan_for_episode
 from services.planner.settings import PlannerSettings
 
 MULTIPART = "multipart/form-data"
@@ -135,7 +134,7 @@ async def plan_inline(request: Request, store: StoreDep) -> PlanResponse:
             f"Content-Type must be {MULTIPART} with parts 'request' and 'map', "
             f"got {media_type_of(request) or 'none'}",
         )
-    body, blob = await _read_parts(request)
+    body, blob = await _read_parts(request, request.app.state.settings.max_body_bytes)
     try:
         parsed = InlinePlanRequest.model_validate_json(body)
     except ValidationError as exc:
@@ -146,16 +145,17 @@ async def plan_inline(request: Request, store: StoreDep) -> PlanResponse:
         ) from None
     if parsed.episode_id is not None:
         keys.check_id(parsed.episode_id, "episode id")
-    layout = layout_of_array(decode_array(blob, name="map"), parsed.cell_size_m)
+    settings: PlannerSettings = request.app.state.settings
+    layout = layout_of_array(decode_inline_map(blob, settings.max_array_bytes), parsed.cell_size_m)
     return await run_in_threadpool(
         plan_for_episode, _planner(request), layout, None, parsed.pose, parsed.goal, parsed.options,
         parsed.collided, parsed.episode_id, RedisStates(store), parsed.step,
     )
 
 
-async def _read_parts(request: Request) -> tuple[bytes, bytes]:
+async def _read_parts(request: Request, max_part_bytes: int) -> tuple[bytes, bytes]:
     try:
-        form = await request.form(max_part_size=64 * 1024 * 1024)
+        form = await request.form(max_part_size=max_part_bytes)
     except Exception as exc:  # the multipart parser raises several types on a broken body
         raise ObjnavError(CommonError.VALIDATION_ERROR, f"unreadable multipart body: {exc}") from None
     parts: dict[str, bytes] = {}
@@ -173,7 +173,7 @@ async def _read_parts(request: Request) -> tuple[bytes, bytes]:
     response_class=Response,
     responses={200: {"content": {"image/png": {}}}, **ERRORS},
 )
-def debug_png(episode_id: str, request: Request, store: StoreDep) -> Response:
+def debug_png(episode_id: EpisodeIdPath, request: Request, store: StoreDep) -> Response:
     """The episode's last plan redrawn from the stored map: field, obstacles, path, goal, agent."""
     keys.check_id(episode_id, "episode id")
     states = RedisStates(store)
@@ -186,7 +186,7 @@ def debug_png(episode_id: str, request: Request, store: StoreDep) -> Response:
 
 
 @router.delete("/{episode_id}", status_code=204, response_class=Response, responses=ERRORS)
-def reset(episode_id: str, request: Request, store: StoreDep) -> Response:
+def reset(episode_id: EpisodeIdPath, request: Request, store: StoreDep) -> Response:
     """Forget the episode's stuck state (collision cells, replans) and its cached field."""
     keys.check_id(episode_id, "episode id")
     RedisStates(store).drop(episode_id)

@@ -21,6 +21,7 @@ from objnav.contracts.planner import (
     PlanOptions,
     PlanResponse,
 )
+from objnav.encoding import decode_array, read_header
 from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
 from objnav.layout_map import LayoutMap
@@ -43,6 +44,20 @@ def goal_cells_of(goal: Goal, geometry: MapGeometry) -> npt.NDArray[np.int64]:
 
 def grids_of(layout: LayoutMap, version: int | None) -> MapGrids:
     return MapGrids(layout.obstacle, layout.collision, layout.geometry, version)
+
+
+def decode_inline_map(blob: bytes, max_nbytes: int) -> npt.NDArray[np.generic]:
+    """Decode an inline map part after checking its header alone (shape (3, N, N), N at most
+    MAX_MAP_CELLS, decoded size at most ``max_nbytes``), so a forged header costs nothing."""
+    header = read_header(blob, "map")
+    shape = header.shape
+    if len(shape) != 3 or shape[0] != len(INLINE_MAP_CHANNELS) or max(shape[1:]) > MAX_MAP_CELLS:
+        raise ObjnavError(
+            PlannerError.INVALID_MAP,
+            f"the map must have shape (3, N, N) with N <= {MAX_MAP_CELLS}, got {tuple(shape)}",
+            shape=list(shape),
+        )
+    return decode_array(blob, name="map", max_nbytes=max_nbytes)
 
 
 def layout_of_array(array: npt.NDArray[np.generic], cell_size_m: float) -> LayoutMap:

@@ -16,22 +16,25 @@ from contextlib import contextmanager, suppress
 from typing import Annotated, Any
 
 import redis
-from fastapi import APIRouter, Depends, FastAPI, Request
+from fastapi import APIRouter, Depends, FastAPI, Path, Request
 from fastapi.responses import Response
 
 from objnav import keys
 from objnav.contracts.common import ErrorResponse
 from objnav.contracts.sim import (
+    MAX_SCENE_ID_CHARS,
+    SCENE_ID_PATTERN,
     ActionRequest,
     CreateEpisodeRequest,
     EpisodeMetrics,
     EpisodeStep,
     SceneInfo,
     SimError,
+    check_scene_id,
 )
 from objnav.errors import ConflictError, ObjnavError, StoreUnavailableError
 from objnav.service.app import create_service_app
-from objnav.service.deps import JsonBody, StoreDep
+from objnav.service.deps import EpisodeIdPath, JsonBody, StoreDep
 from objnav.store import Store
 from services.sim.core.episode import EpisodeState
 from services.sim.core.topdown import encode_png
@@ -129,14 +132,14 @@ def create_episode(body: CreateEpisodeRequest, world: WorldDep, store: StoreDep)
 
 
 @router.get("/episodes/{episode_id}", response_model=EpisodeStep)
-def get_episode(episode_id: str, world: WorldDep, store: StoreDep) -> EpisodeStep:
+def get_episode(episode_id: EpisodeIdPath, world: WorldDep, store: StoreDep) -> EpisodeStep:
     """The episode's current step (pose, done, key of the latest frame)."""
     _, state = load_state(store, episode_id)
     return world.step_response(state, keys.frame(frame_id(episode_id, state.step)), None, False)
 
 
 @router.post("/episodes/{episode_id}/actions", response_model=EpisodeStep, dependencies=[JsonBody])
-def act(episode_id: str, body: ActionRequest, world: WorldDep, store: StoreDep) -> EpisodeStep:
+def act(episode_id: EpisodeIdPath, body: ActionRequest, world: WorldDep, store: StoreDep) -> EpisodeStep:
     """Take one action, render, store the frame, then commit the new state (compare-and-set)."""
     with episode_lock(store, episode_id, _lock_ttl_s(world)):
         version, state = load_state(store, episode_id)
@@ -147,7 +150,7 @@ def act(episode_id: str, body: ActionRequest, world: WorldDep, store: StoreDep) 
 
 
 @router.get("/episodes/{episode_id}/metrics", response_model=EpisodeMetrics)
-def metrics(episode_id: str, world: WorldDep, store: StoreDep) -> EpisodeMetrics:
+def metrics(episode_id: EpisodeIdPath, world: WorldDep, store: StoreDep) -> EpisodeMetrics:
     """SR/SPL/DTG terms of the episode so far (final once done)."""
     return world.metrics(load_state(store, episode_id)[1])
 
@@ -157,15 +160,20 @@ def metrics(episode_id: str, world: WorldDep, store: StoreDep) -> EpisodeMetrics
     response_class=Response,
     responses={200: {"content": {"image/png": {}}}},
 )
-def topdown(episode_id: str, world: WorldDep, store: StoreDep) -> Response:
+def topdown(episode_id: EpisodeIdPath, world: WorldDep, store: StoreDep) -> Response:
     """Rooms, objects (goal in red), the goal's view points, the path, the agent."""
     return Response(encode_png(world.topdown(load_state(store, episode_id)[1])), media_type="image/png")
 
 
 @router.get("/scenes/{scene:path}", response_model=SceneInfo)
-def scene_info(scene: str, world: WorldDep) -> SceneInfo:
+def scene_info(
+    scene: Annotated[
+        str, Path(pattern=SCENE_ID_PATTERN, max_length=MAX_SCENE_ID_CHARS, description="A scene id.")
+    ],
+    world: WorldDep,
+) -> SceneInfo:
     """Rooms, objects and reachable goal categories of a scene (world frame)."""
-    return world.scene_info(scene)
+    return world.scene_info(check_scene_id(scene))
 
 
 def create_app(settings: SimSettings) -> FastAPI:

@@ -30,6 +30,7 @@ from objnav.contracts.sim import (
     SceneInfo,
     ScenePose,
     SimError,
+    check_scene_id,
 )
 from objnav.errors import ObjnavError
 from services.sim.core import episode as ep
@@ -88,6 +89,7 @@ def probe_backend(requested: str) -> Backend:
 
 
 def load_scene(scene_id: str, scene_dir: Path) -> Scene:
+    check_scene_id(scene_id)
     if scene_id.startswith(PROCGEN_PREFIX):
         try:
             return generate_house(parse_seed(scene_id))

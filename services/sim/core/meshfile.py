@@ -32,6 +32,8 @@ from services.sim.core.meshes import Part
 from services.sim.core.scene import FILE_PREFIX, OrientedBox, Scene, SceneObject, SceneRoom
 
 MESH_SUFFIXES = (".glb", ".gltf", ".obj")
+MAX_FILE_NAME_CHARS = 121
+"""Longest ``file:`` name (as SCENE_ID_PATTERN allows): a longer one is unknown, never an OSError."""
 BOX_MARGIN_M = 0.02
 COLOUR_LEVELS = 16
 DEFAULT_RGB = (180, 180, 180)
@@ -61,30 +63,47 @@ def _invalid(message: str, **details: object) -> ObjnavError:
     return ObjnavError(SimError.SCENE_FILE_INVALID, message, **details)
 
 
+def _inside(path: Path, folder: Path) -> bool:
+    """Whether ``path``, symlinks resolved, lies inside ``folder`` (also resolved)."""
+    try:
+        return path.resolve().is_relative_to(folder.resolve())
+    except (OSError, RuntimeError):  # a symlink loop or an unreadable component
+        return False
+
+
 def find_files(name: str, scene_dir: Path) -> tuple[Path, Path]:
+    """``<name>.<suffix>`` and ``<name>.json`` inside ``scene_dir``; names that leave the folder
+    (a separator, ``..``, an absolute path, a symlink pointing out) are unknown scenes. Messages
+    name the files, never the host's folders."""
+    scene = f"{FILE_PREFIX}{name}"
+    unknown = ObjnavError(
+        SimError.UNKNOWN_SCENE,
+        f"no scene {scene!r}: no {name}{{{','.join(MESH_SUFFIXES)}}} in the scene folder",
+        scene=scene,
+    )
+    if not name or Path(name).name != name or name in {".", ".."} or len(name) > MAX_FILE_NAME_CHARS:
+        raise unknown
     for suffix in MESH_SUFFIXES:
         mesh = scene_dir / f"{name}{suffix}"
-        if mesh.is_file():
+        if mesh.is_file() and _inside(mesh, scene_dir):
             sidecar = scene_dir / f"{name}.json"
-            if not sidecar.is_file():
-                raise _invalid(f"scene {name!r}: sidecar {sidecar.name} is missing", file=str(sidecar))
+            if not (sidecar.is_file() and _inside(sidecar, scene_dir)):
+                raise _invalid(f"scene {name!r}: sidecar {sidecar.name} is missing", file=sidecar.name)
             return mesh, sidecar
-    raise ObjnavError(
-        SimError.UNKNOWN_SCENE,
-        f"no scene file {name}{{{','.join(MESH_SUFFIXES)}}} in {scene_dir}",
-        scene=f"{FILE_PREFIX}{name}",
-    )
+    raise unknown
 
 
 def read_sidecar(path: Path) -> Sidecar:
     try:
         return Sidecar.model_validate(json.loads(path.read_text()))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise _invalid(f"{path.name}: not readable JSON: {exc}", file=str(path)) from None
+    except OSError as exc:
+        raise _invalid(f"{path.name}: not readable: {exc.strerror}", file=path.name) from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise _invalid(f"{path.name}: not readable JSON: {exc}", file=path.name) from None
     except ValidationError as exc:
         first = exc.errors()[0]
         where = ".".join(str(p) for p in first["loc"])
-        raise _invalid(f"{path.name}: {where}: {first['msg']}", file=str(path)) from None
+        raise _invalid(f"{path.name}: {where}: {first['msg']}", file=path.name) from None
 
 
 def _face_colours(mesh: trimesh.Trimesh) -> np.ndarray:
@@ -100,11 +119,12 @@ def read_meshes(path: Path, up_axis: str) -> list[trimesh.Trimesh]:
         loaded = trimesh.load(path, force="scene")
         meshes = [m for m in loaded.dump() if isinstance(m, trimesh.Trimesh) and len(m.faces)]
     except Exception as exc:  # trimesh raises many types for broken files
+        reason = str(exc).replace(str(path.parent), "<scene folder>")  # never a host path
         raise _invalid(
-            f"{path.name}: not a readable mesh: {type(exc).__name__}: {exc}", file=str(path)
+            f"{path.name}: not a readable mesh: {type(exc).__name__}: {reason[:200]}", file=path.name
         ) from None
     if not meshes:
-        raise _invalid(f"{path.name}: holds no triangles", file=str(path))
+        raise _invalid(f"{path.name}: holds no triangles", file=path.name)
     if up_axis == "y":
         for mesh in meshes:
             mesh.apply_transform(Y_UP_TO_Z_UP)

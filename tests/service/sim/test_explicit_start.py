@@ -73,7 +73,8 @@ def test_bad_starts_are_typed_and_store_nothing(client: TestClient, store: Store
         return client.post("/v1/episodes", json={"scene": SCENE, "goal": goal, "start_scene": start})
 
     _error(post({"x_m": wall_x, "y_m": wall_y, "yaw_rad": 0.0}), 422, "START_NOT_NAVIGABLE")
-    _error(post({"x_m": 1e6, "y_m": 0.0, "yaw_rad": 0.0}), 422, "START_NOT_NAVIGABLE")
+    _error(post({"x_m": 1e3, "y_m": 0.0, "yaw_rad": 0.0}), 422, "START_NOT_NAVIGABLE")
+    _error(post({"x_m": 1e6, "y_m": 0.0, "yaw_rad": 0.0}), 422, "VALIDATION_ERROR")  # beyond any scene
     _error(post({"x_m": 0.0, "y_m": 0.0}), 422, "VALIDATION_ERROR")
     _error(post({"x_m": "here", "y_m": 0.0, "yaw_rad": 0.0}), 422, "VALIDATION_ERROR")
     nan = b'{"scene": "procgen:3", "goal": "bed", "start_scene": {"x_m": NaN, "y_m": 0, "yaw_rad": 0}}'
@@ -103,14 +104,14 @@ def test_clients_take_the_same_start(client: TestClient, redis_server: RedisServ
     step = http.create_episode(SCENE, "bed", start_scene=start)
     assert http.metrics(step.episode_id).start_scene == start
     with pytest.raises(ObjnavError) as info:
-        http.create_episode(SCENE, "bed", start_scene=ScenePose(x_m=1e6, y_m=0.0, yaw_rad=0.0))
+        http.create_episode(SCENE, "bed", start_scene=ScenePose(x_m=1e3, y_m=0.0, yaw_rad=0.0))
     assert info.value.code == SimError.START_NOT_NAVIGABLE
     local = LocalSimClient(world=_world(client))
     local_step = local.create_episode(SCENE, "bed", start_scene=start)
     assert local.metrics(local_step.episode_id).start_scene == start
     assert local.state(local_step.episode_id).start == AgentState(x, y, -1.0)
     with pytest.raises(ObjnavError) as info:
-        local.create_episode(SCENE, "bed", episode_id="off", start_scene=ScenePose(x_m=1e6, y_m=0, yaw_rad=0))
+        local.create_episode(SCENE, "bed", episode_id="off", start_scene=ScenePose(x_m=1e3, y_m=0, yaw_rad=0))
     assert info.value.code == SimError.START_NOT_NAVIGABLE
     with pytest.raises(ObjnavError):
         local.state("off")  # nothing was kept
