@@ -7,10 +7,15 @@ from typing import Any
 
 from pydantic import BaseModel, Field, model_validator
 
+from objnav.contracts.common import Identifier
 from objnav.contracts.sim import ScenePose
 from objnav.errors import register_codes
 
 MAX_RUN_EPISODES = 100_000
+"""Most episodes one run may hold (every scene x goal x episode x policy, given episodes included)."""
+MAX_RUN_SCENES = 10_000
+"""Most distinct scenes of one run (a range or a comma list, after de-duplication)."""
+MAX_SCENES_TEXT_CHARS = 400_000
 
 
 class Policy(StrEnum):
@@ -49,6 +54,8 @@ class OrchestratorError(StrEnum):
     """A line of a ``--restore`` results file is not an episode result."""
     RESTORE_MISMATCH = "RESTORE_MISMATCH"
     """A restored result is not an episode of this run (another run's file, or another start)."""
+    RUN_TOO_LARGE = "RUN_TOO_LARGE"
+    """The run would hold more than MAX_RUN_EPISODES episodes (or MAX_RUN_SCENES scenes)."""
 
 
 register_codes(
@@ -62,6 +69,7 @@ register_codes(
         OrchestratorError.DUPLICATE_EPISODE: 422,
         OrchestratorError.RESTORE_INVALID: 422,
         OrchestratorError.RESTORE_MISMATCH: 422,
+        OrchestratorError.RUN_TOO_LARGE: 422,
     }
 )
 
@@ -150,9 +158,14 @@ class EpisodeResult(BaseModel):
 
 class RunRequest(BaseModel):
     scenes: str | None = Field(
-        None, description="'procgen:A-B' (inclusive) or a comma list of scene ids; optional with episodes."
+        None,
+        max_length=MAX_SCENES_TEXT_CHARS,
+        description="'procgen:A-B' (inclusive) or a comma list of scene ids (duplicates count once; at most "
+        f"{MAX_RUN_SCENES} scenes); optional with episodes.",
     )
-    goals: str = Field("all", description="'all' or a comma list of goal categories (for scenes only).")
+    goals: str = Field(
+        "all", max_length=1000, description="'all' or a comma list of goal categories (for scenes only)."
+    )
     episodes_per_goal: int = Field(1, ge=1, le=1000, description="Drawn episodes per (scene, goal).")
     episodes: list[dict[str, Any]] | None = Field(
         None,
@@ -169,18 +182,25 @@ class RunRequest(BaseModel):
         max_length=300,
         description="Where episodes came from ('objnav eval' sets '<file name> sha256:<hex>'); in errors.",
     )
-    policies: list[Policy] = Field(default_factory=lambda: [Policy.LLM_FRONTIER], min_length=1)
+    policies: list[Policy] = Field(
+        default_factory=lambda: [Policy.LLM_FRONTIER], min_length=1, max_length=len(Policy),
+        description="Distinct policies; every episode is run with each.",
+    )
     detector: DetectorKind = DetectorKind.YOLO
     max_steps: int = Field(500, ge=1, le=5000)
     goal_min_frames: int = Field(
         GOAL_MIN_FRAMES, ge=1, le=100, description="Frames a goal instance needs before the agent goes to it."
     )
-    run_id: str | None = Field(None, description="Default: derived from the request (re-running resumes).")
+    run_id: Identifier | None = Field(
+        None, description="Default: derived from the request (re-running resumes)."
+    )
 
     @model_validator(mode="after")
     def _something_to_run(self) -> RunRequest:
         if not self.scenes and not self.episodes:
             raise ValueError("give scenes, episodes, or both")
+        if len(set(self.policies)) != len(self.policies):
+            raise ValueError("policies must be distinct")
         return self
 
 

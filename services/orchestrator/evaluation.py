@@ -16,12 +16,19 @@ from typing import Any
 
 from objnav.contracts.common import GOAL_CATEGORIES
 from objnav.contracts.gibson import GibsonError
-from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec, OrchestratorError, RunRequest
+from objnav.contracts.orchestrator import (
+    MAX_RUN_EPISODES,
+    MAX_RUN_SCENES,
+    EpisodeResult,
+    EpisodeSpec,
+    OrchestratorError,
+    RunRequest,
+)
 from objnav.contracts.sim import SCENE_ID_PATTERN, ScenePose
 from objnav.errors import ObjnavError
 from services.orchestrator.core.summary import Cell, format_outcomes, format_table, outcomes, summarise
 
-MAX_SCENES = 10_000
+MAX_SCENES = MAX_RUN_SCENES
 MAX_FILE_EPISODE_ID = 200
 _RANGE = re.compile(r"^procgen:(\d+)-(\d+)$")
 
@@ -36,7 +43,14 @@ def parse_scenes(text: str) -> list[str]:
                 OrchestratorError.BAD_RANGE, f"bad scene range {text!r} (A <= B, at most {MAX_SCENES})"
             )
         return [f"procgen:{seed}" for seed in range(first, last + 1)]
-    scenes = [s.strip() for s in text.split(",") if s.strip()]
+    scenes = list(dict.fromkeys(s.strip() for s in text.split(",") if s.strip()))  # once each, in order
+    if len(scenes) > MAX_SCENES:
+        raise ObjnavError(
+            OrchestratorError.RUN_TOO_LARGE,
+            f"{len(scenes)} distinct scenes: a run holds at most {MAX_SCENES}",
+            scenes=len(scenes),
+            limit=MAX_SCENES,
+        )
     for scene in scenes:
         if not re.fullmatch(SCENE_ID_PATTERN, scene):
             raise ObjnavError(
@@ -123,6 +137,7 @@ def expand(
 ) -> tuple[list[EpisodeSpec], int]:
     """All specs of a run: drawn episodes of its scenes (a goal absent from a scene is skipped;
     second value: how many), then its given episodes (each must run: typed errors otherwise)."""
+    _check_size(request)
     specs: list[EpisodeSpec] = []
     skipped = 0
     if request.scenes:
@@ -132,6 +147,23 @@ def expand(
             raise ValueError("a run with given episodes needs an episode reader")
         specs += given_specs(request, read_episode)
     return specs, skipped
+
+
+def _check_size(request: RunRequest) -> None:
+    """Refuse a run over MAX_RUN_EPISODES from its request alone, before any scene is loaded."""
+    drawn = 0
+    if request.scenes:
+        per_scene = len(parse_goals(request.goals)) * request.episodes_per_goal
+        drawn = len(parse_scenes(request.scenes)) * per_scene * len(request.policies)
+    total = drawn + len(request.episodes or []) * len(request.policies)
+    if total > MAX_RUN_EPISODES:
+        raise ObjnavError(
+            OrchestratorError.RUN_TOO_LARGE,
+            f"the run would hold up to {total} episodes (scenes x goals x episodes_per_goal x policies, "
+            f"plus given episodes x policies): at most {MAX_RUN_EPISODES}",
+            episodes=total,
+            limit=MAX_RUN_EPISODES,
+        )
 
 
 def _drawn_specs(
