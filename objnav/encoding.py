@@ -149,6 +149,48 @@ def decode_array(
     header = read_header(data, name)
     if spec is not None:
         spec.check_header(header.dtype, header.shape, name)
+    _check_cap(header, max_nbytes, name)
+    raw = _decompress(memoryview(data)[header.payload_offset :], header.codec, header.nbytes, name)
+    return np.frombuffer(raw, dtype=header.dtype).reshape(header.shape)
+
+
+CHECK_CHUNK_BYTES = 1024 * 1024
+
+
+def check_encoded(
+    data: bytes,
+    spec: ArraySpec | None = None,
+    name: str = "array",
+    max_nbytes: int = DEFAULT_MAX_DECODED_BYTES,
+) -> ArrayHeader:
+    """Every check of :func:`decode_array` without keeping the decoded array: the payload is
+    decompressed in pieces of :data:`CHECK_CHUNK_BYTES` and only counted, so a receiver that
+    stores the body as it came (frames) holds one copy of it, never the decoded size."""
+    header = read_header(data, name)
+    if spec is not None:
+        spec.check_header(header.dtype, header.shape, name)
+    _check_cap(header, max_nbytes, name)
+    payload = memoryview(data)[header.payload_offset :]
+    if header.codec == Codec.RAW:
+        got = len(payload)
+    else:
+        try:
+            decompressor = lz4.frame.LZ4FrameDecompressor()
+            got = len(decompressor.decompress(payload, max_length=CHECK_CHUNK_BYTES))
+            while not decompressor.eof and not decompressor.needs_input and got <= header.nbytes:
+                got += len(decompressor.decompress(b"", max_length=CHECK_CHUNK_BYTES))
+        except RuntimeError as exc:
+            raise MalformedArrayError(f"{name}: corrupt compressed payload ({exc})") from None
+        if not decompressor.eof and got <= header.nbytes:
+            raise MalformedArrayError(
+                f"{name}: truncated payload ({got} of {header.nbytes} bytes decompressed)"
+            )
+    if got != header.nbytes:
+        raise MalformedArrayError(f"{name}: payload holds {got} bytes, header says {header.nbytes}")
+    return header
+
+
+def _check_cap(header: ArrayHeader, max_nbytes: int, name: str) -> None:
     if header.nbytes > max_nbytes:
         raise ObjnavError(
             CommonError.PAYLOAD_TOO_LARGE,
@@ -156,8 +198,6 @@ def decode_array(
             nbytes=header.nbytes,
             limit_bytes=max_nbytes,
         )
-    raw = _decompress(memoryview(data)[header.payload_offset :], header.codec, header.nbytes, name)
-    return np.frombuffer(raw, dtype=header.dtype).reshape(header.shape)
 
 
 def _parse_header(blob: bytes, name: str) -> tuple[np.dtype[np.generic], tuple[int, ...], int]:

@@ -63,12 +63,15 @@ class MemoryStore:
             return dict(self._hashes.get(key, {}))
 
     def put_frame_channel(self, frame_key: str, channel: str, array: npt.NDArray[np.generic]) -> None:
+        self.put_frame_channel_encoded(frame_key, channel, encode_array(array))
+
+    def put_frame_channel_encoded(self, frame_key: str, channel: str, blob: bytes) -> None:
         key = keys.frame(keys.frame_id_of(frame_key))
         with self._lock:
             fields = self._hashes.setdefault(key, {META_FIELD: b"{}"})
             if channel in fields:
                 raise ConflictError(f"frame {frame_key!r} already has a {channel!r} channel", channel=channel)
-            fields[channel] = encode_array(array)
+            fields[channel] = blob
 
     def get_frame_meta(self, frame_key: str) -> dict[str, Any]:
         meta: dict[str, Any] = json.loads(self._frame(frame_key)[META_FIELD])

@@ -138,10 +138,14 @@ class Store:
     def put_frame_channel(self, frame_key: str, channel: str, array: npt.NDArray[np.generic]) -> None:
         """Add one channel to a frame, creating the frame if needed. Channels are write-once:
         one that exists already is a 409 (nobody rewrites what a frame source recorded)."""
+        self.put_frame_channel_encoded(frame_key, channel, encode_array(array))
+
+    def put_frame_channel_encoded(self, frame_key: str, channel: str, blob: bytes) -> None:
+        """:meth:`put_frame_channel` of an array already encoded (and checked by the caller)."""
         key = keys.frame(keys.frame_id_of(frame_key))
         with redis_errors():
             pipe = self.redis.pipeline(transaction=True)
-            pipe.hsetnx(key, channel, encode_array(array))
+            pipe.hsetnx(key, channel, blob)
             pipe.hsetnx(key, META_FIELD, b"{}")
             pipe.expire(key, self.ttl_s)
             added, *_ = pipe.execute()

@@ -35,9 +35,7 @@ MAX_ID_CHARS = 128
 ID_REGEX = ID_PATTERN.pattern
 FRAME_KEY_REGEX = r"^(objnav:frame:)?[A-Za-z0-9][A-Za-z0-9._:-]{0,127}$"
 
-PositionM = Annotated[
-    float, Field(ge=-MAX_ABS_POSITION_M, le=MAX_ABS_POSITION_M, allow_inf_nan=False)
-]
+PositionM = Annotated[float, Field(ge=-MAX_ABS_POSITION_M, le=MAX_ABS_POSITION_M, allow_inf_nan=False)]
 AngleRad = Annotated[float, Field(ge=-MAX_ABS_ANGLE_RAD, le=MAX_ABS_ANGLE_RAD, allow_inf_nan=False)]
 PixelCoord = Annotated[float, Field(ge=-MAX_ABS_PIXEL, le=MAX_ABS_PIXEL, allow_inf_nan=False)]
 Identifier = Annotated[str, Field(pattern=ID_REGEX, max_length=MAX_ID_CHARS)]

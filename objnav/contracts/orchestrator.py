@@ -183,7 +183,9 @@ class RunRequest(BaseModel):
         description="Where episodes came from ('objnav eval' sets '<file name> sha256:<hex>'); in errors.",
     )
     policies: list[Policy] = Field(
-        default_factory=lambda: [Policy.LLM_FRONTIER], min_length=1, max_length=len(Policy),
+        default_factory=lambda: [Policy.LLM_FRONTIER],
+        min_length=1,
+        max_length=len(Policy),
         description="Distinct policies; every episode is run with each.",
     )
     detector: DetectorKind = DetectorKind.YOLO

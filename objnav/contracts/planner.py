@@ -34,7 +34,8 @@ INLINE_MAP_CHANNELS: tuple[str, ...] = ("obstacle", "explored", "collision")
 MAX_STEP = 1_000_000
 MIN_MAP_CELLS = 16
 MAX_MAP_CELLS = 4096
-MAX_GOAL_CELLS = 250_000
+MAX_GOAL_CELLS = 10_000
+"""Most cells or points of one goal (policies send one; an object region fits easily)."""
 MAX_CELL_INDEX = 1 << 20
 """Largest |row| or |col| of a goal cell: beyond any map (GOAL_OUTSIDE_MAP), well inside int64."""
 CellIndex = Annotated[int, Field(ge=-MAX_CELL_INDEX, le=MAX_CELL_INDEX)]
@@ -129,7 +130,9 @@ class PlanRequest(BaseModel):
     options: PlanOptions = Field(default_factory=PlanOptions)
     collided: bool = Field(False, description="The last action was a forward move that the sim blocked.")
     step: int | None = Field(
-        None, ge=0, le=MAX_STEP,
+        None,
+        ge=0,
+        le=MAX_STEP,
         description="Episode step this plan is for. A second plan for the same step (a retry, or a new "
         "goal chosen within the step) does not count the last move twice.",
     )

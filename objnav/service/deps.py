@@ -9,7 +9,7 @@ import numpy.typing as npt
 from fastapi import Depends, Path, Request
 
 from objnav.contracts.common import ID_REGEX, MAX_ID_CHARS
-from objnav.encoding import ARRAY_MEDIA_TYPE, ArraySpec, decode_array
+from objnav.encoding import ARRAY_MEDIA_TYPE, ArrayHeader, ArraySpec, check_encoded, decode_array
 from objnav.errors import CommonError, ObjnavError
 from objnav.settings import ServiceSettings
 from objnav.store import Store
@@ -57,16 +57,31 @@ def require_media_type(*accepted: str) -> Any:
 JsonBody = require_media_type("application/json")
 
 
-async def read_array_body(
+async def read_encoded_array_body(
     request: Request, spec: ArraySpec | None = None, name: str = "body"
-) -> npt.NDArray[np.generic]:
-    """Decode a binary array body (:data:`~objnav.encoding.ARRAY_MEDIA_TYPE`): its header is
-    checked against ``spec`` and the service's ``max_array_bytes`` before anything is decompressed."""
+) -> tuple[bytes, ArrayHeader]:
+    """A binary array body checked as :func:`read_array_body` checks it, but kept encoded (for
+    receivers that store it as it came: one copy of the body, never the decoded size)."""
+    _require_array_media_type(request)
+    settings: ServiceSettings = request.app.state.settings
+    body = await request.body()
+    return body, check_encoded(body, spec, name=name, max_nbytes=settings.max_array_bytes)
+
+
+def _require_array_media_type(request: Request) -> None:
     got = media_type_of(request)
     if got != ARRAY_MEDIA_TYPE:
         raise ObjnavError(
             CommonError.UNSUPPORTED_MEDIA_TYPE,
             f"Content-Type must be {ARRAY_MEDIA_TYPE}, got {got or 'none'}",
         )
+
+
+async def read_array_body(
+    request: Request, spec: ArraySpec | None = None, name: str = "body"
+) -> npt.NDArray[np.generic]:
+    """Decode a binary array body (:data:`~objnav.encoding.ARRAY_MEDIA_TYPE`): its header is
+    checked against ``spec`` and the service's ``max_array_bytes`` before anything is decompressed."""
+    _require_array_media_type(request)
     settings: ServiceSettings = request.app.state.settings
     return decode_array(await request.body(), spec, name=name, max_nbytes=settings.max_array_bytes)

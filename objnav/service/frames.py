@@ -12,7 +12,7 @@ from objnav.contracts.common import ErrorResponse
 from objnav.contracts.frames import CHANNEL_SPECS, MAX_FRAME_SIDE_PX, Channel, FrameInfo
 from objnav.encoding import ARRAY_MEDIA_TYPE, encode_array, read_header
 from objnav.errors import ArraySpecMismatchError
-from objnav.service.deps import FrameIdPath, StoreDep, read_array_body
+from objnav.service.deps import FrameIdPath, StoreDep, read_encoded_array_body
 from objnav.store import Store
 
 router = APIRouter(prefix="/v1/frames", tags=["frames"])
@@ -37,8 +37,10 @@ async def put_channel(
     """Store one channel of a frame (body: an encoded array of the channel's dtype). Channels are
     write-once: a channel the frame already has is a 409 CONFLICT."""
     key = keys.frame(frame_id)
-    array = await read_array_body(request, CHANNEL_SPECS[channel], name=channel.value)
-    height_px, width_px = array.shape[:2]
+    # Checked in full (header, spec, decoded size, payload) but stored as it came: the service
+    # never holds the decoded array, so a compressed bomb within the caps costs one body's memory.
+    blob, header = await read_encoded_array_body(request, CHANNEL_SPECS[channel], name=channel.value)
+    height_px, width_px = header.shape[:2]
     if not (0 < height_px <= MAX_FRAME_SIDE_PX and 0 < width_px <= MAX_FRAME_SIDE_PX):
         raise ArraySpecMismatchError(
             f"{channel.value}: image sides must be 1..{MAX_FRAME_SIDE_PX} px, got {height_px}x{width_px}"
@@ -50,8 +52,8 @@ async def put_channel(
                 f"{channel.value} is {height_px}x{width_px} but {other} of this frame is "
                 f"{shape[0]}x{shape[1]}",
             )
-    store.put_frame_channel(key, channel.value, array)
-    shapes[channel.value] = list(array.shape)
+    store.put_frame_channel_encoded(key, channel.value, blob)
+    shapes[channel.value] = list(header.shape)
     return FrameInfo(frame_key=key, channels=shapes)
 
 

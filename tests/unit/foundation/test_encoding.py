@@ -8,8 +8,8 @@ import struct
 import numpy as np
 import pytest
 
-from objnav.encoding import ArraySpec, Codec, decode_array, encode_array
-from objnav.errors import ArraySpecMismatchError, CommonError, MalformedArrayError
+from objnav.encoding import ArraySpec, Codec, check_encoded, decode_array, encode_array, read_header
+from objnav.errors import ArraySpecMismatchError, CommonError, MalformedArrayError, ObjnavError
 
 CASES = [
     np.random.default_rng(0).random((480, 640), dtype=np.float32),
@@ -75,10 +75,38 @@ def _rewrite_header(blob: bytes, **changes: object) -> bytes:
 )
 def test_bad_payloads_raise_malformed_array(corrupt: object) -> None:
     blob = encode_array(np.random.default_rng(3).random((32, 48), dtype=np.float32))
-    with pytest.raises(MalformedArrayError) as info:
-        decode_array(corrupt(blob))  # type: ignore[operator]
-    assert info.value.code == CommonError.MALFORMED_ARRAY
-    assert info.value.status == 400
+    for check in (decode_array, check_encoded):  # the streaming check refuses the same payloads
+        with pytest.raises(MalformedArrayError) as info:
+            check(corrupt(blob))  # type: ignore[operator]
+        assert info.value.code == CommonError.MALFORMED_ARRAY
+        assert info.value.status == 400
+
+
+@pytest.mark.parametrize("codec", list(Codec))
+def test_check_encoded_accepts_what_decode_accepts_and_returns_the_header(codec: Codec) -> None:
+    array = np.random.default_rng(4).random((700, 900), dtype=np.float32)  # > one check chunk
+    header = check_encoded(encode_array(array, codec), ArraySpec("float32", (None, None)))
+    assert (header.shape, header.dtype, header.nbytes) == ((700, 900), np.dtype("float32"), array.nbytes)
+
+
+@pytest.mark.parametrize("check", [decode_array, check_encoded])
+def test_the_decoded_size_cap_is_applied_on_the_header_before_decompression(check: object) -> None:
+    bomb = encode_array(np.zeros((2000, 2000), np.float32))  # 16 MB of zeros in about 63 kB
+    with pytest.raises(ObjnavError) as info:
+        check(bomb, max_nbytes=1_000_000)  # type: ignore[operator]
+    assert (info.value.code, info.value.status) == (CommonError.PAYLOAD_TOO_LARGE, 413)
+    forged = _rewrite_header(bomb, shape=[2**31, 2**31], nbytes=4 * 2**62)  # no OverflowError
+    with pytest.raises(ObjnavError) as info:
+        check(forged)  # type: ignore[operator]
+    assert info.value.status == 413
+
+
+def test_a_side_limit_of_the_spec_is_checked_on_the_header() -> None:
+    spec = ArraySpec("float32", (None, None), max_side=100)
+    forged = _rewrite_header(encode_array(np.zeros((4, 4), np.float32)), shape=[101, 4], nbytes=101 * 16)
+    with pytest.raises(ArraySpecMismatchError, match="at most 100"):
+        decode_array(forged, spec)
+    assert read_header(forged).shape == (101, 4)
 
 
 def test_spec_checks_dtype_and_shape_with_free_axes() -> None:
