@@ -35,9 +35,10 @@ class SimClient(ServiceClient):
         )
         return self.post_model("/v1/episodes", body, EpisodeStep)
 
-    def act(self, episode_id: str, action: Action) -> EpisodeStep:
+    def act(self, episode_id: str, action: Action, step: int | None = None) -> EpisodeStep:
+        """One action; with ``step`` (the step the episode is at) a retry is idempotent."""
         return self.post_model(
-            f"/v1/episodes/{episode_id}/actions", ActionRequest(action=action), EpisodeStep
+            f"/v1/episodes/{episode_id}/actions", ActionRequest(action=action, step=step), EpisodeStep
         )
 
     def episode(self, episode_id: str) -> EpisodeStep:

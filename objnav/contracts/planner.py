@@ -25,8 +25,10 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from objnav.contracts.common import TURN_ANGLE_DEG, Action, Identifier, Pose, PositionM
 from objnav.errors import register_codes
 
-PLANNER_STATE_PART = "planner"
-"""``keys.episode(episode_id, PLANNER_STATE_PART)``: the planner's per-episode stuck state (JSON)."""
+PLANNER_STATE_PART = "planner-state"
+"""``keys.episode(episode_id, PLANNER_STATE_PART)``: the planner's per-episode stuck state, a versioned
+hash (field ``state``: JSON) updated by compare-and-set, so concurrent plans lose no update."""
+PLANNER_STATE_FIELD = "state"
 
 INLINE_MAP_CHANNELS: tuple[str, ...] = ("obstacle", "explored", "collision")
 """Order of the channels of an inline map array (same meaning as :mod:`objnav.layout_map`)."""

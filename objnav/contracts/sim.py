@@ -28,6 +28,7 @@ from objnav.contracts.common import (
 from objnav.errors import CommonError, ObjnavError, register_codes
 
 MAX_EPISODE_INDEX = 1_000_000
+MAX_STEP_ID = 1_000_000
 MAX_SCENE_ID_CHARS = 140
 SCENE_ID_PATTERN = (
     r"^(procgen:[0-9]{1,10}|file:[A-Za-z0-9][A-Za-z0-9._-]{0,120}"
@@ -50,6 +51,10 @@ class SimError(StrEnum):
     """An explicit start off the scene's navigable floor (or outside the scene)."""
     GOAL_UNREACHABLE_FROM_START = "GOAL_UNREACHABLE_FROM_START"
     """An explicit start from which no instance of the goal can be reached."""
+    EPISODE_BUSY = "EPISODE_BUSY"
+    """Another request holds the episode's lock (it expires by itself): retry shortly."""
+    STEP_MISMATCH = "STEP_MISMATCH"
+    """An action for a step the episode is not at (and not a replay of its last action)."""
 
 
 register_codes(
@@ -66,6 +71,8 @@ register_codes(
         SimError.EPISODE_EXISTS: 409,
         SimError.START_NOT_NAVIGABLE: 422,
         SimError.GOAL_UNREACHABLE_FROM_START: 422,
+        SimError.EPISODE_BUSY: 409,
+        SimError.STEP_MISMATCH: 409,
     }
 )
 
@@ -123,6 +130,16 @@ class CreateEpisodeRequest(BaseModel):
 
 class ActionRequest(BaseModel):
     action: Action
+    step: int | None = Field(
+        None,
+        ge=0,
+        le=MAX_STEP_ID,
+        description=(
+            "The step the episode is at before this action (EpisodeStep.step of the last answer). "
+            "Given, a retry after a lost reply is idempotent: the same step and action answer the "
+            "same EpisodeStep again, without acting twice; any other step is a 409 STEP_MISMATCH."
+        ),
+    )
 
 
 class EpisodeStep(BaseModel):

@@ -9,6 +9,8 @@ before the commit succeeded, so a rejected request leaves the state unchanged.
 from __future__ import annotations
 
 import math
+import random
+import time
 
 import numpy as np
 import numpy.typing as npt
@@ -42,6 +44,8 @@ from services.mapper.episodes import Episodes
 from services.mapper.inputs import FrameStore, frame_camera, frame_pose, read_depth
 
 WITHOUT_COLLISION = ("obstacle", "explored")
+CONFLICT_BACKOFF_S = 0.002
+"""Random wait (times the attempt) before redoing an observation another writer beat."""
 
 
 def episode_not_found(episode_id: str) -> ObjnavError:
@@ -67,7 +71,7 @@ class Mapper:
         frame_key = keys.frame(keys.frame_id_of(request.frame_key))
         camera = frame_camera(self.frames.get_frame_meta(frame_key), request.camera, frame_key)
         depth_m = read_depth(self.frames, frame_key)
-        for _ in range(self.attempts):
+        for attempt in range(self.attempts):
             version, stored = self.episodes.load_map(episode_id)
             layout = stored if stored is not None else LayoutMap.empty(self.config.geometry)
             result, record = add_observation(
@@ -84,7 +88,8 @@ class Mapper:
             channels = CHANNELS if request.collided or stored is None else WITHOUT_COLLISION
             try:
                 new_version = self.episodes.commit_observation(episode_id, version, layout, channels, record)
-            except ConflictError:
+            except ConflictError:  # another writer won: redo on its map, after a short random wait
+                time.sleep(random.uniform(0, CONFLICT_BACKOFF_S * (attempt + 1)))
                 continue
             return observation_response(episode_id, new_version, layout, result, record)
         raise ConflictError(f"episode {episode_id}: gave up after {self.attempts} concurrent updates")

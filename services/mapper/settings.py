@@ -23,7 +23,7 @@ class MapperSettings(ServiceSettings):
     frontier_count: int = Field(4, ge=1, le=32, description="Frontiers returned (best cost-utility).")
     context_max_frames: int = Field(8, ge=1, le=64, description="Frames kept per frontier.")
     png_views: int = Field(4, ge=0, le=64, description="Latest FOV triangles drawn on map.png.")
-    update_attempts: int = Field(8, ge=1, le=64, description="Retries when a concurrent update won.")
+    update_attempts: int = Field(64, ge=1, le=1000, description="Retries when a concurrent update won.")
 
     def mapper_config(self) -> MapperConfig:
         return MapperConfig(

@@ -117,7 +117,8 @@ class EpisodeRunner:
                 tick = time.perf_counter()
                 action = self._decide(state, trajectory)
                 previous = state.step.pose
-                state.step = self.caller("sim", self.ports.sim.act, state.episode_id, action)
+                # the step id makes a retry after a lost reply idempotent (the sim answers the same)
+                state.step = self.caller("sim", self.ports.sim.act, state.episode_id, action, state.step.step)
                 state.distance_m += math.hypot(
                     state.step.pose.x_m - previous.x_m, state.step.pose.y_m - previous.y_m
                 )

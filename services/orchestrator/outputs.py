@@ -71,7 +71,7 @@ def run_episode(
         if extra_hook is not None:
             extra_hook(state, trajectory)
 
-    runner = EpisodeRunner(wired.ports, on_step=on_step, geometry=geometry)
+    runner = EpisodeRunner(wired.ports, caller=wired.caller, on_step=on_step, geometry=geometry)
     result, trajectory = runner.run(spec)
     if out_dir is not None:
         write_outputs(wired, out_dir, result, trajectory, path_cells, animation)

@@ -8,6 +8,7 @@ from pydantic import Field
 from pydantic_settings import SettingsConfigDict
 
 from objnav.settings import DEFAULT_PORTS, ServiceName, ServiceSettings
+from services.orchestrator.retry import DEFAULT_FIRST_BACKOFF_S, DEFAULT_MAX_BACKOFF_S, DEFAULT_RETRY_WINDOW_S
 
 
 def _url(name: ServiceName) -> str:
@@ -24,5 +25,17 @@ class OrchestratorSettings(ServiceSettings):
     scorer_url: str = Field(_url(ServiceName.SCORER), description="Base URL of the scorer service.")
     planner_url: str = Field(_url(ServiceName.PLANNER), description="Base URL of the planner service.")
     request_timeout_s: float = Field(30.0, gt=0, description="Timeout of one call to a service.")
+    retry_window_s: float = Field(
+        DEFAULT_RETRY_WINDOW_S,
+        ge=0,
+        le=3600,
+        description="Retry a call that fails transiently (service or Redis down) for this long.",
+    )
+    retry_first_backoff_s: float = Field(
+        DEFAULT_FIRST_BACKOFF_S, gt=0, le=60, description="First wait between retries (then doubled)."
+    )
+    retry_max_backoff_s: float = Field(
+        DEFAULT_MAX_BACKOFF_S, gt=0, le=600, description="Longest wait between two retries."
+    )
     workers: int = Field(1, ge=1, le=64, description="Worker threads taking episodes of runs posted here.")
     claim_idle_s: float = Field(120.0, gt=0, description="Redo an episode whose worker is silent this long.")

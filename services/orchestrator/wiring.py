@@ -15,7 +15,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import httpx
@@ -30,6 +30,7 @@ from objnav.memory_store import MemoryStore
 from objnav.native import preload_before_egl
 from objnav.store import Store, connect
 from services.orchestrator.ports import DetectorPort, Ports, SimPort
+from services.orchestrator.retry import Caller
 from services.orchestrator.settings import OrchestratorSettings
 
 
@@ -39,6 +40,12 @@ class Wired:
     store: Store | MemoryStore
     """Where frames and maps live (for pictures and live state)."""
     mode: str
+    caller: Caller = field(default_factory=Caller)
+    """Retries of service calls (the HTTP ports: the settings' retry window)."""
+
+
+def caller_of(settings: OrchestratorSettings) -> Caller:
+    return Caller(settings.retry_window_s, settings.retry_first_backoff_s, settings.retry_max_backoff_s)
 
 
 def _ground_truth_detector(frames: Any) -> DetectorPort:
@@ -74,7 +81,7 @@ def http_ports(settings: OrchestratorSettings, detector: DetectorKind) -> Iterat
             scorer=ScorerClient(http(settings.scorer_url)),
             planner=PlannerClient(http(settings.planner_url)),
         )
-        yield Wired(ports, store, "http")
+        yield Wired(ports, store, "http", caller_of(settings))
 
 
 @contextmanager

@@ -7,7 +7,11 @@ fields are cached in process only, so any replica can serve any step.
 
 from __future__ import annotations
 
-from typing import Any
+import json
+import random
+import time
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from fastapi import APIRouter, FastAPI, Request, Response
 from fastapi.concurrency import run_in_threadpool
@@ -17,13 +21,14 @@ from starlette.datastructures import UploadFile
 from objnav import keys
 from objnav.contracts.common import ErrorResponse
 from objnav.contracts.planner import (
+    PLANNER_STATE_FIELD,
     PLANNER_STATE_PART,
     InlinePlanRequest,
     PlannerError,
     PlanRequest,
     PlanResponse,
 )
-from objnav.errors import CommonError, KeyNotFoundError, ObjnavError
+from objnav.errors import CommonError, ConflictError, ObjnavError
 from objnav.layout_map import MAP_PART, LayoutMap
 from objnav.service.app import create_service_app
 from objnav.service.deps import EpisodeIdPath, JsonBody, StoreDep, media_type_of
@@ -34,33 +39,59 @@ from services.planner.core.stuck import EpisodeState
 from services.planner.planning import debug_picture, decode_inline_map, layout_of_array, plan_for_episode
 from services.planner.settings import PlannerSettings
 
+T = TypeVar("T")
 MULTIPART = "multipart/form-data"
+
 ERRORS: dict[int | str, dict[str, object]] = {
     code: {"model": ErrorResponse} for code in (400, 404, 413, 415, 422, 503)
 }
 
 
 class RedisStates:
-    """Stuck state as JSON in Redis (TTL: the store's episode TTL)."""
+    """Stuck state in a versioned hash in Redis (TTL: the store's episode TTL), updated by
+    compare-and-set like the mapper's map: concurrent plans for one episode lose no update."""
 
-    def __init__(self, store: Store) -> None:
+    def __init__(self, store: Store, attempts: int = 64) -> None:
         self.store = store
+        self.attempts = attempts
 
-    def load(self, episode_id: str) -> EpisodeState:
-        try:
-            value = self.store.get_json(keys.episode(episode_id, PLANNER_STATE_PART))
-        except KeyNotFoundError:
+    def _key(self, episode_id: str) -> str:
+        return keys.episode(episode_id, PLANNER_STATE_PART)
+
+    @staticmethod
+    def _state_of(fields: dict[str, bytes]) -> EpisodeState:
+        blob = fields.get(PLANNER_STATE_FIELD)
+        if blob is None:
             return EpisodeState()
         try:
-            return EpisodeState.from_json(value)
+            return EpisodeState.from_json(json.loads(blob))
         except (TypeError, ValueError):  # written by an incompatible version: start afresh
             return EpisodeState()
 
-    def save(self, episode_id: str, state: EpisodeState) -> None:
-        self.store.put_json(keys.episode(episode_id, PLANNER_STATE_PART), state.to_json())
+    def load(self, episode_id: str) -> EpisodeState:
+        return self._state_of(self.store.get_versioned(self._key(episode_id)).fields)
+
+    def update(self, episode_id: str, change: Callable[[EpisodeState], T]) -> T:
+        key = self._key(episode_id)
+        for attempt in range(self.attempts):
+            current = self.store.get_versioned(key)
+            state = self._state_of(current.fields)
+            result = change(state)
+            blob = json.dumps(state.to_json()).encode()
+            try:
+                self.store.put_versioned(key, current.version, {PLANNER_STATE_FIELD: blob})
+                return result
+            except ConflictError:  # another plan of this episode committed first: redo on its state
+                time.sleep(random.uniform(0, 0.002 * (attempt + 1)))
+        raise ConflictError(f"{key}: gave up after {self.attempts} concurrent updates", key=key)
 
     def drop(self, episode_id: str) -> None:
-        self.store.delete(keys.episode(episode_id, PLANNER_STATE_PART))
+        self.store.delete(self._key(episode_id))
+
+
+def _states(request: Request, store: Store) -> RedisStates:
+    settings: PlannerSettings = request.app.state.settings
+    return RedisStates(store, settings.update_attempts)
 
 
 def load_map(store: Store, episode_id: str) -> tuple[LayoutMap, int]:
@@ -95,7 +126,7 @@ def plan(body: PlanRequest, request: Request, store: StoreDep) -> PlanResponse:
     layout, version = load_map(store, body.episode_id)
     return plan_for_episode(
         _planner(request), layout, version, body.pose, body.goal, body.options, body.collided,
-        body.episode_id, RedisStates(store), body.step,
+        body.episode_id, _states(request, store), body.step,
     )
 
 
@@ -149,7 +180,7 @@ async def plan_inline(request: Request, store: StoreDep) -> PlanResponse:
     layout = layout_of_array(decode_inline_map(blob, settings.max_array_bytes), parsed.cell_size_m)
     return await run_in_threadpool(
         plan_for_episode, _planner(request), layout, None, parsed.pose, parsed.goal, parsed.options,
-        parsed.collided, parsed.episode_id, RedisStates(store), parsed.step,
+        parsed.collided, parsed.episode_id, _states(request, store), parsed.step,
     )
 
 
@@ -176,7 +207,7 @@ async def _read_parts(request: Request, max_part_bytes: int) -> tuple[bytes, byt
 def debug_png(episode_id: EpisodeIdPath, request: Request, store: StoreDep) -> Response:
     """The episode's last plan redrawn from the stored map: field, obstacles, path, goal, agent."""
     keys.check_id(episode_id, "episode id")
-    states = RedisStates(store)
+    states = _states(request, store)
     state = states.load(episode_id)
     if not state.last_request:
         raise ObjnavError(PlannerError.PLAN_NOT_FOUND, f"no plan was made for episode {episode_id!r} yet")
@@ -189,7 +220,7 @@ def debug_png(episode_id: EpisodeIdPath, request: Request, store: StoreDep) -> R
 def reset(episode_id: EpisodeIdPath, request: Request, store: StoreDep) -> Response:
     """Forget the episode's stuck state (collision cells, replans) and its cached field."""
     keys.check_id(episode_id, "episode id")
-    RedisStates(store).drop(episode_id)
+    _states(request, store).drop(episode_id)
     if _planner(request).cache is not None:
         _planner(request).cache.drop(episode_id)  # type: ignore[union-attr]
     return Response(status_code=204)

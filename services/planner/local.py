@@ -7,7 +7,9 @@ the benchmarks' baseline.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
+from typing import TypeVar
 
 from objnav import keys
 from objnav.contracts.planner import InlinePlanRequest, PlannerError, PlanRequest, PlanResponse
@@ -18,6 +20,7 @@ from services.planner.core.planner import Planner
 from services.planner.core.stuck import EpisodeState
 from services.planner.planning import debug_picture, plan_for_episode
 
+T = TypeVar("T")
 MapSource = Callable[[str], tuple[LayoutMap, int | None] | None]
 """episode id -> (its layout map, the map's version or None), or None if there is no map."""
 
@@ -25,13 +28,18 @@ MapSource = Callable[[str], tuple[LayoutMap, int | None] | None]
 class MemoryStates:
     def __init__(self) -> None:
         self.states: dict[str, EpisodeState] = {}
+        self._lock = threading.Lock()
 
     def load(self, episode_id: str) -> EpisodeState:
         state = self.states.get(episode_id)
         return EpisodeState.from_json(state.to_json()) if state else EpisodeState()
 
-    def save(self, episode_id: str, state: EpisodeState) -> None:
-        self.states[episode_id] = EpisodeState.from_json(state.to_json())
+    def update(self, episode_id: str, change: Callable[[EpisodeState], T]) -> T:
+        with self._lock:  # in process, one update at a time is the atomicity
+            state = self.load(episode_id)
+            result = change(state)
+            self.states[episode_id] = EpisodeState.from_json(state.to_json())
+            return result
 
 
 class LocalPlannerClient:

@@ -6,7 +6,8 @@ Shared by the HTTP app and the in-process client so both answer the same.
 from __future__ import annotations
 
 import math
-from typing import Any, Protocol
+from collections.abc import Callable
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -28,6 +29,8 @@ from objnav.layout_map import LayoutMap
 from services.planner.core.planner import MapGrids, Plan, Planner
 from services.planner.core.render import render_plan
 from services.planner.core.stuck import EpisodeState
+
+T = TypeVar("T")
 
 
 def goal_cells_of(goal: Goal, geometry: MapGeometry) -> npt.NDArray[np.int64]:
@@ -145,7 +148,11 @@ class EpisodeStates(Protocol):
 
     def load(self, episode_id: str) -> EpisodeState: ...
 
-    def save(self, episode_id: str, state: EpisodeState) -> None: ...
+    def update(self, episode_id: str, change: Callable[[EpisodeState], T]) -> T:
+        """Run ``change`` on the current state and store what it made of it, atomically: a
+        concurrent update makes ``change`` run again on the newer state (none is lost). A
+        failure inside ``change`` stores nothing."""
+        ...
 
 
 def plan_for_episode(
@@ -160,14 +167,14 @@ def plan_for_episode(
     states: EpisodeStates,
     step: int | None = None,
 ) -> PlanResponse:
-    """One step: load the stuck state, plan, save the state (only if planning succeeded)."""
-    state = states.load(episode_id) if episode_id else EpisodeState()
+    """One step: plan on the stuck state and store it, atomically (only if planning succeeded)."""
     grids = grids_of(layout, version)
-    # Inline maps carry no version: the cache then compares the traversable cells itself.
-    response, _ = plan_step(planner, grids, pose, goal, options, state, collided, episode_id, step)
-    if episode_id:
-        states.save(episode_id, state)
-    return response
+
+    def change(state: EpisodeState) -> PlanResponse:
+        # Inline maps carry no version: the cache then compares the traversable cells itself.
+        return plan_step(planner, grids, pose, goal, options, state, collided, episode_id, step)[0]
+
+    return states.update(episode_id, change) if episode_id else change(EpisodeState())
 
 
 def debug_picture(planner: Planner, layout: LayoutMap, version: int | None, state: EpisodeState) -> bytes:

@@ -18,3 +18,7 @@ class PlannerSettings(ServiceSettings):
         32, ge=0, le=4096,
         description="Distance fields kept in process (one per episode, LRU); 0 disables the cache.",
     )
+    update_attempts: int = Field(
+        64, ge=1, le=1000,
+        description="Compare-and-set attempts of one episode's stuck state when concurrent plans race.",
+    )

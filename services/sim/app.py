@@ -32,17 +32,19 @@ from objnav.contracts.sim import (
     SimError,
     check_scene_id,
 )
-from objnav.errors import ConflictError, ObjnavError, StoreUnavailableError
+from objnav.errors import ObjnavError, StoreUnavailableError
 from objnav.service.app import create_service_app
 from objnav.service.deps import EpisodeIdPath, JsonBody, StoreDep
 from objnav.store import Store
 from services.sim.core.episode import EpisodeState
 from services.sim.core.topdown import encode_png
 from services.sim.settings import SimSettings
-from services.sim.world import World, agent_state_of, frame_id
+from services.sim.world import World, agent_state_of, frame_id, step_mismatch
 
 STATE_PART = "sim"
 STATE_FIELD = "state"
+LAST_FIELD = "last"
+"""The last action and whether it collided: a replay of it (same step id) answers the same."""
 LOCK_PART = "sim-lock"
 LOCK_MARGIN_S = 5.0
 ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorResponse} for code in (404, 409, 422, 503)}
@@ -57,7 +59,7 @@ WorldDep = Annotated[World, Depends(get_world)]
 router = APIRouter(prefix="/v1", tags=["sim"], responses=ERRORS)
 
 
-def load_state(store: Store, episode_id: str) -> tuple[int, EpisodeState]:
+def _load(store: Store, episode_id: str) -> tuple[int, EpisodeState, dict[str, Any] | None]:
     current = store.get_versioned(keys.episode(episode_id, STATE_PART))
     if current.version == 0 or STATE_FIELD not in current.fields:
         raise ObjnavError(
@@ -65,12 +67,24 @@ def load_state(store: Store, episode_id: str) -> tuple[int, EpisodeState]:
             f"episode {episode_id!r} not found (unknown or expired)",
             episode_id=episode_id,
         )
-    return current.version, EpisodeState.from_json(json.loads(current.fields[STATE_FIELD]))
+    last = json.loads(current.fields[LAST_FIELD]) if LAST_FIELD in current.fields else None
+    return current.version, EpisodeState.from_json(json.loads(current.fields[STATE_FIELD])), last
 
 
-def _save_state(store: Store, state: EpisodeState, expected_version: int) -> None:
+def load_state(store: Store, episode_id: str) -> tuple[int, EpisodeState]:
+    version, state, _ = _load(store, episode_id)
+    return version, state
+
+
+def _save_state(
+    store: Store, state: EpisodeState, expected_version: int, last: dict[str, Any] | None = None
+) -> None:
+    """The state and the last action's answer (``last``), in one compare-and-set."""
     key = keys.episode(state.episode_id, STATE_PART)
-    store.put_versioned(key, expected_version, {STATE_FIELD: json.dumps(state.to_json()).encode()})
+    fields = {STATE_FIELD: json.dumps(state.to_json()).encode()}
+    if last is not None:
+        fields[LAST_FIELD] = json.dumps(last).encode()
+    store.put_versioned(key, expected_version, fields)
 
 
 _RELEASE = "if redis.call('GET', KEYS[1]) == ARGV[1] then return redis.call('DEL', KEYS[1]) end return 0"
@@ -89,8 +103,10 @@ def episode_lock(store: Store, episode_id: str, ttl_s: float) -> Iterator[None]:
     except redis.RedisError as exc:
         raise StoreUnavailableError(str(exc) or type(exc).__name__) from None
     if not acquired:
-        raise ConflictError(
-            f"episode {episode_id!r} is busy with another request; retry", episode_id=episode_id
+        raise ObjnavError(
+            SimError.EPISODE_BUSY,
+            f"episode {episode_id!r} is busy with another request; retry (the lock expires by itself)",
+            episode_id=episode_id,
         )
     try:
         yield
@@ -140,12 +156,21 @@ def get_episode(episode_id: EpisodeIdPath, world: WorldDep, store: StoreDep) -> 
 
 @router.post("/episodes/{episode_id}/actions", response_model=EpisodeStep, dependencies=[JsonBody])
 def act(episode_id: EpisodeIdPath, body: ActionRequest, world: WorldDep, store: StoreDep) -> EpisodeStep:
-    """Take one action, render, store the frame, then commit the new state (compare-and-set)."""
+    """Take one action, render, store the frame, then commit the new state (compare-and-set).
+
+    With ``step``: a replay of the last action (its step and action) answers the same without
+    acting again (a retry after a lost reply); another step is a 409 STEP_MISMATCH."""
     with episode_lock(store, episode_id, _lock_ttl_s(world)):
-        version, state = load_state(store, episode_id)
+        version, state, last = _load(store, episode_id)
+        if body.step is not None and body.step != state.step:
+            if last is not None and body.step == state.step - 1 and last["action"] == body.action.value:
+                frame_key = keys.frame(frame_id(episode_id, state.step))
+                return world.step_response(state, frame_key, body.action, bool(last["collided"]))
+            raise step_mismatch(episode_id, body.step, state.step)
         new_state, collided = world.advance(state, body.action)
         frame_key = _store_frame(world, store, new_state)
-        _save_state(store, new_state, version)  # compare-and-set: a 409 if the lock had expired
+        answer = {"action": body.action.value, "collided": collided}
+        _save_state(store, new_state, version, answer)  # compare-and-set: a 409 if the lock had expired
     return world.step_response(new_state, frame_key, body.action, collided)
 
 

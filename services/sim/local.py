@@ -22,13 +22,13 @@ from objnav.contracts.sim import (
     ScenePose,
     SimError,
 )
-from objnav.errors import ConflictError, KeyNotFoundError, ObjnavError
+from objnav.errors import KeyNotFoundError, ObjnavError
 from objnav.store import Store
 from services.sim.core.episode import EpisodeState
 from services.sim.core.render import Observation
 from services.sim.core.topdown import encode_png
 from services.sim.settings import SimSettings
-from services.sim.world import World, agent_state_of, frame_id
+from services.sim.world import World, agent_state_of, frame_id, step_mismatch
 
 MAX_MEMORY_FRAMES = 32
 """Frames kept without a store (about 3.7 MB each at 640x480)."""
@@ -46,6 +46,8 @@ class LocalSimClient:
         self._frames: OrderedDict[str, tuple[Observation, dict[str, Any]]] = OrderedDict()
         self._lock = threading.Lock()
         self._busy: dict[str, threading.Lock] = {}
+        self._last: dict[str, EpisodeStep] = {}
+        """The answer to each episode's last action (a replay of it answers the same)."""
 
     def state(self, episode_id: str) -> EpisodeState:
         """The episode's full simulator state (world frame: for tests and evaluation, not policies)."""
@@ -99,22 +101,34 @@ class LocalSimClient:
             self._states[eid] = state
         return self.world.step_response(state, frame_key, None, False)
 
-    def act(self, episode_id: str, action: Action) -> EpisodeStep:
-        """Same as the service: one action at a time per episode (a concurrent one is a CONFLICT)."""
+    def act(self, episode_id: str, action: Action, step: int | None = None) -> EpisodeStep:
+        """Same as the service: one action at a time per episode (a concurrent one is EPISODE_BUSY);
+        with ``step``, the last action replayed answers the same, another step is STEP_MISMATCH."""
         state = self._state(episode_id)
         with self._lock:
             busy = self._busy.setdefault(episode_id, threading.Lock())
         if not busy.acquire(blocking=False):
-            raise ConflictError(f"episode {episode_id!r} is busy with another action", episode_id=episode_id)
+            raise ObjnavError(
+                SimError.EPISODE_BUSY,
+                f"episode {episode_id!r} is busy with another action",
+                episode_id=episode_id,
+            )
         try:
             state = self._state(episode_id)
+            if step is not None and step != state.step:
+                last = self._last.get(episode_id)
+                if last is not None and step == state.step - 1 and last.action == Action(action):
+                    return last
+                raise step_mismatch(episode_id, step, state.step)
             new_state, collided = self.world.advance(state, Action(action))
             frame_key = self._frame(new_state)
+            answer = self.world.step_response(new_state, frame_key, Action(action), collided)
             with self._lock:
                 self._states[episode_id] = new_state
+                self._last[episode_id] = answer
         finally:
             busy.release()
-        return self.world.step_response(new_state, frame_key, action, collided)
+        return answer
 
     def episode(self, episode_id: str) -> EpisodeStep:
         state = self._state(episode_id)

@@ -364,3 +364,14 @@ def check_start(loaded: LoadedScene, field_m: FloatGrid, goal: str, start: Agent
 
 def frame_id(episode_id: str, step: int) -> str:
     return f"{episode_id}-s{step:04d}"
+
+
+def step_mismatch(episode_id: str, given: int, current: int) -> ObjnavError:
+    return ObjnavError(
+        SimError.STEP_MISMATCH,
+        f"episode {episode_id!r} is at step {current}: an action for step {given} is neither the next "
+        "one nor a replay of the last",
+        episode_id=episode_id,
+        step=given,
+        current_step=current,
+    )

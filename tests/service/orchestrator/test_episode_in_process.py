@@ -83,7 +83,7 @@ def test_a_service_that_stays_down_fails_the_episode_with_a_reason(wired: Wired)
         ports = Ports(
             wired.ports.sim, wired.ports.mapper, wired.ports.detector, wired.ports.scorer, PlannerClient(dead)
         )
-        runner = EpisodeRunner(ports, caller=Caller(backoff_s=(0.01, 0.01)))
+        runner = EpisodeRunner(ports, caller=Caller(window_s=0.05, first_backoff_s=0.01))
         spec = EpisodeSpec(scene=SCENE, goal="bed", max_steps=10, detector=DetectorKind.GROUND_TRUTH)
         result, _ = runner.run(spec)
     assert result.failure_reason is not None and result.failure_reason.startswith(

@@ -13,6 +13,7 @@ from objnav import keys
 from objnav.clients.planner import PlannerClient
 from objnav.contracts.common import Action, Pose
 from objnav.contracts.planner import (
+    PLANNER_STATE_PART,
     Goal,
     GoalKind,
     InlinePlanRequest,
@@ -65,7 +66,7 @@ def planner(client: TestClient) -> PlannerClient:
 
 
 def state_bytes(store: Store) -> bytes | None:
-    return store.redis.get(keys.episode(EPISODE, "planner"))  # type: ignore[return-value]
+    return store.redis.hget(keys.episode(EPISODE, PLANNER_STATE_PART), "state")  # type: ignore[return-value]
 
 
 def test_an_episode_over_http_walks_the_corridor_and_stops(planner: PlannerClient, store: Store) -> None:
@@ -136,7 +137,7 @@ def test_inline_map_plans_without_redis_map_and_keeps_state_under_its_episode(
     assert answer.action == Action.MOVE_FORWARD and answer.map_version is None
     # 90 cells to the goal less its 10-cell dilation; FMM rounds the disk edge by half a cell.
     assert answer.remaining_m == pytest.approx((90 - 10) * 0.05, abs=0.03)
-    assert store.exists(keys.episode("inline-1", "planner"))
+    assert store.exists(keys.episode("inline-1", PLANNER_STATE_PART))
     stateless = planner.plan_inline(body.model_copy(update={"episode_id": None}), layout)
     assert stateless.action == Action.MOVE_FORWARD
 

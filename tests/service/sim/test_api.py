@@ -206,7 +206,7 @@ def test_concurrent_actions_on_one_episode_lose_no_update(
         with ThreadPoolExecutor(4) as pool:
             answers = list(pool.map(send, jobs))
     assert {status for status, _ in answers} <= {200, 409} and (200, "") in answers
-    assert all(code == "CONFLICT" for status, code in answers if status == 409)
+    assert all(code == "EPISODE_BUSY" for status, code in answers if status == 409)
     final = client.get(f"/v1/episodes/{eid}").json()
     assert final["step"] == sum(status == 200 for status, _ in answers)  # no lost or doubled update
     # the stored frame of every step shows that step's state, not a concurrent loser's
