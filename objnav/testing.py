@@ -124,3 +124,66 @@ class ServiceProcess:
             except subprocess.TimeoutExpired:
                 os.killpg(self.proc.pid, signal.SIGKILL)
                 self.proc.wait()
+
+
+class UpStack:
+    """The whole system as ``objnav up`` starts it, in its own run folder and on free ports:
+    what fault tests and benchmarks kill and restart (``objnav up`` again restarts what is gone)."""
+
+    def __init__(self, run_dir: Path, services: Mapping[str, str] | None = None) -> None:
+        from objnav.registry import SERVICES
+
+        self.run_dir = run_dir
+        self.redis_port = free_port()
+        self.ports = {name.value: free_port() for name in SERVICES}
+        self.env = {
+            "OBJNAV_RUN_DIR": str(run_dir),
+            "OBJNAV_REDIS_PORT": str(self.redis_port),
+            "OBJNAV_READY_TIMEOUT_S": "300",
+            **{f"OBJNAV_{name.upper()}_PORT": str(port) for name, port in self.ports.items()},
+            **(services or {}),
+        }
+
+    @property
+    def redis_url(self) -> str:
+        return f"redis://127.0.0.1:{self.redis_port}/0"
+
+    def url(self, name: str) -> str:
+        return f"http://127.0.0.1:{self.ports[name]}"
+
+    def _objnav(self, command: str, timeout_s: float) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [sys.executable, "-m", "objnav", command], env={**os.environ, **self.env},
+            capture_output=True, text=True, timeout=timeout_s,
+        )
+
+    def up(self, timeout_s: float = 900.0) -> None:
+        done = self._objnav("up", timeout_s)
+        if done.returncode != 0:
+            raise RuntimeError(f"objnav up failed:\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}")
+
+    def down(self) -> None:
+        self._objnav("down", 120.0)
+
+    def pid(self, name: str) -> int:
+        import json
+
+        pid: int = json.loads((self.run_dir / f"{name}.pid.json").read_text())["pid"]
+        return pid
+
+    def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
+        """Signal a service (and the helpers of its process group, e.g. the sim's renderers)."""
+        pid = self.pid(name)
+        try:
+            os.killpg(pid, sig)
+        except ProcessLookupError:
+            return
+        import psutil
+
+        def gone() -> bool:
+            try:
+                return bool(psutil.Process(pid).status() == psutil.STATUS_ZOMBIE)
+            except psutil.Error:
+                return True
+
+        wait_until(gone, 30.0, f"{name} (pid {pid}) gone")
