@@ -84,7 +84,15 @@ class PlanStatus(StrEnum):
 class Goal(BaseModel):
     """A long-term goal: map cells ``[[row, col], ...]`` or episode-frame points ``[[x_m, y_m], ...]``."""
 
-    model_config = ConfigDict(frozen=True)
+    model_config = ConfigDict(
+        frozen=True,
+        json_schema_extra={  # the "exactly one of cells / xy_m" rule, in the OpenAPI document too
+            "oneOf": [
+                {"required": ["cells"], "properties": {"cells": {"type": "array"}, "xy_m": {"type": "null"}}},
+                {"required": ["xy_m"], "properties": {"xy_m": {"type": "array"}, "cells": {"type": "null"}}},
+            ]
+        },
+    )
 
     kind: GoalKind
     cells: list[GoalCellRC] | None = Field(None, min_length=1, max_length=MAX_GOAL_CELLS)

@@ -19,6 +19,7 @@ from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel
 
 from objnav import __version__
+from objnav.contracts.common import ErrorResponse
 from objnav.errors import ObjnavError
 from objnav.service.errors import install_error_handlers
 from objnav.service.limits import BodyLimitMiddleware
@@ -105,8 +106,9 @@ def create_service_app(
     def prometheus() -> Response:
         return Response(metrics.render(), media_type=CONTENT_TYPE)
 
-    for router in routers:
-        app.include_router(router)
+    for router in routers:  # the 422 puts ErrorResponse among the document's schemas
+        app.include_router(router, responses={422: {"model": ErrorResponse}})
+    document_error_statuses(app)
     app.add_middleware(
         BodyLimitMiddleware,
         limit_bytes=settings.max_body_bytes,
@@ -114,6 +116,38 @@ def create_service_app(
     )
     app.add_middleware(MetricsMiddleware, metrics=metrics)
     return app
+
+
+READ_ERRORS = (404, 422, 503)
+"""What any read route may answer besides 200: unknown key or episode, a bad id, Redis down."""
+WRITE_ERRORS = (400, 404, 409, 413, 415, 422, 503)
+"""And a route with a body: malformed array, conflict, too large, wrong media type."""
+_ERROR_REF = {"$ref": "#/components/schemas/ErrorResponse"}
+
+
+def document_error_statuses(app: FastAPI) -> None:
+    """Every /v1 operation of the OpenAPI document lists the error statuses the shared edge can
+    give it (body :class:`~objnav.contracts.common.ErrorResponse`), on top of its own."""
+    generate = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is not None:
+            return app.openapi_schema
+        schema = generate()
+        for path, operations in schema.get("paths", {}).items():
+            if not path.startswith("/v1"):
+                continue
+            for method, operation in operations.items():
+                statuses = WRITE_ERRORS if method in {"post", "put", "patch"} else READ_ERRORS
+                for status in statuses:
+                    operation.setdefault("responses", {}).setdefault(
+                        str(status),
+                        {"description": "Error", "content": {"application/json": {"schema": _ERROR_REF}}},
+                    )
+        app.openapi_schema = schema
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
 
 
 def _run_checks(app: FastAPI, checks: dict[str, ReadinessCheck]) -> dict[str, str | None]:
