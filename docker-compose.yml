@@ -1,5 +1,7 @@
 # The whole objnav system in containers: `docker compose up`.
 # Environment names are the services' settings (see README "Configuration"); a test checks them.
+# Ports are published on 127.0.0.1 only; services bind 0.0.0.0 inside their containers, so they
+# need the shared token: OBJNAV_API_TOKEN=... OBJNAV_REDIS_PASSWORD=... docker compose up
 x-service: &service
   build: .
   image: objnav:latest
@@ -11,11 +13,13 @@ x-service: &service
 services:
   redis:
     image: redis:7
-    command: ["redis-server", "--appendonly", "yes"]
+    command: ["redis-server", "--appendonly", "yes", "--requirepass", "${OBJNAV_REDIS_PASSWORD:?set OBJNAV_REDIS_PASSWORD}"]
+    environment:
+      OBJNAV_REDIS_PASSWORD: ${OBJNAV_REDIS_PASSWORD:?set OBJNAV_REDIS_PASSWORD}
     volumes: ["redis-data:/data"]
-    ports: ["6390:6379"]
+    ports: ["127.0.0.1:6390:6379"]
     healthcheck:
-      test: ["CMD", "redis-cli", "ping"]
+      test: ["CMD-SHELL", "redis-cli -a \"$$OBJNAV_REDIS_PASSWORD\" --no-auth-warning ping"]
       interval: 5s
       timeout: 3s
       retries: 20
@@ -23,11 +27,12 @@ services:
   sim:
     <<: *service
     command: ["objnav", "serve", "sim"]
-    ports: ["8101:8101"]
+    ports: ["127.0.0.1:8101:8101"]
     environment:
       OBJNAV_SIM_HOST: 0.0.0.0
+      OBJNAV_API_TOKEN: ${OBJNAV_API_TOKEN:?set OBJNAV_API_TOKEN (16+ characters)}
       OBJNAV_SIM_PORT: "8101"
-      OBJNAV_SIM_REDIS_URL: redis://redis:6379/0
+      OBJNAV_SIM_REDIS_URL: redis://:${OBJNAV_REDIS_PASSWORD:?set OBJNAV_REDIS_PASSWORD}@redis:6379/0
     healthcheck:
       test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8101/readyz"]
       interval: 10s
@@ -37,11 +42,12 @@ services:
   mapper:
     <<: *service
     command: ["objnav", "serve", "mapper"]
-    ports: ["8102:8102"]
+    ports: ["127.0.0.1:8102:8102"]
     environment:
       OBJNAV_MAPPER_HOST: 0.0.0.0
+      OBJNAV_API_TOKEN: ${OBJNAV_API_TOKEN:?set OBJNAV_API_TOKEN (16+ characters)}
       OBJNAV_MAPPER_PORT: "8102"
-      OBJNAV_MAPPER_REDIS_URL: redis://redis:6379/0
+      OBJNAV_MAPPER_REDIS_URL: redis://:${OBJNAV_REDIS_PASSWORD:?set OBJNAV_REDIS_PASSWORD}@redis:6379/0
     healthcheck:
       test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8102/readyz"]
       interval: 10s
@@ -51,11 +57,12 @@ services:
   detector:
     <<: *service
     command: ["objnav", "serve", "detector"]
-    ports: ["8103:8103"]
+    ports: ["127.0.0.1:8103:8103"]
     environment:
       OBJNAV_DETECTOR_HOST: 0.0.0.0
+      OBJNAV_API_TOKEN: ${OBJNAV_API_TOKEN:?set OBJNAV_API_TOKEN (16+ characters)}
       OBJNAV_DETECTOR_PORT: "8103"
-      OBJNAV_DETECTOR_REDIS_URL: redis://redis:6379/0
+      OBJNAV_DETECTOR_REDIS_URL: redis://:${OBJNAV_REDIS_PASSWORD:?set OBJNAV_REDIS_PASSWORD}@redis:6379/0
     healthcheck:
       test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8103/readyz"]
       interval: 10s
@@ -65,11 +72,12 @@ services:
   scorer:
     <<: *service
     command: ["objnav", "serve", "scorer"]
-    ports: ["8104:8104"]
+    ports: ["127.0.0.1:8104:8104"]
     environment:
       OBJNAV_SCORER_HOST: 0.0.0.0
+      OBJNAV_API_TOKEN: ${OBJNAV_API_TOKEN:?set OBJNAV_API_TOKEN (16+ characters)}
       OBJNAV_SCORER_PORT: "8104"
-      OBJNAV_SCORER_REDIS_URL: redis://redis:6379/0
+      OBJNAV_SCORER_REDIS_URL: redis://:${OBJNAV_REDIS_PASSWORD:?set OBJNAV_REDIS_PASSWORD}@redis:6379/0
       OBJNAV_SCORER_DETECTOR_URL: http://detector:8103
     healthcheck:
       test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8104/readyz"]
@@ -80,11 +88,12 @@ services:
   planner:
     <<: *service
     command: ["objnav", "serve", "planner"]
-    ports: ["8105:8105"]
+    ports: ["127.0.0.1:8105:8105"]
     environment:
       OBJNAV_PLANNER_HOST: 0.0.0.0
+      OBJNAV_API_TOKEN: ${OBJNAV_API_TOKEN:?set OBJNAV_API_TOKEN (16+ characters)}
       OBJNAV_PLANNER_PORT: "8105"
-      OBJNAV_PLANNER_REDIS_URL: redis://redis:6379/0
+      OBJNAV_PLANNER_REDIS_URL: redis://:${OBJNAV_REDIS_PASSWORD:?set OBJNAV_REDIS_PASSWORD}@redis:6379/0
     healthcheck:
       test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8105/readyz"]
       interval: 10s
@@ -94,11 +103,12 @@ services:
   orchestrator:
     <<: *service
     command: ["objnav", "serve", "orchestrator"]
-    ports: ["8100:8100"]
+    ports: ["127.0.0.1:8100:8100"]
     environment: &orchestrator-env
       OBJNAV_ORCHESTRATOR_HOST: 0.0.0.0
+      OBJNAV_API_TOKEN: ${OBJNAV_API_TOKEN:?set OBJNAV_API_TOKEN (16+ characters)}
       OBJNAV_ORCHESTRATOR_PORT: "8100"
-      OBJNAV_ORCHESTRATOR_REDIS_URL: redis://redis:6379/0
+      OBJNAV_ORCHESTRATOR_REDIS_URL: redis://:${OBJNAV_REDIS_PASSWORD:?set OBJNAV_REDIS_PASSWORD}@redis:6379/0
       OBJNAV_ORCHESTRATOR_SIM_URL: http://sim:8101
       OBJNAV_ORCHESTRATOR_MAPPER_URL: http://mapper:8102
       OBJNAV_ORCHESTRATOR_DETECTOR_URL: http://detector:8103

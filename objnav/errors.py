@@ -17,6 +17,7 @@ class CommonError(StrEnum):
     """Codes any service can answer with."""
 
     VALIDATION_ERROR = "VALIDATION_ERROR"
+    UNAUTHORIZED = "UNAUTHORIZED"
     NOT_FOUND = "NOT_FOUND"
     METHOD_NOT_ALLOWED = "METHOD_NOT_ALLOWED"
     UNSUPPORTED_MEDIA_TYPE = "UNSUPPORTED_MEDIA_TYPE"
@@ -33,6 +34,7 @@ class CommonError(StrEnum):
 
 _STATUS: dict[str, int] = {
     CommonError.VALIDATION_ERROR: 422,
+    CommonError.UNAUTHORIZED: 401,
     CommonError.NOT_FOUND: 404,
     CommonError.METHOD_NOT_ALLOWED: 405,
     CommonError.UNSUPPORTED_MEDIA_TYPE: 415,

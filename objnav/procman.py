@@ -148,12 +148,13 @@ def _wait_ready(record: ProcessRecord, check: str, timeout_s: float) -> None:
 def up(stack: StackSettings, names: Iterable[ServiceName] = START_ORDER) -> list[ProcessStatus]:
     run_dir = stack.run_dir.resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
-    redis_url = stack.redis_url or f"redis://127.0.0.1:{stack.redis_port}/0"
+    redis_url = stack.managed_redis_url()
     if stack.redis_url is None:
         _start_once(
             REDIS,
             [stack.redis_server_bin, "--port", str(stack.redis_port), "--bind", "127.0.0.1",
-             "--dir", str(run_dir), "--appendonly", "yes", "--save", ""],
+             "--dir", str(run_dir), "--appendonly", "yes", "--save", "",
+             *(["--requirepass", stack.redis_password.get_secret_value()] if stack.redis_password else [])],
             dict(os.environ), redis_url, redis_url, run_dir, stack.ready_timeout_s,
         )
     envs = service_env(stack, redis_url)
@@ -184,7 +185,7 @@ def status(stack: StackSettings) -> list[ProcessStatus]:
     run_dir = stack.run_dir.resolve()
     rows: list[ProcessStatus] = []
     redis_record = _read_record(_pid_file(run_dir, REDIS))
-    redis_url = stack.redis_url or f"redis://127.0.0.1:{stack.redis_port}/0"
+    redis_url = stack.managed_redis_url()
     ready, reasons = _redis_ready(redis_url)
     rows.append(_row(REDIS, redis_url, redis_record, ready, reasons))
     for name, url in _service_urls().items():

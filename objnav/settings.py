@@ -7,17 +7,30 @@ override; nothing is built at import time.
 
 from __future__ import annotations
 
+import ipaddress
 from enum import StrEnum
 from pathlib import Path
 from typing import ClassVar
 
-from pydantic import Field
+from pydantic import AliasChoices, Field, SecretStr, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 DEFAULT_REDIS_URL = "redis://127.0.0.1:6390/0"
 """The redis-server that ``objnav up`` starts (a port away from a system Redis on 6379)."""
 
 MEBIBYTE = 1024 * 1024
+API_TOKEN_ENV = "OBJNAV_API_TOKEN"
+MIN_TOKEN_CHARS = 16
+
+
+def is_loopback(host: str) -> bool:
+    """127.0.0.0/8, ::1 and 'localhost'; any other address or name is reachable from elsewhere."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 DAY_S = 24 * 3600
 
 
@@ -44,6 +57,7 @@ class ServiceSettings(BaseSettings):
     """Fields every service has. Subclasses set ``service`` and their env prefix."""
 
     service: ClassVar[ServiceName]
+    model_config = SettingsConfigDict(populate_by_name=True)
 
     host: str = Field("127.0.0.1", description="Interface to bind; 0.0.0.0 in containers.")
     port: int = Field(0, ge=0, le=65535, description="TCP port (0: the service's default).")
@@ -60,6 +74,20 @@ class ServiceSettings(BaseSettings):
     )
     episode_ttl_s: int = Field(DAY_S, gt=0, description="Time-to-live of episode keys in Redis.")
     redis_timeout_s: float = Field(2.0, gt=0, description="Socket timeout for Redis commands.")
+    api_token: SecretStr | None = Field(
+        None,
+        validation_alias=AliasChoices(API_TOKEN_ENV, "api_token"),
+        description="Shared token (OBJNAV_API_TOKEN, the same for every service): every route but "
+        "/healthz and /readyz needs 'Authorization: Bearer <token>'; required off loopback.",
+    )
+
+    @model_validator(mode="after")
+    def _token_off_loopback(self) -> ServiceSettings:
+        if self.api_token is None and not is_loopback(self.host):
+            raise ValueError(f"binding {self.host} (not loopback) needs a token: set {API_TOKEN_ENV}")
+        if self.api_token is not None and len(self.api_token.get_secret_value()) < MIN_TOKEN_CHARS:
+            raise ValueError(f"{API_TOKEN_ENV} must have at least {MIN_TOKEN_CHARS} characters")
+        return self
 
     def resolved_port(self) -> int:
         return self.port or DEFAULT_PORTS[self.service]
@@ -79,5 +107,15 @@ class StackSettings(BaseSettings):
         None, description="Use this Redis instead of starting one (unset: start redis-server)."
     )
     redis_port: int = Field(6390, ge=1, le=65535, description="Port of the managed redis-server.")
+    redis_password: SecretStr | None = Field(
+        None, description="Password of the managed redis-server (--requirepass), in the services' URLs."
+    )
     redis_server_bin: str = Field("redis-server", description="redis-server executable.")
     ready_timeout_s: float = Field(120.0, gt=0, description="How long `up` waits per service.")
+
+    def managed_redis_url(self) -> str:
+        """The URL of the Redis in use: ``redis_url``, else the managed one (with its password)."""
+        if self.redis_url:
+            return self.redis_url
+        auth = f":{self.redis_password.get_secret_value()}@" if self.redis_password else ""
+        return f"redis://{auth}127.0.0.1:{self.redis_port}/0"

@@ -7,12 +7,21 @@ from typing import Any, TypeVar
 import httpx
 import numpy as np
 import numpy.typing as npt
-from pydantic import BaseModel
+from pydantic import BaseModel, SecretStr
 
 from objnav.encoding import ARRAY_MEDIA_TYPE, decode_array, encode_array
 from objnav.errors import CommonError, ObjnavError, UpstreamUnavailableError
 
 M = TypeVar("M", bound=BaseModel)
+
+
+def auth_headers(token: SecretStr | str | None) -> dict[str, str]:
+    """The header every client sends when the services share a token (``OBJNAV_API_TOKEN``):
+    pass it as ``httpx.Client(headers=auth_headers(settings.api_token))``."""
+    if token is None:
+        return {}
+    value = token.get_secret_value() if isinstance(token, SecretStr) else token
+    return {"authorization": f"Bearer {value}"}
 
 
 class ServiceClient:

@@ -22,7 +22,7 @@ from objnav import __version__
 from objnav.contracts.common import ErrorResponse
 from objnav.errors import ObjnavError
 from objnav.service.errors import install_error_handlers
-from objnav.service.limits import BodyLimitMiddleware
+from objnav.service.limits import BodyLimitMiddleware, TokenMiddleware
 from objnav.service.metrics import CONTENT_TYPE, MetricsMiddleware, RequestMetrics
 from objnav.settings import ServiceSettings
 from objnav.store import Store, connect
@@ -108,12 +108,14 @@ def create_service_app(
 
     for router in routers:  # the 422 puts ErrorResponse among the document's schemas
         app.include_router(router, responses={422: {"model": ErrorResponse}})
-    document_error_statuses(app)
+    document_error_statuses(app, token=settings.api_token is not None)
     app.add_middleware(
         BodyLimitMiddleware,
         limit_bytes=settings.max_body_bytes,
         json_limit_bytes=settings.max_json_body_bytes,
     )
+    if settings.api_token is not None:  # outermost but metrics: refused before any body is read
+        app.add_middleware(TokenMiddleware, token=settings.api_token.get_secret_value())
     app.add_middleware(MetricsMiddleware, metrics=metrics)
     return app
 
@@ -125,9 +127,10 @@ WRITE_ERRORS = (400, 404, 409, 413, 415, 422, 503)
 _ERROR_REF = {"$ref": "#/components/schemas/ErrorResponse"}
 
 
-def document_error_statuses(app: FastAPI) -> None:
+def document_error_statuses(app: FastAPI, token: bool = False) -> None:
     """Every /v1 operation of the OpenAPI document lists the error statuses the shared edge can
-    give it (body :class:`~objnav.contracts.common.ErrorResponse`), on top of its own."""
+    give it (body :class:`~objnav.contracts.common.ErrorResponse`), on top of its own; 401 too
+    when the app checks a token."""
     generate = app.openapi
 
     def openapi() -> dict[str, Any]:
@@ -139,7 +142,7 @@ def document_error_statuses(app: FastAPI) -> None:
                 continue
             for method, operation in operations.items():
                 statuses = WRITE_ERRORS if method in {"post", "put", "patch"} else READ_ERRORS
-                for status in statuses:
+                for status in (401, *statuses) if token else statuses:
                     operation.setdefault("responses", {}).setdefault(
                         str(status),
                         {"description": "Error", "content": {"application/json": {"schema": _ERROR_REF}}},

@@ -1,7 +1,8 @@
-"""Request body size limit, enforced before a handler reads the body."""
+"""The edge's guards, enforced before a handler runs: the shared token and the body size limit."""
 
 from __future__ import annotations
 
+import hmac
 import json
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -18,15 +19,10 @@ def _too_large(limit: int, size: int | None) -> ObjnavError:
     )
 
 
-async def _send_error(send: Send, error: ObjnavError) -> None:
+async def _send_error(send: Send, error: ObjnavError, extra: list[tuple[bytes, bytes]] | None = None) -> None:
     body = json.dumps(error.to_body()).encode()
-    await send(
-        {
-            "type": "http.response.start",
-            "status": error.status,
-            "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())],
-        }
-    )
+    headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]
+    await send({"type": "http.response.start", "status": error.status, "headers": headers + (extra or [])})
     await send({"type": "http.response.body", "body": body})
 
 
@@ -97,3 +93,31 @@ class BodyLimitMiddleware:
             return await receive()
 
         await self.app(scope, replay, send)
+
+
+OPEN_PATHS = frozenset({"/healthz", "/readyz"})
+"""What answers without the token: liveness and readiness (process managers, load balancers)."""
+
+
+class TokenMiddleware:
+    """With a token configured, every other request needs ``Authorization: Bearer <token>``
+    (compared in constant time); a missing or wrong one is a typed 401 UNAUTHORIZED."""
+
+    def __init__(self, app: ASGIApp, token: str) -> None:
+        self.app = app
+        self.expected = f"Bearer {token}".encode()
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or scope.get("path") in OPEN_PATHS:
+            await self.app(scope, receive, send)
+            return
+        given = dict(scope.get("headers") or []).get(b"authorization", b"")
+        if hmac.compare_digest(given, self.expected):
+            await self.app(scope, receive, send)
+            return
+        error = ObjnavError(
+            CommonError.UNAUTHORIZED,
+            "this service needs 'Authorization: Bearer <OBJNAV_API_TOKEN>'"
+            + (" (the token given is wrong)" if given else ""),
+        )
+        await _send_error(send, error, [(b"www-authenticate", b"Bearer")])

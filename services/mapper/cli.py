@@ -44,13 +44,16 @@ def register(subparsers: Any) -> None:
 def _with_client(args: argparse.Namespace, use: Callable[[Any], int]) -> int:
     import httpx
 
+    from objnav.clients.base import auth_headers
     from objnav.clients.mapper import MapperClient
     from objnav.errors import ObjnavError
     from objnav.settings import DEFAULT_PORTS, ServiceName
+    from services.mapper.settings import MapperSettings
 
     url = args.url or f"http://127.0.0.1:{DEFAULT_PORTS[ServiceName.MAPPER]}"
     try:
-        with httpx.Client(base_url=url, timeout=60.0) as http:
+        headers = auth_headers(MapperSettings().api_token)
+        with httpx.Client(base_url=url, timeout=60.0, headers=headers) as http:
             return use(MapperClient(http))
     except ObjnavError as exc:
         print(f"error: {exc.code}: {exc.message}", file=sys.stderr)

@@ -7,7 +7,7 @@ from typing import ClassVar
 from pydantic import Field
 from pydantic_settings import SettingsConfigDict
 
-from objnav.settings import DEFAULT_PORTS, ServiceName, ServiceSettings
+from objnav.settings import DEFAULT_PORTS, MEBIBYTE, ServiceName, ServiceSettings
 from services.orchestrator.retry import DEFAULT_FIRST_BACKOFF_S, DEFAULT_MAX_BACKOFF_S, DEFAULT_RETRY_WINDOW_S
 
 
@@ -24,6 +24,9 @@ class OrchestratorSettings(ServiceSettings):
     detector_url: str = Field(_url(ServiceName.DETECTOR), description="Base URL of the detector.")
     scorer_url: str = Field(_url(ServiceName.SCORER), description="Base URL of the scorer service.")
     planner_url: str = Field(_url(ServiceName.PLANNER), description="Base URL of the planner service.")
+    max_json_body_bytes: int = Field(
+        8 * MEBIBYTE, gt=0, description="Largest JSON body: runs carry their Habitat episodes inline."
+    )
     request_timeout_s: float = Field(30.0, gt=0, description="Timeout of one call to a service.")
     retry_window_s: float = Field(
         DEFAULT_RETRY_WINDOW_S,

@@ -20,6 +20,7 @@ from typing import Any
 
 import httpx
 
+from objnav.clients.base import auth_headers
 from objnav.clients.detector import DetectorClient
 from objnav.clients.mapper import MapperClient
 from objnav.clients.planner import PlannerClient
@@ -64,7 +65,9 @@ def http_ports(settings: OrchestratorSettings, detector: DetectorKind) -> Iterat
         timeout = httpx.Timeout(settings.request_timeout_s, connect=min(5.0, settings.request_timeout_s))
 
         def http(url: str) -> httpx.Client:
-            return stack.enter_context(httpx.Client(base_url=url, timeout=timeout))
+            return stack.enter_context(
+                httpx.Client(base_url=url, timeout=timeout, headers=auth_headers(settings.api_token))
+            )
 
         redis = connect(settings.redis_url, settings.redis_timeout_s)
         stack.callback(redis.close)
@@ -101,7 +104,8 @@ def sim_only(settings: OrchestratorSettings, in_process: bool) -> Iterator[SimPo
         return
     from objnav.clients.sim import SimClient
 
-    with httpx.Client(base_url=settings.sim_url, timeout=settings.request_timeout_s) as http:
+    headers = auth_headers(settings.api_token)
+    with httpx.Client(base_url=settings.sim_url, timeout=settings.request_timeout_s, headers=headers) as http:
         yield SimClient(http)
 
 

@@ -36,6 +36,13 @@ def register(subparsers: Any) -> None:
     debug.set_defaults(handler=_debug)
 
 
+def _auth() -> dict[str, str]:
+    from objnav.clients.base import auth_headers
+    from services.planner.settings import PlannerSettings
+
+    return auth_headers(PlannerSettings().api_token)
+
+
 def _url(url: str | None) -> str:
     from objnav.settings import DEFAULT_PORTS, ServiceName
 
@@ -75,7 +82,7 @@ def _plan(args: argparse.Namespace) -> int:
         if args.local:
             response = LocalPlannerClient().plan_inline(request, layout)
         else:
-            with httpx.Client(base_url=_url(args.url), timeout=60.0) as http:
+            with httpx.Client(base_url=_url(args.url), timeout=60.0, headers=_auth()) as http:
                 response = PlannerClient(http).plan_inline(request, layout)
     except (ValueError, OSError) as exc:
         print(f"objnav planner plan: {exc}", file=sys.stderr)
@@ -102,7 +109,7 @@ def _debug(args: argparse.Namespace) -> int:
     from objnav.errors import ObjnavError
 
     try:
-        with httpx.Client(base_url=_url(args.url), timeout=60.0) as http:
+        with httpx.Client(base_url=_url(args.url), timeout=60.0, headers=_auth()) as http:
             png = PlannerClient(http).debug_png(args.episode_id)
     except ObjnavError as exc:
         print(f"objnav planner debug: {exc.code}: {exc.message}", file=sys.stderr)

@@ -12,6 +12,7 @@ from fastapi.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from objnav.clients.base import auth_headers
 from objnav.clients.detector import DetectorClient
 from objnav.contracts.common import ErrorResponse
 from objnav.contracts.scorer import (
@@ -152,7 +153,9 @@ def create_app(settings: ScorerSettings, *, detector_http: httpx.Client | None =
     def resources(app: FastAPI) -> Iterator[None]:
         models = Models(settings)
         http = detector_http or httpx.Client(
-            base_url=settings.detector_url, timeout=httpx.Timeout(settings.detector_timeout_s)
+            base_url=settings.detector_url,
+            timeout=httpx.Timeout(settings.detector_timeout_s),
+            headers=auth_headers(settings.api_token),
         )
         app.state.models = models
         app.state.detector = DetectorClient(http)

@@ -89,6 +89,7 @@ def format_table(result: Any) -> str:
 def _score(args: argparse.Namespace) -> int:
     import httpx
 
+    from objnav.clients.base import auth_headers
     from objnav.clients.detector import DetectorClient
     from objnav.clients.scorer import ScorerClient
     from objnav.contracts.scorer import ScoreOptions, UploadedImage
@@ -109,11 +110,16 @@ def _score(args: argparse.Namespace) -> int:
         if args.local:
             from services.scorer.local import LocalScorer
 
-            with httpx.Client(base_url=settings.detector_url, timeout=settings.detector_timeout_s) as http:
+            with httpx.Client(
+                base_url=settings.detector_url,
+                timeout=settings.detector_timeout_s,
+                headers=auth_headers(settings.api_token),
+            ) as http:
                 result = LocalScorer(settings, DetectorClient(http)).score_frames(options, payload)
         else:
             url = args.url or f"http://127.0.0.1:{settings.resolved_port()}"
-            with httpx.Client(base_url=url, timeout=args.timeout) as http:
+            headers = auth_headers(settings.api_token)
+            with httpx.Client(base_url=url, timeout=args.timeout, headers=headers) as http:
                 result = ScorerClient(http).score_frames(options, payload)
     except ObjnavError as exc:
         print(f"objnav score: {exc.code}: {exc.message}", file=sys.stderr)

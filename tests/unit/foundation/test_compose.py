@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from objnav.registry import SERVICES
+from objnav.settings import API_TOKEN_ENV
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -27,6 +28,8 @@ def test_redis_is_persistent_and_healthchecked(compose: dict[str, Any]) -> None:
     redis = compose["services"]["redis"]
     assert redis["image"].startswith("redis:")
     assert "--appendonly" in redis["command"] and "yes" in redis["command"]
+    assert "--requirepass" in redis["command"]  # the password comes from OBJNAV_REDIS_PASSWORD
+    assert redis["ports"] == ["127.0.0.1:6390:6379"]
     assert any(v.endswith(":/data") for v in redis["volumes"])
     assert "ping" in " ".join(redis["healthcheck"]["test"])
 
@@ -39,14 +42,16 @@ def test_service_matches_its_settings(compose: dict[str, Any], name: str) -> Non
     service = compose["services"][name]
     assert service["command"] == ["objnav", "serve", name]
     port = spec.default_port
-    assert f"{port}:{port}" in service["ports"]
+    assert service["ports"] == [f"127.0.0.1:{port}:{port}"]  # published on loopback only
     env: dict[str, str] = service["environment"]
+    assert env.pop(API_TOKEN_ENV).startswith("${OBJNAV_API_TOKEN:?")  # required: they bind 0.0.0.0
     for key in env:
         assert key.startswith(prefix), f"{key} lacks the prefix {prefix}"
         assert key[len(prefix) :].lower() in cls.model_fields, f"{key} is not a setting of {cls.__name__}"
     assert env[f"{prefix}HOST"] == "0.0.0.0"
     assert int(env[f"{prefix}PORT"]) == port
-    assert env[f"{prefix}REDIS_URL"].startswith("redis://redis:")
+    assert env[f"{prefix}REDIS_URL"].startswith("redis://:${OBJNAV_REDIS_PASSWORD")
+    assert "@redis:6379/" in env[f"{prefix}REDIS_URL"]
     check = " ".join(service["healthcheck"]["test"])
     assert f":{port}/readyz" in check
     assert service["depends_on"]["redis"]["condition"] == "service_healthy"
