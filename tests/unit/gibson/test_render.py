@@ -70,10 +70,13 @@ def test_episode_runs_with_the_gibson_protocol(world: World) -> None:
 
 
 def test_unknown_house_floor_and_goal_are_typed(world: World) -> None:
-    for scene in ("gibson:Atlantis", "gibson:Benevolence/4", "gibson:bad name"):
+    for scene in ("gibson:Atlantis", "gibson:Benevolence/4"):
         with pytest.raises(ObjnavError) as exc:
             world.scene(scene)
         assert exc.value.code == SimError.UNKNOWN_SCENE
+    with pytest.raises(ObjnavError) as exc:
+        world.scene("gibson:bad name")  # not a scene id at all: the one scene-id check refuses it
+    assert (exc.value.code, exc.value.status) == ("VALIDATION_ERROR", 422)
     with pytest.raises(ObjnavError) as exc:
         world.new_episode("g2", SCENE, "toilet", 0)  # Benevolence has no toilet
     assert exc.value.code == SimError.GOAL_NOT_IN_SCENE
