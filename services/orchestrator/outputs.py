@@ -95,7 +95,7 @@ def run_episode(
             extra_hook(state, trajectory)
 
     last: list[LoopState] = []
-    runner = EpisodeRunner(wired.ports, on_step=on_step, geometry=geometry)
+    runner = EpisodeRunner(wired.ports, caller=wired.caller, on_step=on_step, geometry=geometry)
     result, trajectory = runner.run(spec)
     if last:
         final = live_state(last[0], trajectory, done=True)

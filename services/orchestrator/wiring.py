@@ -15,11 +15,12 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import httpx
 
+from objnav.clients.base import auth_headers
 from objnav.clients.detector import DetectorClient
 from objnav.clients.mapper import MapperClient
 from objnav.clients.planner import PlannerClient
@@ -32,6 +33,7 @@ from objnav.native import preload_before_egl
 from objnav.store import Store, connect
 from services.orchestrator.agent import AgentPorts
 from services.orchestrator.ports import DetectorPort, MapperPort, PlannerPort, Ports, ScorerPort, SimPort
+from services.orchestrator.retry import Caller
 from services.orchestrator.settings import OrchestratorSettings
 
 
@@ -41,6 +43,12 @@ class Wired:
     store: Store | MemoryStore
     """Where frames and maps live (for pictures and live state)."""
     mode: str
+    caller: Caller = field(default_factory=Caller)
+    """Retries of service calls (the HTTP ports: the settings' retry window)."""
+
+
+def caller_of(settings: OrchestratorSettings) -> Caller:
+    return Caller(settings.retry_window_s, settings.retry_first_backoff_s, settings.retry_max_backoff_s)
 
 
 def _ground_truth_detector(frames: Any) -> DetectorPort:
@@ -59,7 +67,9 @@ def http_ports(settings: OrchestratorSettings, detector: DetectorKind) -> Iterat
         timeout = httpx.Timeout(settings.request_timeout_s, connect=min(5.0, settings.request_timeout_s))
 
         def http(url: str) -> httpx.Client:
-            return stack.enter_context(httpx.Client(base_url=url, timeout=timeout))
+            return stack.enter_context(
+                httpx.Client(base_url=url, timeout=timeout, headers=auth_headers(settings.api_token))
+            )
 
         redis = connect(settings.redis_url, settings.redis_timeout_s)
         stack.callback(redis.close)
@@ -76,7 +86,7 @@ def http_ports(settings: OrchestratorSettings, detector: DetectorKind) -> Iterat
             scorer=ScorerClient(http(settings.scorer_url)),
             planner=PlannerClient(http(settings.planner_url)),
         )
-        yield Wired(ports, store, "http")
+        yield Wired(ports, store, "http", caller_of(settings))
 
 
 @contextmanager
@@ -145,7 +155,8 @@ def sim_only(settings: OrchestratorSettings, in_process: bool) -> Iterator[SimPo
         return
     from objnav.clients.sim import SimClient
 
-    with httpx.Client(base_url=settings.sim_url, timeout=settings.request_timeout_s) as http:
+    headers = auth_headers(settings.api_token)
+    with httpx.Client(base_url=settings.sim_url, timeout=settings.request_timeout_s, headers=headers) as http:
         yield SimClient(http)
 
 

@@ -6,7 +6,8 @@ Shared by the HTTP app and the in-process client so both answer the same.
 from __future__ import annotations
 
 import math
-from typing import Any, Protocol
+from collections.abc import Callable
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -21,12 +22,15 @@ from objnav.contracts.planner import (
     PlanOptions,
     PlanResponse,
 )
+from objnav.encoding import decode_array, read_header
 from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
 from objnav.layout_map import LayoutMap
 from services.planner.core.planner import MapGrids, Plan, Planner
 from services.planner.core.render import render_plan
 from services.planner.core.stuck import EpisodeState
+
+T = TypeVar("T")
 
 
 def goal_cells_of(goal: Goal, geometry: MapGeometry) -> npt.NDArray[np.int64]:
@@ -43,6 +47,20 @@ def goal_cells_of(goal: Goal, geometry: MapGeometry) -> npt.NDArray[np.int64]:
 
 def grids_of(layout: LayoutMap, version: int | None) -> MapGrids:
     return MapGrids(layout.obstacle, layout.collision, layout.geometry, version)
+
+
+def decode_inline_map(blob: bytes, max_nbytes: int) -> npt.NDArray[np.generic]:
+    """Decode an inline map part after checking its header alone (shape (3, N, N), N at most
+    MAX_MAP_CELLS, decoded size at most ``max_nbytes``), so a forged header costs nothing."""
+    header = read_header(blob, "map")
+    shape = header.shape
+    if len(shape) != 3 or shape[0] != len(INLINE_MAP_CHANNELS) or max(shape[1:]) > MAX_MAP_CELLS:
+        raise ObjnavError(
+            PlannerError.INVALID_MAP,
+            f"the map must have shape (3, N, N) with N <= {MAX_MAP_CELLS}, got {tuple(shape)}",
+            shape=list(shape),
+        )
+    return decode_array(blob, name="map", max_nbytes=max_nbytes)
 
 
 def layout_of_array(array: npt.NDArray[np.generic], cell_size_m: float) -> LayoutMap:
@@ -130,7 +148,11 @@ class EpisodeStates(Protocol):
 
     def load(self, episode_id: str) -> EpisodeState: ...
 
-    def save(self, episode_id: str, state: EpisodeState) -> None: ...
+    def update(self, episode_id: str, change: Callable[[EpisodeState], T]) -> T:
+        """Run ``change`` on the current state and store what it made of it, atomically: a
+        concurrent update makes ``change`` run again on the newer state (none is lost). A
+        failure inside ``change`` stores nothing."""
+        ...
 
 
 def plan_for_episode(
@@ -145,14 +167,14 @@ def plan_for_episode(
     states: EpisodeStates,
     step: int | None = None,
 ) -> PlanResponse:
-    """One step: load the stuck state, plan, save the state (only if planning succeeded)."""
-    state = states.load(episode_id) if episode_id else EpisodeState()
+    """One step: plan on the stuck state and store it, atomically (only if planning succeeded)."""
     grids = grids_of(layout, version)
-    # Inline maps carry no version: the cache then compares the traversable cells itself.
-    response, _ = plan_step(planner, grids, pose, goal, options, state, collided, episode_id, step)
-    if episode_id:
-        states.save(episode_id, state)
-    return response
+
+    def change(state: EpisodeState) -> PlanResponse:
+        # Inline maps carry no version: the cache then compares the traversable cells itself.
+        return plan_step(planner, grids, pose, goal, options, state, collided, episode_id, step)[0]
+
+    return states.update(episode_id, change) if episode_id else change(EpisodeState())
 
 
 def debug_picture(planner: Planner, layout: LayoutMap, version: int | None, state: EpisodeState) -> bytes:

@@ -30,6 +30,7 @@ from objnav.contracts.sim import (
     SceneInfo,
     ScenePose,
     SimError,
+    check_scene_id,
 )
 from objnav.errors import ObjnavError
 from services.sim.core import episode as ep
@@ -88,6 +89,7 @@ def probe_backend(requested: str) -> Backend:
 
 
 def load_scene(scene_id: str, scene_dir: Path) -> Scene:
+    check_scene_id(scene_id)
     if scene_id.startswith(PROCGEN_PREFIX):
         try:
             return generate_house(parse_seed(scene_id))
@@ -376,3 +378,14 @@ def check_start(loaded: LoadedScene, field_m: FloatGrid, goal: str, start: Agent
 
 def frame_id(episode_id: str, step: int) -> str:
     return f"{episode_id}-s{step:04d}"
+
+
+def step_mismatch(episode_id: str, given: int, current: int) -> ObjnavError:
+    return ObjnavError(
+        SimError.STEP_MISMATCH,
+        f"episode {episode_id!r} is at step {current}: an action for step {given} is neither the next "
+        "one nor a replay of the last",
+        episode_id=episode_id,
+        step=given,
+        current_step=current,
+    )
