@@ -99,7 +99,7 @@ class GibsonGrids:
     partitions: BoolGrid  # thin walls between rooms a few cells apart (rendered; see walls.py)
 
 
-def padded_grids(house: HouseMap) -> GibsonGrids:
+def padded_grids(house: HouseMap, close_partitions: bool = False) -> GibsonGrids:
     base = house.grid_frame()
     cs, p = base.cell_size_m, PAD_CELLS
     frame = GridFrame(
@@ -109,7 +109,7 @@ def padded_grids(house: HouseMap) -> GibsonGrids:
     objects = np.pad(house.to_grid(house.objects_map), ((0, 0), (p, p), (p, p)))
     any_obj = objects.any(axis=0)
     dist_occ = ndimage.distance_transform_edt(~(nav | any_obj)) * cs
-    walls, partitions = wall_cells(nav, objects, cs)
+    walls, partitions = wall_cells(nav, objects, cs, close_partitions)
     floor = (dist_occ <= WALL_BAND_M + cs) | walls | partitions
     return GibsonGrids(frame, nav, objects, walls, floor, partitions)
 

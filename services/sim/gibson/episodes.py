@@ -65,7 +65,8 @@ class HouseTasks:
         if scene_id not in self._tasks:
             house, floor = parse_scene_id(scene_id)
             house_map = ensure_house(self.settings.data, self.settings.scene_dir, house, floor)
-            self._tasks[scene_id] = (house_map, GibsonTask(padded_grids(house_map)))
+            grids = padded_grids(house_map, self.settings.close_partitions)
+            self._tasks[scene_id] = (house_map, GibsonTask(grids))
         return self._tasks[scene_id]
 
 

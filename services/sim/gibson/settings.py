@@ -21,6 +21,11 @@ class GibsonSettings(BaseSettings):
         PACKAGED_DATA,
         description="Folder of SemExp *_info.pbz2 files, imported on first use of a house.",
     )
+    close_partitions: bool = Field(
+        False,
+        description="Wall thin partitions (rule 3 of walls.py). Off by default: it closes leaks but "
+        "cut exploration coverage on 5 of 5 houses measured (benchmarks/README.md, issue 17).",
+    )
     scene_dir: Path = Field(
         REPO_ROOT / ".objnav" / "gibson",
         description="objnav's own converted houses (<House>/house.json + floor_<k>.npz).",

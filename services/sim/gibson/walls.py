@@ -11,9 +11,14 @@ the cells that are neither, by these rules (chosen with the visibility audit, ``
 2. **A band round the floor and the objects**: cells set back more than :data:`WALL_SETBACK_M` from
    the closed floor and within :data:`WALL_BAND_M` of it or of an object, so the house is closed
    (every view ends on a wall, the floor or the ceiling).
-3. **Thin partitions stay closed**: a gap of non-floor cells narrower than the two setbacks
-   (at most ``2 * setback + 1`` cells, floor on both sides along a row, a column or a diagonal)
-   gets a wall along its middle, so two rooms a few cells apart never see into each other.
+3. **Thin partitions** (only with ``OBJNAV_SIM_GIBSON_CLOSE_PARTITIONS=true``): a gap of non-floor
+   cells narrower than the two setbacks (at most ``2 * setback + 1`` cells, floor on both sides along
+   a row, a column or a diagonal) gets a wall along its middle, so two rooms a few cells apart never
+   see into each other. Off by default: with it, the visibility audit's leak frames fell from 0.345
+   to 0.250 of all frames, but nearest-frontier's explored share at step 250 fell on each of the 5
+   houses measured (Cosmos 0.76 -> 0.27, Benevolence 0.98 -> 0.76): such gaps are most of the
+   interior walls of these maps, and with them closed the agent must find doorways its own map
+   narrows (benchmarks/README.md, issue 17).
 4. **Open round objects**: the ring the agent's radius leaves between the floor and an object stays
    open (:data:`OBJECT_CLEARANCE_M`, :data:`OBJECT_RING_M`), and an object 0.25-1.0 m from where the
    agent can stand keeps a wall-free lens towards it (:func:`sight_lenses`); neither opens a
@@ -120,7 +125,9 @@ def sight_lenses(
     return out
 
 
-def wall_cells(navigable: BoolGrid, objects: BoolGrid, cell_size_m: float) -> tuple[BoolGrid, BoolGrid]:
+def wall_cells(
+    navigable: BoolGrid, objects: BoolGrid, cell_size_m: float, close_partitions: bool = False
+) -> tuple[BoolGrid, BoolGrid]:
     """(H, W) wall cells of a house from its (H, W) navigable channel and (C, H, W) footprints: the
     band (rules 1, 2, 4) and the thin partitions (rule 3), apart: the agent never enters either, but
     only the band keeps it a near plane away (a partition is thinner than the camera's near plane
@@ -141,5 +148,7 @@ def wall_cells(navigable: BoolGrid, objects: BoolGrid, cell_size_m: float) -> tu
     dist_stand = np.maximum(dist_floor - reach_m, 0.0)
     band &= ~ring & ~sight_lenses(objects, dist_floor, dist_stand, cell_size_m)
     reach = round(WALL_SETBACK_M / cell_size_m) + 1
+    if not close_partitions:
+        return np.asarray(band), np.zeros(band.shape, bool)
     partitions = thin_partitions(floor, any_obj, dist_floor, reach) & ~band
     return np.asarray(band), partitions

@@ -185,3 +185,19 @@ def test_every_goal_instance_near_the_floor_can_be_seen_from_it(gibson_scene_dir
                 checked += 1
                 assert _wall_free_way(grids, mask, int((gap + 0.3) / cs) + 2), (house, OBJNAV_NAMES[channel])
     assert checked > 350
+
+
+def test_a_thin_partition_is_walled_only_when_asked_and_never_blocks_a_start() -> None:
+    nav = np.zeros((H, W), bool)
+    nav[5:35, 5:38] = True  # two rooms 4 cells (0.2 m) apart: too thin for the band's setbacks
+    nav[5:35, 42:75] = True
+    house = HouseMap("Thin", 0, 0.0, (100, -200), nav, np.zeros((15, H, W), bool))
+    pad = (padded_grids(house).walls.shape[1] - W) // 2
+    gap = np.s_[5 + pad : 35 + pad, 38 + pad : 42 + pad]
+    open_grids = padded_grids(house)
+    assert not (open_grids.walls[gap] | open_grids.partitions[gap]).any()
+    closed = padded_grids(house, close_partitions=True)
+    assert closed.partitions[gap].any(axis=1).all()  # a wall along the whole gap
+    task_open, task_closed = GibsonTask(open_grids), GibsonTask(closed)
+    assert not (task_closed.motion_grid & closed.partitions).any()
+    assert (task_closed.start_cells == task_open.start_cells).all()  # every start stays valid
