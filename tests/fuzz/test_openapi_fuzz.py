@@ -42,6 +42,9 @@ CHECKS = [
     response_schema_conformance,
 ]
 EXAMPLES = int(os.environ.get("OBJNAV_FUZZ_EXAMPLES", "10"))
+STREAMING_PATHS = frozenset({"/viewer/episodes/{episode_id}/events"})
+"""Server-sent events wait for an episode that has not started yet (up to an hour): not a request and
+response to fuzz. Its typed errors are tested with the viewer (tests/service/orchestrator/test_viewer.py)."""
 FAST_SCENES = ("procgen:1", "procgen:2")
 """Schema-valid procgen seeds are mapped onto these: a new house per example would take minutes."""
 
@@ -145,8 +148,11 @@ def test_fuzz_every_operation(service: str, redis_for_fuzz: RedisServer, tmp_pat
     with TestClient(make(), raise_server_exceptions=False) as client:
         schema = schemathesis.openapi.from_dict(client.get("/openapi.json").json())
         for result in schema.get_all_operations():
+            operation = result.ok()
+            if operation.path in STREAMING_PATHS:
+                continue
             for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE):
-                _fuzz(client, result.ok(), mode, failures)
+                _fuzz(client, operation, mode, failures)
     assert not failures, f"{len(failures)} failures:\n\n" + "\n\n".join(sorted(set(failures))[:20])
 
 
