@@ -24,6 +24,7 @@ import numpy as np
 
 from objnav.contracts.orchestrator import DetectorKind, EpisodeSpec, Policy
 from objnav.contracts.sim import ScenePose
+from objnav.geometry import MapGeometry
 from services.orchestrator.core.coverage import (
     FloorGrid,
     explored_fraction,
@@ -49,18 +50,16 @@ class WithoutGoal:
         return response.model_copy(update={"detections": kept})
 
 
-def run_house(
-    ports: Ports, sim: Any, episode: Any, policy: Policy, max_steps: int, every: int
-) -> dict[str, Any]:
-    loaded = sim.world.scene(episode.scene)
+def run_house(ports: Ports, episode: Any, policy: Policy, max_steps: int, every: int) -> dict[str, Any]:
+    """``ports``: in-process ones (the sim's world gives the scene's floor)."""
+    loaded = ports.sim.world.scene(episode.scene)  # type: ignore[attr-defined]
     nav = loaded.nav
     start = episode.start
     floor = FloorGrid(
         nav.frame.x_min_m, nav.frame.y_max_m, nav.frame.cell_size_m,
         reachable_from(nav.navigable, nav.frame.cell_of(start.x_m, start.y_m)),
     )
-    runner_geometry = EpisodeRunner(ports).geometry
-    rows, cols = floor_in_episode_cells(floor, (start.x_m, start.y_m), start.yaw_rad, runner_geometry)
+    rows, cols = floor_in_episode_cells(floor, (start.x_m, start.y_m), start.yaw_rad, MapGeometry())
     curve: list[tuple[int, float]] = []
 
     def on_step(state: LoopState, trajectory: Trajectory) -> None:
@@ -147,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     houses: list[dict[str, Any]] = []
     with local_ports(DetectorKind.GROUND_TRUTH) as wired:
         for episode in episodes:
-            house = run_house(wired.ports, wired.ports.sim, episode, args.policy, args.max_steps, args.every)
+            house = run_house(wired.ports, episode, args.policy, args.max_steps, args.every)
             houses.append(house)
             shares = " ".join(f"{at_step(house['curve'], s):.2f}" for s in report_steps)
             area = house["reachable_m2"]

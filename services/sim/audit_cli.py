@@ -11,13 +11,6 @@ from pathlib import Path
 from typing import Any
 
 
-def audit_grids(loaded: Any) -> Any:
-    """The audit's grids of a loaded scene (``World.scene``)."""
-    from services.sim.audit import grids_of
-
-    return grids_of(loaded.scene, loaded.nav)
-
-
 def _scenes(args: argparse.Namespace) -> list[str]:
     from services.sim.gibson.cli import expand_scenes
 
@@ -61,7 +54,7 @@ def summary(audits: list[Any]) -> dict[str, Any]:
 
 def audit(args: argparse.Namespace) -> int:
     from objnav.errors import ObjnavError
-    from services.sim.audit import audit_scene
+    from services.sim.audit import audit_scene, grids_of
     from services.sim.cli import _world
 
     try:
@@ -78,7 +71,7 @@ def audit(args: argparse.Namespace) -> int:
         for scene_id in scenes:
             try:
                 loaded = world.scene(scene_id)
-                grids = audit_grids(loaded)
+                grids = grids_of(loaded.scene, loaded.nav)
                 result = audit_scene(
                     scene_id, loaded.scene.objects, grids, loaded.render, world.camera, args.views
                 )
