@@ -38,10 +38,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from objnav.contracts.common import AGENT_HEIGHT_M, AGENT_RADIUS_M  # noqa: E402
+from objnav.contracts.sim import ScenePose  # noqa: E402
 from objnav.geometry import MapGeometry  # noqa: E402
 from services.orchestrator.core.selection import ScoredFrontier, order_by_utility, select_frontier  # noqa: E402
+from services.orchestrator.core.value import UNIFORM, ValueConfig  # noqa: E402
 from services.sim.core import episode as ep  # noqa: E402
-from services.sim.core.geodesic import goal_field  # noqa: E402
+from services.sim.core.geodesic import below_sight, goal_field  # noqa: E402
 from services.sim.core.navgrid import build_navgrid  # noqa: E402
 from services.sim.settings import SimSettings  # noqa: E402
 from services.sim.world import load_scene  # noqa: E402
@@ -51,9 +53,22 @@ NEAR_CELLS = 6  # a frontier cell on a wall's edge: take the best navigable cell
 
 
 class GoalTruth:
-    """One (scene, goal, episode index): its true geodesic field and the episode's start."""
+    """One (scene, goal, episode index, view-point rule): its true geodesic field and the episode's start.
 
-    def __init__(self, scene_id: str, goal: str, index: int, settings: SimSettings) -> None:
+    ``current``: the simulator's view points of today (the success radius is measured over
+    furniture lower than the camera); otherwise the rule of older runs (every object a wall).
+    ``start``: the start a result recorded (``start_scene``); None: drawn again from the index.
+    """
+
+    def __init__(
+        self,
+        scene_id: str,
+        goal: str,
+        index: int,
+        settings: SimSettings,
+        current: bool = True,
+        start: dict[str, float] | None = None,
+    ) -> None:
         scene = load_scene(scene_id, settings.scene_dir)
         nav = (
             scene.task.navgrid
@@ -63,11 +78,15 @@ class GoalTruth:
         instances = scene.instances_of(goal)
         if scene.task is not None:
             _, field_m = scene.task.goal_field(goal, instances)
-            start = scene.task.sample_start(nav, field_m, scene_id, goal, index)
         else:
-            # the view points as the reported runs drew their starts (before low furniture was seen over)
-            _, field_m = goal_field(nav, instances)
-            start = ep.sample_start(
+            see_over = below_sight(scene.objects, AGENT_HEIGHT_M) if current else None
+            _, field_m = goal_field(nav, instances, see_over)
+        if start is not None:
+            drawn = ScenePose(**start)
+        elif scene.task is not None:
+            drawn = scene.task.sample_start(nav, field_m, scene_id, goal, index)
+        else:
+            drawn = ep.sample_start(
                 nav,
                 field_m,
                 scene_id,
@@ -76,8 +95,8 @@ class GoalTruth:
                 settings.min_start_distance_m,
                 settings.max_start_distance_m,
             )
-        self.scene, self.nav, self.field_m, self.start = scene, nav, field_m, start
-        self.geodesic_start_m = ep.distance_at(field_m, nav.frame, start.x_m, start.y_m)
+        self.scene, self.nav, self.field_m, self.start = scene, nav, field_m, drawn
+        self.geodesic_start_m = ep.distance_at(field_m, nav.frame, drawn.x_m, drawn.y_m)
 
     def distance_of_cell(self, row: int, col: int, geometry: MapGeometry) -> float:
         """Geodesic metres from an agent-map cell to the goal (inf when unreachable)."""
@@ -139,6 +158,47 @@ def decisions_of(
     return out
 
 
+VALUE_EXPONENTS = (0.0, 0.5, 1.0, 2.0, 3.0, 4.0)
+"""0 is nearest-frontier's choice (with the room discount); the policy's own is ValueConfig.exponent."""
+
+
+def has_evidence(row: dict[str, Any]) -> bool:
+    """Scored from some context: llm-value rows with no source carry only the prior."""
+    if "sources" in row:
+        return bool(row["sources"])
+    return row.get("score") is not None
+
+
+def value_rule(rows: list[dict[str, Any]], exponent: float) -> str:
+    """llm-value's selection from the recorded value, discount and utility of each offer."""
+    config = ValueConfig()
+
+    def priority(row: dict[str, Any]) -> float:
+        ratio = min(max(float(row["score"]) / UNIFORM, config.min_ratio), 1.0 / UNIFORM)
+        return float(ratio**exponent * float(row.get("discount", 1.0)) * float(row["utility"]))
+
+    return min(rows, key=lambda r: (-priority(r), int(r["rank"])))["id"]
+
+
+def truth_of(
+    result: dict[str, Any], truths: dict[tuple[Any, ...], GoalTruth], settings: SimSettings
+) -> GoalTruth | None:
+    """The ground truth an episode ran with: its recorded start under today's view points, else the
+    start drawn again under today's rule, else under the older rule; None when none matches."""
+    scene, goal, index = result["scene"], result["goal"], int(result["episode_index"])
+    start = result.get("start_scene")
+    tries: list[tuple[bool, dict[str, float] | None]] = [(True, start)] if start else []
+    tries += [(True, None), (False, None)]
+    for current, given in tries:
+        key = (scene, goal, index, current, json.dumps(given, sort_keys=True))
+        if key not in truths:
+            truths[key] = GoalTruth(scene, goal, index, settings, current, given)
+        truth = truths[key]
+        if abs(truth.geodesic_start_m - float(result["geodesic_start_m"])) <= 1e-6:
+            return truth
+    return None
+
+
 def pairwise_auc(pairs: list[tuple[float, float]]) -> float:
     """pairs of (score of nearer, score of farther)."""
     if not pairs:
@@ -162,26 +222,26 @@ def main() -> None:
     settings = SimSettings()
     geometry = MapGeometry()
     rng = random.Random(args.seed)
-    truths: dict[tuple[str, str, int], GoalTruth] = {}
+    truths: dict[tuple[Any, ...], GoalTruth] = {}
     hits: dict[str, list[float]] = defaultdict(list)
     regrets: dict[str, list[float]] = defaultdict(list)
     chosen_hits: list[float] = []
     auc_pairs: list[tuple[float, float]] = []
     scores_near: list[float] = []
     scores_other: list[float] = []
+    source_scores: dict[str, dict[str, float]] = defaultdict(dict)
+    source_pairs: dict[str, list[tuple[float, float]]] = defaultdict(list)
     mismatched = used = offered = offered_scored = offered_unobserved = 0
     decisions = decisions_of(args.run_dir, args.policy, args.per_episode or None)
     for result, decision in decisions:
         offered += len(decision["frontiers"])
-        offered_scored += sum(f.get("score") is not None for f in decision["frontiers"])
+        offered_scored += sum(has_evidence(f) for f in decision["frontiers"])
         offered_unobserved += sum(
-            not f.get("observations") and f.get("score") is None for f in decision["frontiers"]
+            not f.get("observations") and not f.get("views") and not has_evidence(f)
+            for f in decision["frontiers"]
         )
-        key = (result["scene"], result["goal"], int(result["episode_index"]))
-        if key not in truths:
-            truths[key] = GoalTruth(*key, settings)
-        truth = truths[key]
-        if abs(truth.geodesic_start_m - float(result["geodesic_start_m"])) > 1e-6:
+        truth = truth_of(result, truths, settings)
+        if truth is None:
             mismatched += 1  # the start could not be recomputed: skip rather than guess
             continue
         offers, distance = [], {}
@@ -191,6 +251,8 @@ def main() -> None:
                 continue
             distance[f["id"]] = truth.distance_of_cell(int(m[1]), int(m[2]), geometry)
             offers.append(ScoredFrontier(f["id"], float(f["utility"]), f.get("score")))
+            for source, value in (f.get("sources") or {}).items():
+                source_scores[source][f["id"]] = float(value)
         finite = {k: v for k, v in distance.items() if math.isfinite(v)}
         if len(finite) < 2 or len(set(np.round(list(finite.values()), 2))) < 2:
             continue
@@ -201,9 +263,22 @@ def main() -> None:
             pick = rule(offers, rng)
             hits[name].append(float(finite[pick] == best))
             regrets[name].append(finite[pick] - best)
+        rows = [f for f in decision["frontiers"] if f["id"] in finite]
+        if all("priority" in f for f in rows):  # llm-value: its rule again, at other exponents
+            for exponent in VALUE_EXPONENTS:
+                pick = value_rule(rows, exponent)
+                name = f"llm-value rule, exponent {exponent:g}"
+                hits[name].append(float(finite[pick] == best))
+                regrets[name].append(finite[pick] - best)
         chosen = decision.get("chosen")
         if chosen in finite:
             chosen_hits.append(float(finite[chosen] == best))
+        for source, by_id in source_scores.items():
+            for a_id, a_score in by_id.items():
+                for b_id, b_score in by_id.items():
+                    if a_id in finite and b_id in finite and finite[a_id] < finite[b_id] - 0.25:
+                        source_pairs[source].append((a_score, b_score))
+        source_scores.clear()
         scored = [o for o in offers if o.score is not None]
         for a in scored:
             for b in scored:
@@ -220,7 +295,7 @@ def main() -> None:
     if not used:
         return
     print(f"{'rule':<40} {'picks nearest-to-goal':>22} {'mean regret (m)':>16}")
-    for name in RULES:
+    for name in hits:
         print(f"{name:<40} {statistics.mean(hits[name]):>22.3f} {statistics.mean(regrets[name]):>16.2f}")
     if chosen_hits:
         print(f"{'(the choice recorded in the episode)':<40} {statistics.mean(chosen_hits):>22.3f}")
@@ -230,6 +305,8 @@ def main() -> None:
         f"{statistics.mean(scores_near) if scores_near else math.nan:.3f} vs the others "
         f"{statistics.mean(scores_other) if scores_other else math.nan:.3f}"
     )
+    for source, pairs in sorted(source_pairs.items()):
+        print(f"  context {source!r}: AUC {pairwise_auc(pairs):.3f} over {len(pairs)} pairs")
 
 
 if __name__ == "__main__":

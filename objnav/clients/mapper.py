@@ -56,8 +56,14 @@ class MapperClient(ServiceClient):
         )
         return self.post_model(f"{self._base(episode_id)}/observations", body, ObservationResponse)
 
-    def frontiers(self, episode_id: str) -> FrontiersResponse:
-        return self.get_model(f"{self._base(episode_id)}/frontiers", FrontiersResponse)
+    def frontiers(
+        self, episode_id: str, *, context: bool = False, goal: str | None = None
+    ) -> FrontiersResponse:
+        """``context``: each frontier's weighted views and region, and the regions' objects."""
+        params: dict[str, str] = {"context": "true"} if context else {}
+        if goal is not None:
+            params["goal"] = goal
+        return self.get_model(f"{self._base(episode_id)}/frontiers", FrontiersResponse, params=params)
 
     def add_detections(
         self, episode_id: str, frame_key: str, detections: Sequence[Detection], pose: Pose | None = None

@@ -82,6 +82,12 @@ class ObservationResponse(BaseModel):
     collision_cells: int = Field(description="Cells marked by this observation's collision.")
 
 
+class FrontierView(BaseModel):
+    frame_key: str
+    observation_index: int
+    weight: float = Field(ge=0.0, le=1.0, description="Mean over the chain's cells of covered x view-centre confidence (0.25 at the edges, 1 on the centre line).")
+
+
 class Frontier(BaseModel):
     id: str = Field(description="'r{row}c{col}' of the candidate cell: stable while the chain is.")
     rank: int = Field(description="0 = best cost-utility.")
@@ -98,6 +104,27 @@ class Frontier(BaseModel):
         description="Frame keys of the observations that describe it (<= 8, oldest first)."
     )
     observation_indices: list[int]
+    views: list[FrontierView] = Field(
+        default_factory=list,
+        description="With `?context=true`: every observation whose field of view covers the chain's "
+        "cells (within vision range), weighted by the share covered and how near the view's centre "
+        "they are (<= 16, heaviest first). The frames a value map reads the frontier's value from.",
+    )
+    region_id: int | None = Field(
+        None, description="With `?context=true`: the explored region (room) the chain opens from."
+    )
+
+
+class Region(BaseModel):
+    """A room of the explored map: connected free space cut where it narrows to a doorway."""
+
+    id: int
+    area_m2: float = Field(description="Explored free area.")
+    objects: list[str] = Field(description="One category word per object instance localised in it.")
+    observations: int = Field(description="Observations taken from inside it.")
+    goal_seen: bool = Field(
+        False, description="An instance of the `goal` query parameter's category is localised in it."
+    )
 
 
 class FrontiersResponse(BaseModel):
@@ -108,6 +135,9 @@ class FrontiersResponse(BaseModel):
     window_size_cells: int
     observations: int = Field(description="Observations considered for the contextual representation.")
     frontiers: list[Frontier]
+    regions: list[Region] = Field(
+        default_factory=list, description="With `?context=true`: the regions the frontiers open from."
+    )
 
 
 class DetectionsRequest(BaseModel):

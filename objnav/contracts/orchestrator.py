@@ -34,6 +34,11 @@ class Policy(StrEnum):
     LLM_MAX_SCORE = "llm-max-score"
     """As llm-frontier, but the frontier with the highest goal probability is chosen, without the
     thesis's thresholds (unscored frontiers only when none is scored; ties by cost-utility)."""
+    LLM_VALUE = "llm-value"
+    """Every frontier valued from its views (a value map), its room's and nearby objects, rooms seen
+    without the goal discounted; the highest value ratio x cost-utility (docs/orchestrator.md)."""
+    LLM_VALUE_RANDOM_RGB = "llm-value-random-rgb"
+    """Ablation of llm-value: every context's objects come from randomly chosen observations."""
 
 
 class DetectorKind(StrEnum):

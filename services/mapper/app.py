@@ -50,9 +50,16 @@ def post_observation(
 
 
 @router.get("/frontiers", response_model=FrontiersResponse)
-def get_frontiers(episode_id: EpisodeIdPath, mapper: MapperDep) -> FrontiersResponse:
+def get_frontiers(
+    episode_id: EpisodeIdPath,
+    mapper: MapperDep,
+    context: Annotated[bool, Query(description="Add views, regions and the regions' objects.")] = False,
+    goal: Annotated[
+        str | None, Query(min_length=1, max_length=64, description="Mark regions holding this category.")
+    ] = None,
+) -> FrontiersResponse:
     """The best frontiers around the agent's last pose, each with the frames that describe it."""
-    return mapper.frontiers(episode_id)
+    return mapper.frontiers(episode_id, context=context, goal=goal)
 
 
 @router.post("/detections", response_model=DetectionsResponse, dependencies=[JsonBody])

@@ -53,9 +53,11 @@ class LocalMapper:
         with self._lock:
             return self.mapper.integrate(episode_id, body)
 
-    def frontiers(self, episode_id: str) -> FrontiersResponse:
+    def frontiers(
+        self, episode_id: str, *, context: bool = False, goal: str | None = None
+    ) -> FrontiersResponse:
         with self._lock:
-            return self.mapper.frontiers(episode_id)
+            return self.mapper.frontiers(episode_id, context=context, goal=goal)
 
     def add_detections(
         self, episode_id: str, frame_key: str, detections: Sequence[Detection], pose: Pose | None = None

@@ -30,6 +30,7 @@ from objnav.errors import ConflictError, ObjnavError
 from objnav.layout_map import CHANNELS, LayoutMap
 from services.mapper.core.config import MapperConfig
 from services.mapper.core.episode import (
+    ContextQuery,
     ObservationRecord,
     add_observation,
     frontiers_response,
@@ -102,10 +103,12 @@ class Mapper:
         return version, layout
 
     # -- frontiers ------------------------------------------------------------
-    def frontiers(self, episode_id: str) -> FrontiersResponse:
+    def frontiers(self, episode_id: str, context: bool = False, goal: str | None = None) -> FrontiersResponse:
+        """``context``: add each frontier's weighted views and region, and the regions' objects."""
         version, layout = self._map(episode_id)
         records = self.episodes.observations(episode_id)
-        return frontiers_response(episode_id, version, layout, records, self.config)
+        query = ContextQuery(self.episodes.load_objects(episode_id)[0], goal) if context else None
+        return frontiers_response(episode_id, version, layout, records, self.config, query)
 
     # -- goal localisation ------------------------------------------------------
     def add_detections(self, episode_id: str, request: DetectionsRequest) -> DetectionsResponse:

@@ -24,7 +24,15 @@ from objnav.contracts.sim import EpisodeStep
 from objnav.geometry import MapGeometry
 from services.orchestrator.core.frontier_memory import FrontierMemory
 from services.orchestrator.core.goals import confirmed_goal
-from services.orchestrator.policies import PolicyContext, choose_frontier, random_action, random_point_goal
+from services.orchestrator.core.value import ScoreCache
+from services.orchestrator.policies import (
+    VALUE_POLICIES,
+    PolicyContext,
+    choose_frontier,
+    random_action,
+    random_point_goal,
+    score_words_with,
+)
 from services.orchestrator.ports import DetectorPort, MapperPort, PlannerPort, ScorerPort
 from services.orchestrator.retry import Caller
 
@@ -79,7 +87,8 @@ class LoopState:
     goal_frontier_id: str | None = None
     frontier_memory: FrontierMemory = field(default_factory=FrontierMemory)
     """Frontiers reached (never offered again) or found unreachable (left alone for a while)."""
-    """Frontier id -> the step from which it may be chosen again."""
+    score_cache: ScoreCache | None = None
+    """llm-value: goal probabilities of the object lists already scored this episode."""
 
 
 class AgentPorts(Protocol):
@@ -236,7 +245,18 @@ class StepLogic:
                 {"step": state.step.step, "rule": "random sample", "goal": state.goal.cells}
             )
             return
-        offered = self.caller("mapper", self.ports.mapper.frontiers, state.episode_id).frontiers
+        if policy in VALUE_POLICIES:
+            mapper = self.ports.mapper
+            response = self.caller(
+                "mapper", lambda: mapper.frontiers(state.episode_id, context=True, goal=state.spec.goal)
+            )
+            ctx.regions = {region.id: region for region in response.regions}
+            if state.score_cache is None:
+                state.score_cache = ScoreCache(score_words_with(ctx))
+            ctx.score_cache = state.score_cache
+        else:
+            response = self.caller("mapper", self.ports.mapper.frontiers, state.episode_id)
+        offered = response.frontiers
         now = state.step.step
         frontiers, left_out = state.frontier_memory.split(offered, now)
         excluded = sorted(left_out)

@@ -70,8 +70,10 @@ class _IntegrateGuard:
         self.integrated = True
         return response
 
-    def frontiers(self, episode_id: str) -> FrontiersResponse:
-        return self.mapper.frontiers(episode_id)
+    def frontiers(
+        self, episode_id: str, *, context: bool = False, goal: str | None = None
+    ) -> FrontiersResponse:
+        return self.mapper.frontiers(episode_id, context=context, goal=goal)
 
     def add_detections(
         self, episode_id: str, frame_key: str, detections: Sequence[Detection]

@@ -48,9 +48,7 @@ def register(subparsers: Any) -> None:
     run.add_argument("--seed", type=int, default=0, help="seed of the policy's own randomness")
     run.add_argument("--out", type=Path, default=Path("runs/demo"))
     run.add_argument("--no-animation", action="store_true", help="skip animation.gif")
-    run.add_argument(
-        "--viewer", action="store_true", help="print the URL of the episode's live page"
-    )
+    run.add_argument("--viewer", action="store_true", help="print the URL of the episode's live page")
     _add_common(run)
     run.set_defaults(handler=_run)
 

@@ -15,12 +15,21 @@ from typing import Any
 import numpy as np
 
 from objnav.contracts.common import Action, Detection
-from objnav.contracts.mapper import Frontier, ObjectsResponse
+from objnav.contracts.mapper import Frontier, ObjectsResponse, Region
 from objnav.contracts.orchestrator import Policy
 from objnav.contracts.planner import Goal, GoalKind
 from objnav.contracts.scorer import FrontierObjects, ScoreDescriptionsRequest, ScoreResponse
 from objnav.geometry import MapGeometry
 from services.orchestrator.core.selection import ScoredFrontier, select_frontier, select_max_score
+from services.orchestrator.core.value import (
+    FrontierFacts,
+    PlacedObject,
+    RegionFacts,
+    ScoreCache,
+    ValueConfig,
+    frontier_values,
+    select_by_value,
+)
 
 LOCAL_WINDOW_CELLS = 480
 """Random map samples are drawn in the thesis's 24 m local window around the agent."""
@@ -48,6 +57,11 @@ class PolicyContext:
     score: Callable[[ScoreDescriptionsRequest], ScoreResponse]
     objects: Callable[[], ObjectsResponse]
     geometry: MapGeometry = field(default_factory=MapGeometry)
+    regions: Mapping[int, Region] = field(default_factory=dict)
+    """llm-value: the regions the offered frontiers open from (``frontiers?context=true``)."""
+    score_cache: ScoreCache | None = None
+    """llm-value: the episode's goal probabilities per object list (each context scored once)."""
+    value_config: ValueConfig = field(default_factory=ValueConfig)
 
 
 def frontier_goal(frontier: Frontier) -> Goal:
@@ -100,9 +114,78 @@ DESCRIBERS: dict[Policy, Callable[[PolicyContext, Sequence[Frontier]], dict[str,
 }
 
 
-def choose_frontier(policy: Policy, ctx: PolicyContext, frontiers: Sequence[Frontier]) -> Choice:
-    """Pick a frontier (non-empty list, best cost-utility first) the way ``policy`` does."""
-    offered = [
+VALUE_POLICIES = (Policy.LLM_VALUE, Policy.LLM_VALUE_RANDOM_RGB)
+"""Policies that ask the mapper for each frontier's views and region (``frontiers?context=true``)."""
+
+
+def score_words_with(ctx: PolicyContext) -> Callable[[Sequence[tuple[str, ...]]], list[float]]:
+    """The scorer asked for the goal probability of many object lists, ``max_batch`` per request."""
+
+    def score(contexts: Sequence[tuple[str, ...]], max_batch: int = 32) -> list[float]:
+        out: list[float] = []
+        for start in range(0, len(contexts), max_batch):
+            chunk = contexts[start : start + max_batch]
+            request = ScoreDescriptionsRequest(
+                goal=ctx.goal_category,
+                frontiers=[FrontierObjects(id=f"c{i}", objects=list(w)) for i, w in enumerate(chunk)],
+            )
+            by_id = {s.id: s.goal_probability for s in ctx.score(request).frontiers}
+            out += [by_id[f"c{i}"] for i in range(len(chunk))]
+        return out
+
+    return score
+
+
+def _random_words(ctx: PolicyContext) -> Callable[[], tuple[str, ...]]:
+    def pick() -> tuple[str, ...]:
+        if not ctx.frames:
+            return ()
+        return tuple(_words(ctx, [ctx.frames[int(ctx.rng.integers(len(ctx.frames)))]]))
+
+    return pick
+
+
+def choose_by_value(policy: Policy, ctx: PolicyContext, frontiers: Sequence[Frontier]) -> Choice:
+    """llm-value (and its random-frames ablation): docs in :mod:`services.orchestrator.core.value`."""
+    if ctx.score_cache is None:
+        ctx.score_cache = ScoreCache(score_words_with(ctx))
+    instances = [inst for group in ctx.objects().instances.values() for inst in group]
+    placed = [PlacedObject(i.category, i.x_m, i.y_m) for i in instances]
+    regions = {
+        rid: RegionFacts(tuple(r.objects), r.observations, r.goal_seen) for rid, r in ctx.regions.items()
+    }
+
+    def own_words(key: str) -> tuple[str, ...]:
+        return tuple(_words(ctx, [key]))
+
+    frame_words: Callable[[str], tuple[str, ...]] = own_words
+    if policy == Policy.LLM_VALUE_RANDOM_RGB:  # every context's words from random observations
+        pick = _random_words(ctx)
+        frame_words = lambda _key: pick()  # noqa: E731
+        regions = {rid: RegionFacts(pick(), r.observations, r.goal_seen) for rid, r in regions.items()}
+        placed = [PlacedObject(w, i.x_m, i.y_m) for i in placed for w in pick()[:1]]
+    facts = [
+        FrontierFacts(
+            f.id, f.rank, f.utility, f.x_m, f.y_m, [(v.frame_key, v.weight) for v in f.views], f.region_id
+        )
+        for f in frontiers
+    ]
+    values = frontier_values(facts, regions, placed, frame_words, ctx.score_cache, ctx.value_config)
+    chosen = select_by_value(facts, values)
+    offered = _offered(frontiers)
+    for row, value in zip(offered, values, strict=True):
+        row["score"] = round(value.value, 4)
+        row["sources"] = {k: round(v, 4) for k, v in value.sources.items()}
+        row["region"] = next(f.region_id for f in frontiers if f.id == row["id"])
+        row["discount"] = value.discount
+        row["priority"] = round(value.priority, 4)
+        row["views"] = len(next(f.views for f in frontiers if f.id == row["id"]))
+    by_id = {f.id: f for f in frontiers}
+    return Choice(frontier_goal(by_id[chosen]), {"frontiers": offered, "chosen": chosen, "rule": "value"})
+
+
+def _offered(frontiers: Sequence[Frontier]) -> list[dict[str, Any]]:
+    return [
         {
             "id": f.id,
             "rank": f.rank,
@@ -112,6 +195,13 @@ def choose_frontier(policy: Policy, ctx: PolicyContext, frontiers: Sequence[Fron
         }
         for f in frontiers
     ]
+
+
+def choose_frontier(policy: Policy, ctx: PolicyContext, frontiers: Sequence[Frontier]) -> Choice:
+    """Pick a frontier (non-empty list, best cost-utility first) the way ``policy`` does."""
+    if policy in VALUE_POLICIES:
+        return choose_by_value(policy, ctx, frontiers)
+    offered = _offered(frontiers)
     by_id = {f.id: f for f in frontiers}
     if policy == Policy.NEAREST_FRONTIER:
         best = min(frontiers, key=lambda f: f.rank)

@@ -242,3 +242,52 @@ def associate(
         attached = np.flatnonzero(fraction > config.context_coverage).tolist()
         out.append(sample_evenly(attached, config.context_max_frames))
     return out
+
+
+VALUE_MAX_VIEWS = 16
+VALUE_MIN_WEIGHT = 0.02
+VALUE_EDGE_CONFIDENCE = 0.25
+"""Confidence at the edge of the field of view (1 on its centre line). VLFM's cos^2 falls to 0
+there, but a frontier often *is* a view's edge (where the explored triangle ends sideways)."""
+
+
+def view_weights(
+    frontiers: Sequence[FrontierChain], views: Sequence[View], config: MapperConfig
+) -> list[list[tuple[int, float]]]:
+    """For each frontier, (view index, weight) of every view that sees its cells, heaviest first.
+
+    The weight is the mean over the chain's cells (within the association window) of
+    covered x confidence, the confidence rising from ``VALUE_EDGE_CONFIDENCE`` at the view's
+    edges to 1 on its centre line as cos^2(pi/2 x bearing / half-HFOV) (after VLFM). Triangles reach the vision range, the farthest any detected object lies, so
+    a frame's objects are read only where its depth reached. At most ``VALUE_MAX_VIEWS``
+    views with weight >= ``VALUE_MIN_WEIGHT``.
+    """
+    geo = config.geometry
+    if not views:
+        return [[] for _ in frontiers]
+    ranges = np.full(len(views), config.vision_range_m + geo.cell_size_m)
+    vx = np.array([v.x_m for v in views])[:, None]
+    vy = np.array([v.y_m for v in views])[:, None]
+    heading = np.array([v.heading_rad for v in views])[:, None]
+    half = np.array([v.hfov_rad / 2.0 for v in views])[:, None]
+    half_window = config.context_half_window_cells
+    out: list[list[tuple[int, float]]] = []
+    for frontier in frontiers:
+        near = (np.abs(frontier.rows - frontier.centroid[0]) <= half_window) & (
+            np.abs(frontier.cols - frontier.centroid[1]) <= half_window
+        )
+        rows, cols = frontier.rows[near], frontier.cols[near]
+        if not len(rows):
+            out.append([])
+            continue
+        covered = coverage(views, rows, cols, ranges, geo)
+        cx, cy = cells_xy_m(geo, rows, cols)
+        bearing = np.remainder(
+            np.arctan2(cy[None, :] - vy, cx[None, :] - vx) - heading + math.pi, 2 * math.pi
+        )
+        centred = np.cos(np.clip((bearing - math.pi) / half, -1.0, 1.0) * math.pi / 2.0) ** 2
+        confidence = VALUE_EDGE_CONFIDENCE + (1.0 - VALUE_EDGE_CONFIDENCE) * centred
+        weight = (covered * confidence).mean(axis=1)
+        order = np.argsort(-weight, kind="stable")[:VALUE_MAX_VIEWS]
+        out.append([(int(i), round(float(weight[i]), 4)) for i in order if weight[i] >= VALUE_MIN_WEIGHT])
+    return out

@@ -18,16 +18,20 @@ from objnav.contracts.common import Camera, Pose
 from objnav.contracts.mapper import (
     Frontier,
     FrontiersResponse,
+    FrontierView,
     ObjectInstance,
     ObjectsResponse,
     ObservationResponse,
+    Region,
 )
+from objnav.geometry import MapGeometry
 from objnav.layout_map import LayoutMap
 from services.mapper.core.config import MapperConfig
-from services.mapper.core.context import View, associate, cast_rays
+from services.mapper.core.context import View, associate, cast_rays, view_weights
 from services.mapper.core.frontiers import find_frontiers, local_window
 from services.mapper.core.layout import Integration, check_pose, integrate_observation
 from services.mapper.core.objects import ObjectCells, instances
+from services.mapper.core.regions import Regions, region_near, segment_regions
 
 RAY_UNIT_M = 0.01
 """Stored rays are whole centimetres (uint16): 320 bytes per observation at 160 rays."""
@@ -140,14 +144,27 @@ def observation_response(
     )
 
 
+@dataclass(frozen=True)
+class ContextQuery:
+    """What ``?context=true`` adds: the episode's localised objects and, optionally, the goal."""
+
+    objects: dict[str, ObjectCells]
+    goal: str | None = None
+
+
 def frontiers_response(
     episode_id: str,
     version: int,
     layout: LayoutMap,
     records: Sequence[ObservationRecord],
     config: MapperConfig,
+    context: ContextQuery | None = None,
 ) -> FrontiersResponse:
-    """Frontiers around the last pose, each with the frames that describe it."""
+    """Frontiers around the last pose, each with the frames that describe it.
+
+    With ``context``, each frontier also gets the views a value map reads it from and the
+    region it opens from, and the response lists those regions with their objects.
+    """
     pose = last_pose(layout)
     if pose is None:  # a map is only ever stored with a pose; keep the core total anyway
         pose = Pose(x_m=0.0, y_m=0.0, heading_rad=0.0)
@@ -156,8 +173,15 @@ def frontiers_response(
     chains = find_frontiers(layout, agent_cell, config)
     attached = associate(chains, [r.view() for r in records], config)
     local = min(config.local_size_cells, geo.size_cells)
+    weighted = view_weights(chains, [r.view() for r in records], config) if context else None
+    regions = (
+        segment_regions(layout.explored, layout.obstacle | layout.collision, geo.cell_size_m)
+        if context
+        else None
+    )
+    region_ids = [region_near(regions.labels, c.rows, c.cols) for c in chains] if regions else None
     frontiers = []
-    for chain, picks in zip(chains, attached, strict=True):
+    for index, (chain, picks) in enumerate(zip(chains, attached, strict=True)):
         x_m, y_m = geo.xy_of(*chain.cell)
         centroid_x_m, centroid_y_m = geo.xy_of(*chain.centroid)
         frontiers.append(
@@ -175,8 +199,18 @@ def frontiers_response(
                 cells=list(zip(chain.rows.tolist(), chain.cols.tolist(), strict=True)),
                 observation_keys=[records[i].frame_key for i in picks],
                 observation_indices=[records[i].index for i in picks],
+                views=[
+                    FrontierView(frame_key=records[i].frame_key, observation_index=records[i].index, weight=w)
+                    for i, w in (weighted[index] if weighted else [])
+                ],
+                region_id=region_ids[index] if region_ids else None,
             )
         )
+    described = (
+        describe_regions(regions, {r for r in region_ids or [] if r is not None}, records, context, geo)
+        if context and regions
+        else []
+    )
     return FrontiersResponse(
         episode_id=episode_id,
         map_version=version,
@@ -185,7 +219,46 @@ def frontiers_response(
         window_size_cells=local,
         observations=len(records),
         frontiers=frontiers,
+        regions=described,
     )
+
+
+def describe_regions(
+    regions: Regions,
+    wanted: set[int],
+    records: Sequence[ObservationRecord],
+    context: ContextQuery,
+    geo: MapGeometry,
+) -> list[Region]:
+    """The wanted regions with their areas, object instances and the observations taken inside."""
+    inside: dict[int, int] = dict.fromkeys(wanted, 0)
+    for record in records:
+        row, col = geo.cell_of(record.pose.x_m, record.pose.y_m)
+        if geo.contains(row, col):
+            label = int(regions.object_labels[row, col])
+            if label in inside:
+                inside[label] += 1
+    words: dict[int, list[str]] = {r: [] for r in wanted}
+    goal_in: set[int] = set()
+    for name in sorted(context.objects):
+        for inst in instances(name, context.objects[name], (0.0, 0.0), geo):
+            label = int(regions.object_labels[round(inst.centroid[0]), round(inst.centroid[1])])
+            if label == 0:
+                label = int(regions.object_labels[inst.nearest_cell])
+            if label in words:
+                words[label].append(name)
+                if name == context.goal:
+                    goal_in.add(label)
+    return [
+        Region(
+            id=r,
+            area_m2=round(regions.areas_m2.get(r, 0.0), 3),
+            objects=words[r],
+            observations=inside[r],
+            goal_seen=r in goal_in,
+        )
+        for r in sorted(wanted)
+    ]
 
 
 def objects_response(
