@@ -57,6 +57,8 @@ def test_llm_frontier_episode_records_decisions_and_writes_outputs(wired: Wired,
         Policy.RANDOM_MAP_SAMPLE,
         Policy.RANDOM_RGB,
         Policy.ITEM_LLM,
+        Policy.LLM_VALUE,
+        Policy.LLM_VALUE_RANDOM_RGB,
     ],
 )
 def test_every_policy_runs(wired: Wired, policy: Policy) -> None:
@@ -69,6 +71,23 @@ def test_every_policy_runs(wired: Wired, policy: Policy) -> None:
         assert set(trajectory.actions) <= {"move_forward", "turn_left", "turn_right"}
     else:
         assert trajectory.decisions
+
+
+def test_llm_value_records_every_offer_s_value_and_its_sources(wired: Wired) -> None:
+    spec = EpisodeSpec(
+        scene=SCENE, goal="bed", policy=Policy.LLM_VALUE, detector=DetectorKind.GROUND_TRUTH, max_steps=25
+    )
+    result, trajectory = EpisodeRunner(wired.ports).run(spec)
+    assert result.failure_reason is None
+    offers = [d for d in trajectory.decisions if d.get("rule") == "value"]
+    assert offers, "llm-value made no frontier decision"
+    rows = [f for d in offers for f in d["frontiers"]]
+    assert all(0.0 <= f["score"] <= 1.0 and isinstance(f["sources"], dict) for f in rows)
+    assert all(set(f["sources"]) <= {"views", "region", "map-objects"} for f in rows)
+    assert any(f["sources"] for f in rows), "no frontier got a context"
+    for decision in offers:  # the recorded choice is the offer of highest priority
+        best = max(decision["frontiers"], key=lambda f: (f["priority"], -f["rank"]))
+        assert decision["chosen"] == best["id"]
 
 
 def test_unknown_goal_is_refused_before_any_step(wired: Wired) -> None:

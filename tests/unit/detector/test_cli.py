@@ -25,8 +25,26 @@ def test_train_writes_weights_and_rerunning_resumes_instead_of_starting_over(
 ) -> None:
     data = write_dataset(tmp_path / "ds", n_train=8, n_val=4)
     out, run_dir = tmp_path / "w" / "tiny.pt", tmp_path / "run"
-    argv = ["detector", "train", "--data", str(data), "--epochs", "1", "--imgsz", "64", "--out", str(out),
-            "--run-dir", str(run_dir), "--workers", "0", "--device", "cpu", "--batch", "4"]
+    argv = [
+        "detector",
+        "train",
+        "--data",
+        str(data),
+        "--epochs",
+        "1",
+        "--imgsz",
+        "64",
+        "--out",
+        str(out),
+        "--run-dir",
+        str(run_dir),
+        "--workers",
+        "0",
+        "--device",
+        "cpu",
+        "--batch",
+        "4",
+    ]
     assert run(argv) == 0
     assert out.is_file() and (run_dir / "weights" / "last.pt").is_file()
     assert "epochs: 1" in capsys.readouterr().out
@@ -36,8 +54,24 @@ def test_train_writes_weights_and_rerunning_resumes_instead_of_starting_over(
     assert "(resumed)" in printed and "epochs: 1" in printed
     assert out.stat().st_mtime_ns >= stamp
 
-    assert run(["detector", "eval", "--data", str(data), "--weights", str(out), "--imgsz", "64",
-                "--device", "cpu", "--json"]) == 0
+    assert (
+        run(
+            [
+                "detector",
+                "eval",
+                "--data",
+                str(data),
+                "--weights",
+                str(out),
+                "--imgsz",
+                "64",
+                "--device",
+                "cpu",
+                "--json",
+            ]
+        )
+        == 0
+    )
     report = json.loads(capsys.readouterr().out)
     assert report["images"] == 4
     assert set(report["classes"]) == {"chair", "couch"}  # 'sofa' in data.yaml maps to couch
@@ -45,9 +79,35 @@ def test_train_writes_weights_and_rerunning_resumes_instead_of_starting_over(
     assert set(report["goal_mean"]) == {"ap50", "ap50_95", "recall", "precision"}
 
     tuned = tmp_path / "w" / "tuned.pt"
-    assert run(["detector", "train", "--data", str(data), "--weights", str(out), "--epochs", "1", "--imgsz",
-                "64", "--out", str(tuned), "--run-dir", str(tmp_path / "run-ft"), "--workers", "0",
-                "--device", "cpu", "--batch", "4", "--set", "warmup_epochs=0"]) == 0
+    assert (
+        run(
+            [
+                "detector",
+                "train",
+                "--data",
+                str(data),
+                "--weights",
+                str(out),
+                "--epochs",
+                "1",
+                "--imgsz",
+                "64",
+                "--out",
+                str(tuned),
+                "--run-dir",
+                str(tmp_path / "run-ft"),
+                "--workers",
+                "0",
+                "--device",
+                "cpu",
+                "--batch",
+                "4",
+                "--set",
+                "warmup_epochs=0",
+            ]
+        )
+        == 0
+    )
     assert tuned.is_file() and "epochs: 1" in capsys.readouterr().out
 
     onnx = tmp_path / "tiny.onnx"
@@ -60,8 +120,17 @@ def test_interrupted_training_resumes_from_its_last_checkpoint(tmp_path: Path) -
 
     data = write_dataset(tmp_path / "ds", n_train=8, n_val=2)
     run_dir = tmp_path / "run"
-    train(data, 2, 64, tmp_path / "a.pt", run_dir=run_dir, batch=4, workers=0, device="cpu",
-          extra={"val": False})
+    train(
+        data,
+        2,
+        64,
+        tmp_path / "a.pt",
+        run_dir=run_dir,
+        batch=4,
+        workers=0,
+        device="cpu",
+        extra={"val": False},
+    )
     assert epochs_done(run_dir) == 2
     # Simulate an interruption after epoch 1: an unfinished checkpoint and a shorter log.
     import torch

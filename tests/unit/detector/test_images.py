@@ -48,8 +48,13 @@ def test_jpeg_decodes_to_rgb() -> None:
 
 @pytest.mark.parametrize(
     ("mode", "note"),
-    [("L", "converted L to RGB"), ("RGBA", "alpha channel dropped"), ("P", "converted P to RGB"),
-     ("I;16", "16"), ("LA", "alpha")],
+    [
+        ("L", "converted L to RGB"),
+        ("RGBA", "alpha channel dropped"),
+        ("P", "converted P to RGB"),
+        ("I;16", "16"),
+        ("LA", "alpha"),
+    ],
 )
 def test_other_modes_are_converted_and_noted(mode: str, note: str) -> None:
     image = Image.fromarray(rgb_image()).convert("RGBA" if mode in {"RGBA", "LA"} else "RGB")

@@ -76,7 +76,11 @@ def test_onnxruntime_alone_matches_ultralytics_on_the_same_export(
     for image in frames:
         (mine,) = ours.predict([image], SIZE_PX, 0.25, 0.7)
         (result,) = theirs.predict(
-            [np.ascontiguousarray(image[:, :, ::-1])], imgsz=SIZE_PX, conf=0.25, iou=0.7, device="cpu",
+            [np.ascontiguousarray(image[:, :, ::-1])],
+            imgsz=SIZE_PX,
+            conf=0.25,
+            iou=0.7,
+            device="cpu",
             verbose=False,
         )
         assert mine.class_id.tolist() == result.boxes.cls.numpy().astype(int).tolist()
@@ -121,7 +125,11 @@ def test_the_onnx_path_never_imports_torch(frames: list[np.ndarray], tmp_path: P
     for attempt in ("exports", "reuses the export"):
         done = subprocess.run(
             [sys.executable, "-c", _CHILD, str(weights), str(cache), str(SIZE_PX), str(images_path)],
-            cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=900, check=False,
+            cwd=PROJECT_ROOT,
+            capture_output=True,
+            text=True,
+            timeout=900,
+            check=False,
         )
         assert done.returncode == 0, done.stderr[-2000:]
         report = json.loads(done.stdout.strip().splitlines()[-1])

@@ -2,8 +2,16 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from objnav.contracts.common import Camera, Pose
+from objnav.layout_map import LayoutMap
+from services.mapper.core.config import MapperConfig
+from services.mapper.core.context import cast_rays
+from services.mapper.core.episode import ContextQuery, ObservationRecord, frontiers_response
+from services.mapper.core.objects import ObjectCells
 from services.mapper.core.regions import region_near, segment_regions
 
 CELL_M = 0.05
@@ -59,3 +67,48 @@ def test_an_empty_map_has_no_region() -> None:
     empty = np.zeros((20, 20), bool)
     regions = segment_regions(empty, empty, CELL_M)
     assert not regions.labels.any() and regions.areas_m2 == {}
+
+
+def test_frontiers_with_context_name_their_room_its_objects_and_the_views_that_cover_them() -> None:
+    config = MapperConfig()
+    geo = config.geometry
+    layout = LayoutMap.empty()
+    layout.explored[440:521, 420:541] = True
+    for r0, r1, c0, c1 in [
+        (440, 441, 420, 541),
+        (520, 521, 420, 541),
+        (440, 521, 420, 421),
+        (440, 521, 540, 541),
+    ]:
+        layout.obstacle[r0:r1, c0:c1] = True
+    layout.obstacle[440:521, 479:481] = True  # the partition
+    layout.obstacle[472:488, 479:481] = False  # its 0.8 m door
+    layout.obstacle[440, 440:461] = False  # the west room opens north
+    layout.obstacle[470:491, 540] = False  # the east room opens east
+    camera = Camera()
+    records = []
+    for index, heading in enumerate([math.pi / 2, 0.0, math.pi / 2]):
+        x_m, y_m = geo.xy_of(470, 450)
+        rays = cast_rays(layout.obstacle, geo, x_m, y_m, heading, math.radians(camera.hfov_deg), config)
+        pose = Pose(x_m=x_m, y_m=y_m, heading_rad=heading)
+        records.append(ObservationRecord(index, f"objnav:frame:f{index}", pose, camera, False, False, rays))
+    layout.meta["pose"] = records[-1].pose.model_dump()
+    bed, sink = ObjectCells(), ObjectCells()
+    bed.add(np.array([r * geo.size_cells + c for r in range(500, 506) for c in range(520, 528)]), 0.9, 0)
+    sink.add(np.array([r * geo.size_cells + c for r in range(445, 448) for c in range(421, 424)]), 0.8, 1)
+    query = ContextQuery({"bed": bed, "sink": sink}, goal="bed")
+
+    plain = frontiers_response("e", 1, layout, records, config)
+    assert plain.regions == [] and all(f.region_id is None and f.views == [] for f in plain.frontiers)
+    response = frontiers_response("e", 1, layout, records, config, query)
+    by_col = {f.cell[1] >= 500: f for f in response.frontiers}
+    north, east = by_col[False], by_col[True]
+    assert north.region_id is not None and east.region_id is not None and north.region_id != east.region_id
+    regions = {r.id: r for r in response.regions}
+    assert regions[north.region_id].objects == ["sink"] and not regions[north.region_id].goal_seen
+    assert regions[east.region_id].objects == ["bed"] and regions[east.region_id].goal_seen
+    assert regions[north.region_id].observations == 3 and regions[east.region_id].observations == 0
+    # the north-facing views cover the north opening, the east-facing one does not
+    assert {v.frame_key for v in north.views} >= {"objnav:frame:f0", "objnav:frame:f2"}
+    assert all(0 < v.weight <= 1 for v in north.views)
+    assert north.views == sorted(north.views, key=lambda v: -v.weight)

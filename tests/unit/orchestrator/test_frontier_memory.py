@@ -8,9 +8,19 @@ from services.orchestrator.core.frontier_memory import FrontierMemory
 
 def _frontier(row: int, col: int) -> Frontier:
     return Frontier(
-        id=f"r{row}c{col}", rank=0, cell=(row, col), x_m=0.0, y_m=0.0, centroid_cell=(row, col),
-        centroid_xy_m=(0.0, 0.0), size_cells=10, distance_m=1.0, utility=10.0, cells=[(row, col)],
-        observation_keys=[], observation_indices=[],
+        id=f"r{row}c{col}",
+        rank=0,
+        cell=(row, col),
+        x_m=0.0,
+        y_m=0.0,
+        centroid_cell=(row, col),
+        centroid_xy_m=(0.0, 0.0),
+        size_cells=10,
+        distance_m=1.0,
+        utility=10.0,
+        cells=[(row, col)],
+        observation_keys=[],
+        observation_indices=[],
     )
 
 
