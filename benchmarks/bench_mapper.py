@@ -34,7 +34,7 @@ from objnav.memory_store import MemoryStore
 from objnav.store import Store, connect
 from objnav.testing import RedisServer, ServiceProcess, free_port, wait_until
 from services.mapper.core.config import MapperConfig
-from services.mapper.core.episode import ObservationRecord, add_observation, frontiers_response
+from services.mapper.core.episode import ContextQuery, ObservationRecord, add_observation, frontiers_response
 from services.mapper.local import LocalMapper
 from tests.unit.mapper.scenes import box_room, room_depth
 
@@ -136,6 +136,9 @@ def main() -> None:
         def core_frontiers_exact(_: int) -> None:
             frontiers_response("core", 1, core_f, core_f_records, config)
 
+        def core_frontiers_context(_: int) -> None:
+            frontiers_response("core", 1, core_f, core_f_records, config, ContextQuery({}, "bed"))
+
         svc_result = client.frontiers("f")
         assert svc_result == local2.frontiers("f"), "service and in-process disagree"
         results = {
@@ -149,8 +152,15 @@ def main() -> None:
                 "in-process": timed_ms(lambda _: local2.frontiers("f"), args.repeats),
                 "service": timed_ms(lambda _: client.frontiers("f"), args.repeats),
             },
+            "frontiers, context (llm-value)": {
+                "core": timed_ms(core_frontiers_context, args.repeats),
+                "in-process": timed_ms(
+                    lambda _: local2.frontiers("f", context=True, goal="bed"), args.repeats
+                ),
+                "service": timed_ms(lambda _: client.frontiers("f", context=True, goal="bed"), args.repeats),
+            },
         }
-        targets = {"integrate": 10.0, "frontiers": 50.0}
+        targets = {"integrate": 10.0, "frontiers": 50.0, "frontiers, context (llm-value)": 50.0}
         load_1m = os.getloadavg()[0]
         print(
             f"mapper benchmark: {args.repeats} repeats, median (min) in ms, {n} stored observations, "
@@ -167,7 +177,7 @@ def main() -> None:
                 row["service"],
             )
             print(
-                f"{name:10s} core {core:6.2f} ({core_min:6.2f})  "
+                f"{name:10s}\n  core {core:6.2f} ({core_min:6.2f})  "
                 f"in-process {local_ms:6.2f} ({local_min:6.2f})  "
                 f"service {svc:6.2f} ({svc_min:6.2f})  service/core {svc / core:4.2f}x "
                 f"({svc_min / core_min:4.2f}x)  [target service < {targets[name]:.0f} ms, ratio <= 1.3x]"

@@ -24,6 +24,8 @@ LabelGrid = npt.NDArray[np.int32]
 """0: no region; 1..N: region ids."""
 
 _SQUARE_3 = np.ones((3, 3), np.uint8)
+COARSE = 2
+"""Rooms are found on 10 cm cells (4x fewer than the map's): doors and rooms are far larger."""
 
 
 @dataclass(frozen=True)
@@ -62,13 +64,25 @@ def segment_regions(
     bottom = min(int(rows.max()) + margin + 1, free.shape[0])
     right = min(int(cols.max()) + margin + 1, free.shape[1])
     window = np.s_[top:bottom, left:right]
-    local = _segment(free[window], cell_size_m, config)
+    local = _segment_coarse(free[window], cell_size_m, config)
     labels[window] = local
     grown = labels.copy()
     grown[window] = _grow(local, np.ones(local.shape, bool), round(config.object_reach_m / cell_size_m))
     ids, counts = np.unique(local[local > 0], return_counts=True)
     areas = {int(i): float(n) * cell_size_m**2 for i, n in zip(ids, counts, strict=True)}
     return Regions(labels, grown, areas)
+
+
+def _segment_coarse(free: BoolGrid, cell_size_m: float, config: RegionConfig) -> LabelGrid:
+    """``_segment`` on cells ``COARSE`` times larger (a cell is free when most of it is), labels
+    brought back to the fine grid and spread over the fine free cells the coarse grid missed."""
+    h, w = free.shape
+    pad_h, pad_w = -h % COARSE, -w % COARSE
+    padded = np.pad(free, ((0, pad_h), (0, pad_w)))
+    share = padded.reshape(padded.shape[0] // COARSE, COARSE, -1, COARSE).mean(axis=(1, 3))
+    coarse = _segment(share >= 0.5, cell_size_m * COARSE, config)
+    fine = np.repeat(np.repeat(coarse, COARSE, axis=0), COARSE, axis=1)[:h, :w]
+    return _grow(np.where(free, fine, 0).astype(np.int32), free, 2 * COARSE)
 
 
 def _segment(free: BoolGrid, cell_size_m: float, config: RegionConfig) -> LabelGrid:
