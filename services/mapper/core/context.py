@@ -258,9 +258,10 @@ def view_weights(
 
     The weight is the mean over the chain's cells (within the association window) of
     covered x confidence, the confidence rising from ``VALUE_EDGE_CONFIDENCE`` at the view's
-    edges to 1 on its centre line as cos^2(pi/2 x bearing / half-HFOV) (after VLFM). Triangles reach the vision range, the farthest any detected object lies, so
-    a frame's objects are read only where its depth reached. At most ``VALUE_MAX_VIEWS``
-    views with weight >= ``VALUE_MIN_WEIGHT``.
+    edges to 1 on its centre line as cos^2(pi/2 x bearing / half-HFOV) (after VLFM).
+    Triangles reach the vision range, the farthest any detected object lies, so a frame's
+    objects are read only where its depth reached. At most ``VALUE_MAX_VIEWS`` views with
+    weight >= ``VALUE_MIN_WEIGHT``.
     """
     geo = config.geometry
     if not views:
