@@ -85,7 +85,12 @@ class ObservationResponse(BaseModel):
 class FrontierView(BaseModel):
     frame_key: str
     observation_index: int
-    weight: float = Field(ge=0.0, le=1.0, description="Mean over the chain's cells of covered x view-centre confidence (0.25 at the edges, 1 on the centre line).")
+    weight: float = Field(
+        ge=0.0,
+        le=1.0,
+        description="Mean over the chain's cells of covered x view-centre confidence "
+        "(0.25 at the edges, 1 on the centre line).",
+    )
 
 
 class Frontier(BaseModel):
