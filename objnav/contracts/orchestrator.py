@@ -5,7 +5,7 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Any
 
-from pydantic import BaseModel, Field, model_validator
+from pydantic import BaseModel, Field, field_validator, model_validator
 
 from objnav.contracts.common import Identifier
 from objnav.contracts.sim import ScenePose
@@ -154,6 +154,12 @@ class EpisodeResult(BaseModel):
     max_steps: int | None = Field(
         None, description="The spec's step budget; None in records written before it was recorded."
     )
+
+    @field_validator("dtg_m", "geodesic_start_m", mode="before")
+    @classmethod
+    def _unknown_distance(cls, value: Any) -> Any:
+        """JSON writes an unknown distance (NaN: no metrics) as null; read it back as NaN."""
+        return float("nan") if value is None else value
 
 
 class RunRequest(BaseModel):

@@ -27,6 +27,7 @@ from services.orchestrator.agent import (
     StepLogic,
     Trajectory,
 )
+from services.orchestrator.core.results import EpisodeProgress, episode_result
 from services.orchestrator.ports import Ports
 from services.orchestrator.retry import Caller, ServiceFailureError
 
@@ -108,30 +109,14 @@ class EpisodeRunner:
         except (ServiceFailureError, ObjnavError) as exc:
             failure = failure or f"metrics unavailable: {exc}"
             metrics = None
-        return EpisodeResult(
-            episode_key=spec.episode_key,
+        progress = EpisodeProgress(
             episode_id=state.episode_id,
-            scene=spec.scene,
-            goal=spec.goal,
-            episode_index=spec.episode_index,
-            policy=spec.policy,
-            detector=spec.detector,
-            success=bool(metrics and metrics.success),
-            spl=metrics.spl if metrics else 0.0,
-            dtg_m=metrics.distance_to_goal_m if metrics else float("nan"),
-            steps=metrics.steps if metrics else state.step.step,
-            path_length_m=metrics.path_length_m if metrics else state.distance_m,
-            geodesic_start_m=metrics.geodesic_start_m if metrics else float("nan"),
-            collisions=metrics.collisions if metrics else 0,
+            steps=state.step.step,
+            distance_m=state.distance_m,
             goal_seen_at_step=state.goal_seen_at,
             decisions=len(trajectory.decisions),
-            failure_reason=failure,
             wall_time_s=round(time.perf_counter() - started, 3),
             step_time_ms_median=round(median(step_ms), 3) if step_ms else 0.0,
             timings_ms=self.caller.medians_ms(),
-            protocol=metrics.protocol if metrics else "unknown",
-            start_scene=metrics.start_scene if metrics else spec.start_scene,
-            file_episode_id=spec.file_episode_id,
-            goal_min_frames=spec.goal_min_frames,
-            max_steps=spec.max_steps,
         )
+        return episode_result(spec, metrics, progress, failure)

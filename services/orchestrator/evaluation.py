@@ -22,6 +22,7 @@ from objnav.contracts.orchestrator import (
     EpisodeResult,
     EpisodeSpec,
     OrchestratorError,
+    Policy,
     RunRequest,
 )
 from objnav.contracts.sim import SCENE_ID_PATTERN, ScenePose
@@ -114,20 +115,44 @@ def given_specs(request: RunRequest, read_episode: EpisodeReader) -> list[Episod
         seen[given.scene, file_id] = i
         for policy in request.policies:
             specs.append(
-                EpisodeSpec(
-                    scene=given.scene,
-                    goal=given.goal,
-                    episode_index=given.episode_index,
-                    policy=policy,
-                    detector=request.detector,
+                run_spec(
+                    request,
+                    given.scene,
+                    given.goal,
+                    given.episode_index,
+                    policy,
                     seed=i,
-                    max_steps=request.max_steps,
-                    goal_min_frames=request.goal_min_frames,
                     start_scene=given.start_scene,
                     file_episode_id=file_id,
                 )
             )
     return specs
+
+
+def run_spec(
+    request: RunRequest,
+    scene: str,
+    goal: str,
+    episode_index: int,
+    policy: Policy,
+    *,
+    seed: int,
+    start_scene: ScenePose | None = None,
+    file_episode_id: str | None = None,
+) -> EpisodeSpec:
+    """One episode of ``request``: the run's detector, step budget and goal rule, for every spec."""
+    return EpisodeSpec(
+        scene=scene,
+        goal=goal,
+        episode_index=episode_index,
+        policy=policy,
+        detector=request.detector,
+        seed=seed,
+        max_steps=request.max_steps,
+        goal_min_frames=request.goal_min_frames,
+        start_scene=start_scene,
+        file_episode_id=file_episode_id,
+    )
 
 
 def expand(
@@ -180,18 +205,7 @@ def _drawn_specs(
                 continue
             for index in range(request.episodes_per_goal):
                 for policy in request.policies:
-                    specs.append(
-                        EpisodeSpec(
-                            scene=scene,
-                            goal=goal,
-                            episode_index=index,
-                            policy=policy,
-                            detector=request.detector,
-                            seed=index,
-                            max_steps=request.max_steps,
-                            goal_min_frames=request.goal_min_frames,
-                        )
-                    )
+                    specs.append(run_spec(request, scene, goal, index, policy, seed=index))
     return specs, skipped
 
 

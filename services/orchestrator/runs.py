@@ -24,6 +24,7 @@ from objnav.contracts.orchestrator import DetectorKind, EpisodeResult, EpisodeSp
 from objnav.contracts.sim import ScenePose
 from objnav.errors import InvalidValueError, ObjnavError
 from objnav.store import Store, connect
+from services.orchestrator.core.results import not_started_result
 from services.orchestrator.evaluation import (
     EpisodeReader,
     GivenEpisode,
@@ -292,23 +293,4 @@ def _run_job(
             wired, spec, _episode_dir(out, job.episode_key), animate=False, extra_hook=heartbeat
         )
     except ObjnavError as exc:  # the episode could not start (e.g. its goal is absent): say why
-        return EpisodeResult(
-            episode_key=spec.episode_key,
-            episode_id="-",
-            scene=spec.scene,
-            goal=spec.goal,
-            episode_index=spec.episode_index,
-            policy=spec.policy,
-            detector=spec.detector,
-            success=False,
-            spl=0.0,
-            dtg_m=float("nan"),
-            steps=0,
-            path_length_m=0.0,
-            geodesic_start_m=float("nan"),
-            start_scene=spec.start_scene,
-            file_episode_id=spec.file_episode_id,
-            failure_reason=f"{exc.code}: {exc.message}",
-            wall_time_s=0.0,
-            step_time_ms_median=0.0,
-        )
+        return not_started_result(spec, f"{exc.code}: {exc.message}")
