@@ -117,12 +117,23 @@ class UpstreamUnavailableError(ObjnavError):
         )
 
 
-def first_validation_problem(exc: Any) -> str:
-    """``'<field>: <message>'`` of a pydantic ``ValidationError``'s first error (what a command
-    line or a file reader prints instead of a traceback)."""
-    first = exc.errors()[0]
-    field = ".".join(str(p) for p in first["loc"]) or "value"
-    return f"{field}: {first['msg']}"
+def validation_details(exc: Any) -> list[dict[str, Any]]:
+    """``[{"loc": [...], "msg": ..., "type": ...}]`` of a pydantic (or FastAPI request)
+    ``ValidationError``: the ``errors`` detail of a VALIDATION_ERROR."""
+    return [
+        {"loc": [str(p) for p in err.get("loc", ())], "msg": str(err.get("msg", "")), "type": err.get("type")}
+        for err in exc.errors()
+    ]
+
+
+def first_validation_problem(exc: Any, unnamed: str | None = "value") -> str:
+    """``'<field>: <message>'`` of a ``ValidationError``'s first error (what a command line, a
+    file reader or a service answers instead of a traceback); ``unnamed`` names an error of the
+    whole value (``None``: the message alone). The one place such errors are formatted."""
+    details = validation_details(exc)
+    first = details[0] if details else {"loc": [], "msg": "invalid"}
+    field = ".".join(first["loc"]) or unnamed
+    return f"{field}: {first['msg']}" if field else str(first["msg"])
 
 
 class InvalidValueError(ObjnavError):

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import logging
-from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from objnav.errors import CommonError, ObjnavError
+from objnav.errors import CommonError, ObjnavError, first_validation_problem, validation_details
 
 log = logging.getLogger("objnav.http")
 
@@ -28,13 +27,6 @@ def error_response(error: ObjnavError) -> JSONResponse:
     return JSONResponse(error.to_body(), status_code=error.status)
 
 
-def _validation_details(exc: RequestValidationError) -> list[dict[str, Any]]:
-    return [
-        {"loc": [str(p) for p in err.get("loc", ())], "msg": str(err.get("msg", "")), "type": err.get("type")}
-        for err in exc.errors()
-    ]
-
-
 def install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(ObjnavError)
     async def _objnav(_: Request, exc: ObjnavError) -> JSONResponse:
@@ -44,10 +36,8 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_: Request, exc: RequestValidationError) -> JSONResponse:
-        details = _validation_details(exc)
-        first = details[0] if details else {"loc": [], "msg": "invalid request"}
-        where = ".".join(first["loc"])
-        message = f"invalid request: {where}: {first['msg']}" if where else f"invalid request: {first['msg']}"
+        details = validation_details(exc)
+        message = f"invalid request: {first_validation_problem(exc, None)}" if details else "invalid request"
         return error_response(ObjnavError(CommonError.VALIDATION_ERROR, message, errors=details))
 
     @app.exception_handler(StarletteHTTPException)

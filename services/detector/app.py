@@ -18,7 +18,7 @@ from pydantic import ValidationError
 from objnav.contracts.common import ErrorResponse
 from objnav.contracts.detector import DetectBatchRequest, DetectBatchResponse, DetectRequest, DetectResponse
 from objnav.contracts.detector import ModelInfo as ModelInfoModel
-from objnav.errors import CommonError, ObjnavError
+from objnav.errors import CommonError, ObjnavError, first_validation_problem
 from objnav.service.app import create_service_app
 from objnav.service.deps import JsonBody, media_type_of
 from objnav.store import Store
@@ -72,10 +72,8 @@ async def detect(request: Request, runner: RunnerDep) -> Response:
     try:
         parsed = DetectRequest.model_validate_json(body)
     except ValidationError as exc:
-        first = exc.errors()[0]
-        where = ".".join(str(p) for p in first.get("loc", ()))
         raise ObjnavError(
-            CommonError.VALIDATION_ERROR, f"invalid request: {where or 'body'}: {first.get('msg')}"
+            CommonError.VALIDATION_ERROR, f"invalid request: {first_validation_problem(exc, 'body')}"
         ) from None
     return _json(await run_in_threadpool(runner.detect, parsed.frame_key))
 

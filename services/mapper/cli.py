@@ -11,10 +11,11 @@ Heavy imports happen inside the handlers.
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from objnav.cli_errors import refused
 
 
 def register(subparsers: Any) -> None:
@@ -56,8 +57,7 @@ def _with_client(args: argparse.Namespace, use: Callable[[Any], int]) -> int:
         with httpx.Client(base_url=url, timeout=60.0, headers=headers) as http:
             return use(MapperClient(http))
     except ObjnavError as exc:
-        print(f"error: {exc.code}: {exc.message}", file=sys.stderr)
-        return 1
+        return refused(f"objnav mapper {args.mapper_command}", exc)
 
 
 def _frontiers(args: argparse.Namespace) -> int:

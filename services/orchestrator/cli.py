@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from objnav.cli_errors import refused
 from objnav.contracts.orchestrator import GOAL_MIN_FRAMES, DetectorKind, Policy
 
 if TYPE_CHECKING:
@@ -180,9 +181,7 @@ def _viewer_hook(settings: Any, bar: Any) -> Any:
 
 
 def _refused(exc: ObjnavError) -> int:
-    """Print a typed error (an ``ObjnavError``) as ``objnav run: CODE: message``; exit status 2."""
-    print(f"objnav run: {exc.code}: {exc.message}", file=sys.stderr)
-    return 2
+    return refused("objnav run", exc)
 
 
 def _eval(args: argparse.Namespace) -> int:

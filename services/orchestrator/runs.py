@@ -19,6 +19,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from objnav.cli_errors import refused
 from objnav.contracts.gibson import GibsonError
 from objnav.contracts.orchestrator import DetectorKind, EpisodeResult, EpisodeSpec, Policy, RunRequest
 from objnav.contracts.sim import ScenePose
@@ -153,8 +154,7 @@ def run_evaluation(args: argparse.Namespace) -> int:
     try:
         request = _request(args)
     except ObjnavError as exc:
-        print(f"objnav eval: {exc.code}: {exc.message}", file=sys.stderr)
-        return 2
+        return refused("objnav eval", exc)
     store = _store(settings)
     if args.report:
         return _report(RunQueue(store, run_id_of(request)), args.out)
@@ -163,8 +163,7 @@ def run_evaluation(args: argparse.Namespace) -> int:
         with sim_only(settings, args.in_process) as sim:
             queue, total, added = queue_run(request, sim, store, args.out, restored=restored)
     except ObjnavError as exc:
-        print(f"objnav eval: {exc.code}: {exc.message}", file=sys.stderr)
-        return 2
+        return refused("objnav eval", exc)
     done_before = len(queue.finished_keys())
     print(
         f"run {queue.run_id}: {total} episodes, {done_before} already finished, {added} queued",

@@ -28,7 +28,7 @@ from objnav.contracts.planner import (
     PlanRequest,
     PlanResponse,
 )
-from objnav.errors import CommonError, ConflictError, ObjnavError
+from objnav.errors import CommonError, ConflictError, ObjnavError, first_validation_problem
 from objnav.layout_map import MAP_PART, LayoutMap
 from objnav.service.app import create_service_app
 from objnav.service.deps import EpisodeIdPath, JsonBody, StoreDep, media_type_of
@@ -169,10 +169,8 @@ async def plan_inline(request: Request, store: StoreDep) -> PlanResponse:
     try:
         parsed = InlinePlanRequest.model_validate_json(body)
     except ValidationError as exc:
-        first = exc.errors()[0]
-        where = ".".join(str(p) for p in first["loc"])
         raise ObjnavError(
-            CommonError.VALIDATION_ERROR, f"invalid request part: {where}: {first['msg']}"
+            CommonError.VALIDATION_ERROR, f"invalid request part: {first_validation_problem(exc, 'request')}"
         ) from None
     if parsed.episode_id is not None:
         keys.check_id(parsed.episode_id, "episode id")

@@ -15,6 +15,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from objnav.cli_errors import refused
+
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser("planner", help="plan on a map file; fetch an episode's debug.png")
@@ -88,8 +90,7 @@ def _plan(args: argparse.Namespace) -> int:
         print(f"objnav planner plan: {exc}", file=sys.stderr)
         return 2
     except ObjnavError as exc:
-        print(f"objnav planner plan: {exc.code}: {exc.message}", file=sys.stderr)
-        return 1
+        return refused("objnav planner plan", exc)
     if args.json:
         print(response.model_dump_json(indent=2))
     else:
@@ -112,8 +113,7 @@ def _debug(args: argparse.Namespace) -> int:
         with httpx.Client(base_url=_url(args.url), timeout=60.0, headers=_auth()) as http:
             png = PlannerClient(http).debug_png(args.episode_id)
     except ObjnavError as exc:
-        print(f"objnav planner debug: {exc.code}: {exc.message}", file=sys.stderr)
-        return 1
+        return refused("objnav planner debug", exc)
     args.out.write_bytes(png)
     print(f"wrote {args.out} ({len(png)} bytes)")
     return 0

@@ -10,9 +10,10 @@ Heavy imports happen inside the handler.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
+
+from objnav.cli_errors import refused
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 FILES_GROUP = "images"
@@ -122,8 +123,7 @@ def _score(args: argparse.Namespace) -> int:
             with httpx.Client(base_url=url, timeout=args.timeout, headers=headers) as http:
                 result = ScorerClient(http).score_frames(options, payload)
     except ObjnavError as exc:
-        print(f"objnav score: {exc.code}: {exc.message}", file=sys.stderr)
-        return 1
+        return refused("objnav score", exc)
     print(result.model_dump_json(indent=2) if args.json else format_table(result))
     return 0
 

@@ -10,6 +10,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from objnav.cli_errors import refused
+
 
 def _scenes(args: argparse.Namespace) -> list[str]:
     from services.sim.gibson.cli import expand_scenes
@@ -60,8 +62,7 @@ def audit(args: argparse.Namespace) -> int:
     try:
         scenes = _scenes(args)
     except ObjnavError as exc:
-        print(f"audit: {exc.code}: {exc.message}", file=sys.stderr)
-        return 2
+        return refused("objnav sim audit", exc)
     if not scenes:
         print("audit: give --scenes and/or --seeds", file=sys.stderr)
         return 2

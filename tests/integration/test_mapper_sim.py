@@ -139,4 +139,4 @@ def test_cli_saves_the_picture_and_prints_frontiers(
     assert '"frontiers"' in capsys.readouterr().out
     with pytest.raises(SystemExit) as exit_info:
         main(["mapper", "frontiers", "no-such-episode", "--url", url])
-    assert exit_info.value.code == 1
+    assert exit_info.value.code == 2  # EXIT_REFUSED: a typed error

@@ -27,7 +27,7 @@ import trimesh
 from pydantic import BaseModel, Field, ValidationError
 
 from objnav.contracts.sim import SimError
-from objnav.errors import ObjnavError
+from objnav.errors import ObjnavError, first_validation_problem
 from services.sim.core.meshes import Part
 from services.sim.core.scene import FILE_PREFIX, OrientedBox, Scene, SceneObject, SceneRoom
 
@@ -101,9 +101,7 @@ def read_sidecar(path: Path) -> Sidecar:
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise _invalid(f"{path.name}: not readable JSON: {exc}", file=path.name) from None
     except ValidationError as exc:
-        first = exc.errors()[0]
-        where = ".".join(str(p) for p in first["loc"])
-        raise _invalid(f"{path.name}: {where}: {first['msg']}", file=path.name) from None
+        raise _invalid(f"{path.name}: {first_validation_problem(exc)}", file=path.name) from None
 
 
 def _face_colours(mesh: trimesh.Trimesh) -> np.ndarray:

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from typing import Any
+
+from objnav.cli_errors import refused
 
 
 def import_gibson(args: argparse.Namespace) -> int:
@@ -18,8 +19,7 @@ def import_gibson(args: argparse.Namespace) -> int:
     try:
         scenes = import_info(Path(args.file), out)
     except ObjnavError as exc:
-        print(f"import-gibson: {exc.code}: {exc.message}", file=sys.stderr)
-        return 2
+        return refused("objnav sim import-gibson", exc)
     print(json.dumps({"out": str(out), "scenes": scenes}))
     return 0
 
@@ -33,8 +33,7 @@ def gibson_episodes(args: argparse.Namespace) -> int:
         episodes = generate_episodes(scenes, args.seed, args.per_house)
         write_habitat_episodes(Path(args.out), episodes)
     except ObjnavError as exc:
-        print(f"gibson-episodes: {exc.code}: {exc.message}", file=sys.stderr)
-        return 2
+        return refused("objnav sim gibson-episodes", exc)
     goals: dict[str, int] = {}
     for episode in episodes:
         goals[episode.goal] = goals.get(episode.goal, 0) + 1

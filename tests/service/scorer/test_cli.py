@@ -49,12 +49,12 @@ def test_table_lists_groups_best_first(client: TestClient) -> None:
     assert "couch, tv" in table and "bed, lamp" in table
 
 
-def test_scorer_not_running_exits_1_with_the_reason(
+def test_scorer_not_running_exits_2_with_the_reason(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     image = tmp_path / "a.png"
     image.write_bytes(PNG)
     with pytest.raises(SystemExit) as done:
         main(["score", "--goal", "bed", str(image), "--url", f"http://127.0.0.1:{free_port()}"])
-    assert done.value.code == 1
+    assert done.value.code == 2  # EXIT_REFUSED: a typed error
     assert "UPSTREAM_UNAVAILABLE" in capsys.readouterr().err

@@ -21,4 +21,4 @@ def test_plan_on_a_map_file_prints_the_action(tmp_path: Path, capsys: pytest.Cap
     assert capsys.readouterr().out.startswith(("turn_left", "turn_right"))
     with pytest.raises(SystemExit) as done:
         main(["planner", "plan", "--map", str(path), "--pose", "0,0,0", "--goal", "100,340", "--local"])
-    assert done.value.code == 1 and "GOAL_OUTSIDE_MAP" in capsys.readouterr().err
+    assert done.value.code == 2 and "GOAL_OUTSIDE_MAP" in capsys.readouterr().err
