@@ -39,6 +39,7 @@ from objnav.clients.planner import PlannerClient
 from objnav.contracts.common import AGENT_RADIUS_M, FORWARD_STEP_M, TURN_ANGLE_DEG, Action, Pose
 from objnav.contracts.planner import Goal, GoalKind, PlanOptions, PlanRequest, PlanStatus
 from objnav.geometry import MapGeometry
+from objnav.grids import BoolGrid
 from objnav.layout_map import MAP_PART, LayoutMap
 from objnav.store import Store, connect
 from objnav.testing import RedisServer, ServiceProcess, free_port, wait_until
@@ -50,7 +51,6 @@ GEO = MapGeometry()
 HFOV_RAD = math.radians(79.0)
 VISION_CELLS = 100
 STEPS_PER_GOAL = 40
-BoolGrid = npt.NDArray[np.bool_]
 
 
 def house(rng: np.random.Generator) -> tuple[BoolGrid, list[tuple[float, float]], npt.NDArray[np.int64]]:

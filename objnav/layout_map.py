@@ -17,16 +17,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from objnav.encoding import ArraySpec, decode_array, encode_array
 from objnav.geometry import MapGeometry
+from objnav.grids import BoolGrid
 
 MAP_PART = "map"
 CHANNELS: tuple[str, ...] = ("obstacle", "explored", "collision")
 META_FIELD = "meta"
 
-BoolGrid = npt.NDArray[np.bool_]
 
 
 @dataclass

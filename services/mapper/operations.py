@@ -28,6 +28,7 @@ from objnav.contracts.mapper import (
 )
 from objnav.errors import ConflictError, ObjnavError
 from objnav.layout_map import CHANNELS, LayoutMap
+from objnav.map_picture import encode_png
 from services.mapper.core.config import MapperConfig
 from services.mapper.core.episode import (
     ObservationRecord,
@@ -39,7 +40,7 @@ from services.mapper.core.episode import (
 )
 from services.mapper.core.frontiers import find_frontiers, local_window
 from services.mapper.core.objects import ObjectCells, integrate_detections
-from services.mapper.core.render import encode_png, render_map
+from services.mapper.core.render import render_map
 from services.mapper.episodes import Episodes
 from services.mapper.inputs import FrameStore, frame_camera, frame_pose, read_depth
 

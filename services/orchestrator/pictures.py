@@ -13,37 +13,24 @@ from typing import Any
 
 import cv2
 import numpy as np
-import numpy.typing as npt
 from PIL import Image
 
 from objnav.geometry import MapGeometry
 from objnav.layout_map import LayoutMap
+from objnav.map_picture import PALETTE_RGB, Image8, layout_image
 
 RGB_SIZE_PX = (256, 192)
 MAP_VIEW_CELLS = 240
 """The animation shows a 12 m square of the map around the agent."""
 MAP_VIEW_PX = 192
 FRAME_MS = 120
-COLOURS = {
-    "unknown": (235, 235, 235),
-    "explored": (255, 255, 255),
-    "obstacle": (90, 90, 90),
-    "collision": (200, 60, 200),
-    "path": (30, 120, 230),
-    "agent": (230, 40, 40),
-    "goal": (20, 170, 60),
-}
-Image8 = npt.NDArray[np.uint8]
+COLOURS = PALETTE_RGB
+"""The pictures here are RGB: the one palette of :mod:`objnav.map_picture`, in RGB order."""
 
 
 def map_image(layout: LayoutMap) -> Image8:
     """The layout map as RGB (H, W, 3): obstacles, explored floor, collision cells."""
-    image = np.empty((*layout.obstacle.shape, 3), np.uint8)
-    image[:] = COLOURS["unknown"]
-    image[layout.explored] = COLOURS["explored"]
-    image[layout.obstacle] = COLOURS["obstacle"]
-    image[layout.collision] = COLOURS["collision"]
-    return image
+    return layout_image(layout.explored, layout.obstacle, layout.collision, rgb=True)
 
 
 def _draw_path(image: Image8, cells: Sequence[tuple[int, int]], offset: tuple[int, int] = (0, 0)) -> None:

@@ -33,11 +33,11 @@ from objnav.contracts.sim import (
     check_scene_id,
 )
 from objnav.errors import ObjnavError, StoreUnavailableError
+from objnav.map_picture import encode_png
 from objnav.service.app import create_service_app
 from objnav.service.deps import EpisodeIdPath, JsonBody, StoreDep
 from objnav.store import Store
 from services.sim.core.episode import EpisodeState
-from services.sim.core.topdown import encode_png
 from services.sim.settings import SimSettings
 from services.sim.world import World, agent_state_of, frame_id, step_mismatch
 

@@ -24,6 +24,7 @@ import numpy.typing as npt
 from scipy import ndimage
 
 from objnav.contracts.common import GOAL_CATEGORIES, TILT_ANGLE_DEG, Camera
+from objnav.grids import BoolGrid
 from services.sim.core.agent import AgentState
 from services.sim.core.navgrid import GridFrame, NavGrid
 from services.sim.core.render import Observation
@@ -40,7 +41,6 @@ LEAK_MIN_FRACTION = 0.001
 FOOTPRINT_MARGIN_M = 0.05
 PIXEL_STRIDE = 4
 MIN_TILT_RAD, MAX_TILT_RAD = -math.radians(60.0), math.radians(30.0)
-BoolGrid = npt.NDArray[np.bool_]
 
 
 @dataclass(frozen=True)

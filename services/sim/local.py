@@ -23,10 +23,10 @@ from objnav.contracts.sim import (
     SimError,
 )
 from objnav.errors import KeyNotFoundError, ObjnavError
+from objnav.map_picture import encode_png
 from objnav.store import Store
 from services.sim.core.episode import EpisodeState
 from services.sim.core.render import Observation
-from services.sim.core.topdown import encode_png
 from services.sim.settings import SimSettings
 from services.sim.world import World, agent_state_of, frame_id, step_mismatch
 

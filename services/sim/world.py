@@ -33,10 +33,11 @@ from objnav.contracts.sim import (
     check_scene_id,
 )
 from objnav.errors import ObjnavError
+from objnav.grids import Float64Grid
 from services.sim.core import episode as ep
 from services.sim.core.agent import AgentState, episode_pose
 from services.sim.core.assets import export_assets
-from services.sim.core.geodesic import FloatGrid, below_sight, distance_at, goal_field
+from services.sim.core.geodesic import below_sight, distance_at, goal_field
 from services.sim.core.meshes import BUILDERS
 from services.sim.core.navgrid import NavGrid, build_navgrid
 from services.sim.core.procgen import generate_house, parse_seed
@@ -118,9 +119,9 @@ class LoadedScene:
     asset_dir: Path
     sensor_height_m: float = AGENT_HEIGHT_M
     lock: threading.Lock = field(default_factory=threading.Lock)
-    _fields: dict[str, tuple[npt.NDArray[np.bool_], FloatGrid]] = field(default_factory=dict)
+    _fields: dict[str, tuple[npt.NDArray[np.bool_], Float64Grid]] = field(default_factory=dict)
 
-    def goal(self, goal: str) -> tuple[npt.NDArray[np.bool_], FloatGrid]:
+    def goal(self, goal: str) -> tuple[npt.NDArray[np.bool_], Float64Grid]:
         """The goal's view points and geodesic field (cached); typed 422s for bad goals."""
         if goal not in self._fields:
             instances = self.scene.instances_of(goal)
@@ -355,7 +356,7 @@ def scene_pose_of(state: AgentState) -> ScenePose:
     return ScenePose(x_m=state.x_m, y_m=state.y_m, yaw_rad=state.yaw_rad)
 
 
-def check_start(loaded: LoadedScene, field_m: FloatGrid, goal: str, start: AgentState) -> None:
+def check_start(loaded: LoadedScene, field_m: Float64Grid, goal: str, start: AgentState) -> None:
     """Typed 422s for an explicit start the episode could not run from."""
     scene_id = loaded.scene.scene_id
     where = {"scene": scene_id, "x_m": start.x_m, "y_m": start.y_m}

@@ -22,10 +22,10 @@ import numpy as np
 import numpy.typing as npt
 
 from objnav.geometry import MapGeometry
+from objnav.grids import BoolGrid
 from services.mapper.core.config import MapperConfig
 from services.mapper.core.frontiers import FrontierChain
 
-BoolGrid = npt.NDArray[np.bool_]
 RAY_STEP_CELLS = 0.75
 """Ray sampling step: below one cell, so a gap-closed (4-connected) wall is never stepped over."""
 _MAX_RAY_OFFSET = 6

@@ -16,10 +16,10 @@ import numpy as np
 import numpy.typing as npt
 import skfmm
 
+from objnav.grids import BoolGrid
 from objnav.layout_map import LayoutMap
 from services.mapper.core.config import MapperConfig
 
-BoolGrid = npt.NDArray[np.bool_]
 _CROSS_3 = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 
 

@@ -16,8 +16,7 @@ import numpy.typing as npt
 from scipy import ndimage
 
 from objnav.geometry import MapGeometry
-
-BoolGrid = npt.NDArray[np.bool_]
+from objnav.grids import BoolGrid
 
 
 @dataclass(frozen=True)

@@ -10,13 +10,12 @@ from typing import Any
 
 import cv2
 import numpy as np
-import numpy.typing as npt
 
 from objnav.geometry import MapGeometry
 from objnav.layout_map import LayoutMap
+from objnav.map_picture import Image8
 from services.orchestrator.pictures import COLOURS, map_image
 
-Image8 = npt.NDArray[np.uint8]
 MAP_SCALE = 2
 """Map cells are 5 cm: two pixels per cell keep a room readable."""
 MAP_MARGIN_CELLS = 30

@@ -21,8 +21,8 @@ import cv2
 import numpy as np
 
 from objnav.geometry import MapGeometry
-from services.planner.core.field import FloatGrid
-from services.planner.core.grid import BoolGrid, Cell
+from objnav.grids import BoolGrid, Float32Grid
+from services.planner.core.grid import Cell
 from services.planner.core.window import Window
 
 
@@ -33,8 +33,8 @@ class FieldEntry:
     goal_key: str
     window: Window
     traversable: BoolGrid
-    field: FloatGrid
-    goal_distance: FloatGrid
+    field: Float32Grid
+    goal_distance: Float32Grid
     """Euclidean distance (cells) to the goal region's seeds: the shortcut test's lower bound."""
     map_version: int | None
     geometry: MapGeometry

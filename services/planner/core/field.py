@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.ma as ma
-import numpy.typing as npt
 import skfmm
 
-from services.planner.core.grid import BoolGrid
-
-FloatGrid = npt.NDArray[np.float32]
+from objnav.grids import BoolGrid, Float32Grid
 
 
-def distance_field(traversable: BoolGrid, goal: BoolGrid) -> FloatGrid:
+def distance_field(traversable: BoolGrid, goal: BoolGrid) -> Float32Grid:
     """FMM distance (cells) from ``goal`` to every traversable cell; ``inf`` where not reachable.
 
     Parameters
@@ -33,6 +30,6 @@ def distance_field(traversable: BoolGrid, goal: BoolGrid) -> FloatGrid:
     if seeds.all() or traversable.sum() == seeds.sum():
         return np.where(seeds, 0.0, np.inf).astype(np.float32)
     dist = skfmm.distance(phi, dx=1.0)
-    out: FloatGrid = ma.filled(dist, np.inf).astype(np.float32)
+    out: Float32Grid = ma.filled(dist, np.inf).astype(np.float32)
     out[seeds] = 0.0
     return out

@@ -11,7 +11,8 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-BoolGrid = npt.NDArray[np.bool_]
+from objnav.grids import BoolGrid
+
 Cell = tuple[int, int]
 
 

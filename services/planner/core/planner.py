@@ -25,10 +25,10 @@ from objnav.contracts.common import Action, Pose
 from objnav.contracts.planner import GoalKind, PlannerError, PlanOptions, PlanStatus
 from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
+from objnav.grids import BoolGrid, Float32Grid
 from services.planner.core.cache import FieldCache, FieldEntry, field_still_valid
-from services.planner.core.field import FloatGrid, distance_field
+from services.planner.core.field import distance_field
 from services.planner.core.grid import (
-    BoolGrid,
     Cell,
     dilate,
     distance_to_mask_cells,
@@ -80,7 +80,7 @@ class Plan:
     recomputed: bool
     window: Window
     notes: list[str] = field(default_factory=list)
-    field: FloatGrid | None = None
+    field: Float32Grid | None = None
     """Distance field over ``window`` (cells); for pictures, not for the wire."""
     traversable: BoolGrid | None = None
 

@@ -10,7 +10,7 @@ import numpy.typing as npt
 
 from objnav.contracts.common import Action
 from objnav.geometry import grid_heading_rad, wrap_angle_rad
-from services.planner.core.field import FloatGrid
+from objnav.grids import Float32Grid
 from services.planner.core.grid import Cell
 
 
@@ -26,7 +26,9 @@ TIE_CELLS = 1e-3
 """Distances this close are equal: FMM on a window or an older map differs by float noise."""
 
 
-def short_term_goal(field: FloatGrid, start: Cell, step_cells: int, heading_rad: float | None = None) -> Cell:
+def short_term_goal(
+    field: Float32Grid, start: Cell, step_cells: int, heading_rad: float | None = None
+) -> Cell:
     """The cell of least distance within a disk of ``step_cells`` around ``start`` (thesis: 5).
 
     Unlike the thesis's plain argmin, the straight segment from ``start`` to the chosen
@@ -64,7 +66,7 @@ def _turn(start: Cell, row: int, col: int, heading_rad: float) -> float:
     return abs(wrap_angle_rad(grid_heading_rad(row - start[0], col - start[1]) - heading_rad))
 
 
-def _clear(field: FloatGrid, a: Cell, b: Cell) -> bool:
+def _clear(field: Float32Grid, a: Cell, b: Cell) -> bool:
     """Whether every cell on the segment a-b has a finite distance."""
     n = max(abs(b[0] - a[0]), abs(b[1] - a[1]))
     if n <= 1:
@@ -78,7 +80,7 @@ def _clear(field: FloatGrid, a: Cell, b: Cell) -> bool:
 
 
 def path_waypoints(
-    field: FloatGrid, start: Cell, step_cells: int, max_points: int, heading_rad: float | None = None
+    field: Float32Grid, start: Cell, step_cells: int, max_points: int, heading_rad: float | None = None
 ) -> list[Cell]:
     """Repeated short-term goals from ``start`` down to the goal region (start included).
 

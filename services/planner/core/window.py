@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from services.planner.core.field import FloatGrid
-from services.planner.core.grid import BoolGrid, Cell, traversable_mask
+from objnav.grids import BoolGrid, Float32Grid
+from services.planner.core.grid import Cell, traversable_mask
 
 Window = tuple[int, int, int, int]
 """row0, col0, row1, col1 (exclusive) of the planned region in map cells."""
@@ -59,14 +59,14 @@ def traversable_in_window(
     return np.ascontiguousarray(trav[r0 - pr0 : r1 - pr0, c0 - pc0 : c1 - pc0])
 
 
-def argmin_where(values: FloatGrid, where: BoolGrid) -> Cell:
+def argmin_where(values: Float32Grid, where: BoolGrid) -> Cell:
     """The cell of least ``values`` among the True cells of ``where``."""
     masked = np.where(where, values, np.inf)
     flat = int(np.argmin(masked))
     return int(flat // values.shape[1]), int(flat % values.shape[1])
 
 
-def nearest_reachable(trav: BoolGrid, start: Cell, goal_distance: FloatGrid) -> Cell:
+def nearest_reachable(trav: BoolGrid, start: Cell, goal_distance: Float32Grid) -> Cell:
     """The cell of the start's 4-connected component nearest (Euclidean) to the goal region."""
     _, labels = cv2.connectedComponents(trav.view(np.uint8), connectivity=4)
     return argmin_where(goal_distance, labels == labels[start])

@@ -12,8 +12,9 @@ import numpy as np
 from objnav.contracts.common import MAX_EPISODE_STEPS, Action
 from objnav.contracts.sim import SimError
 from objnav.errors import ObjnavError
+from objnav.grids import Float64Grid
 from services.sim.core.agent import AgentState, act
-from services.sim.core.geodesic import FloatGrid, distance_at
+from services.sim.core.geodesic import distance_at
 from services.sim.core.navgrid import NavGrid
 
 SUCCESS_DISTANCE_M = 0.1
@@ -59,7 +60,7 @@ def stable_seed(*parts: str | int) -> list[int]:
 
 def sample_start(
     nav: NavGrid,
-    field_m: FloatGrid,
+    field_m: Float64Grid,
     scene_id: str,
     goal: str,
     index: int,
@@ -88,7 +89,7 @@ def new_episode(
     goal: str,
     index: int,
     nav: NavGrid,
-    field_m: FloatGrid,
+    field_m: Float64Grid,
     min_m: float = MIN_START_DISTANCE_M,
     max_m: float = MAX_START_DISTANCE_M,
 ) -> EpisodeState:
@@ -144,7 +145,7 @@ def spl(success: bool, shortest_m: float, path_m: float) -> float:
     return shortest_m / max(path_m, shortest_m)
 
 
-def metrics(state: EpisodeState, field_m: FloatGrid, nav: NavGrid) -> Metrics:
+def metrics(state: EpisodeState, field_m: Float64Grid, nav: NavGrid) -> Metrics:
     dtg = distance_at(field_m, nav.frame, state.agent.x_m, state.agent.y_m)
     success = state.stopped and dtg < SUCCESS_DISTANCE_M
     return Metrics(dtg, success, spl(success, state.geodesic_start_m, state.path_length_m))

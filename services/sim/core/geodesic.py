@@ -11,11 +11,11 @@ import numpy.typing as npt
 import skfmm
 from scipy import ndimage
 
+from objnav.grids import Float64Grid
 from services.sim.core.navgrid import GridFrame, NavGrid
 from services.sim.core.scene import SceneObject
 
 VIEW_POINT_RADIUS_M = 1.0
-FloatGrid = npt.NDArray[np.float64]
 
 
 def footprint_mask(frame: GridFrame, obj: SceneObject) -> npt.NDArray[np.bool_]:
@@ -55,7 +55,7 @@ def view_points(
 
 def goal_field(
     nav: NavGrid, instances: list[SceneObject], see_over: Sequence[SceneObject] = ()
-) -> tuple[npt.NDArray[np.bool_], FloatGrid]:
+) -> tuple[npt.NDArray[np.bool_], Float64Grid]:
     """The goal's view points and the geodesic distance (m) from every navigable cell to them."""
     points = view_points(nav, instances, see_over=see_over)
     return points, geodesic_field(nav.navigable, points, nav.frame.cell_size_m)
@@ -68,7 +68,7 @@ def below_sight(objects: Sequence[SceneObject], sensor_height_m: float) -> list[
 
 def geodesic_field(
     navigable: npt.NDArray[np.bool_], targets: npt.NDArray[np.bool_], cell_size_m: float
-) -> FloatGrid:
+) -> Float64Grid:
     """Geodesic distance (metres) from every navigable cell to the nearest target cell.
 
     Parameters
@@ -96,7 +96,7 @@ def geodesic_field(
     return out
 
 
-def distance_at(field: FloatGrid, frame: GridFrame, x_m: float, y_m: float) -> float:
+def distance_at(field: Float64Grid, frame: GridFrame, x_m: float, y_m: float) -> float:
     """Geodesic distance at a continuous position: 0 inside a target cell, else the best
     neighbour's value plus the straight step to that neighbour's centre."""
     row, col = frame.cell_of(x_m, y_m)

@@ -16,13 +16,13 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
+from objnav.grids import BoolGrid
 from services.sim.core.scene import Scene
 
 CELL_SIZE_M = 0.05
 STEP_HEIGHT_M = 0.10
 FLOOR_TOLERANCE_M = 0.05
 MARGIN_M = 0.5
-BoolGrid = npt.NDArray[np.bool_]
 
 
 @dataclass(frozen=True)

@@ -64,9 +64,3 @@ def draw_topdown(
             cv2.line(img, (int(tip[0]), int(tip[1])), (int(end[0]), int(end[1])), PATH_BGR, 2)
     return img
 
-
-def encode_png(image_bgr: npt.NDArray[np.uint8]) -> bytes:
-    ok, buf = cv2.imencode(".png", image_bgr)
-    if not ok:
-        raise RuntimeError("PNG encoding failed")
-    return bytes(buf)

@@ -29,6 +29,7 @@ from shapely.ops import unary_union
 
 from objnav.contracts.common import GOAL_CATEGORIES
 from objnav.contracts.gibson import OBJNAV_CATEGORY, SEMEXP_CATEGORIES, scene_id_of
+from objnav.grids import BoolGrid
 from services.sim.core import meshes
 from services.sim.core.episode import stable_seed
 from services.sim.core.meshes import RGB, Part
@@ -83,8 +84,6 @@ SPECS: dict[str, CategorySpec] = {
 }
 OBJNAV_NAMES: tuple[str, ...] = tuple(OBJNAV_CATEGORY.get(c, c) for c in SEMEXP_CATEGORIES)
 """Channel 1 + i holds the objnav category ``OBJNAV_NAMES[i]``."""
-BoolGrid = npt.NDArray[np.bool_]
-FloatGrid = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -15,13 +15,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
 from objnav.contracts.gibson import OBJNAV_CATEGORY, SEMEXP_CATEGORIES, SEMEXP_CELL_SIZE_M
 from objnav.geometry import wrap_angle_rad
+from objnav.grids import BoolGrid
 from services.sim.core.navgrid import GridFrame
-
-BoolGrid = npt.NDArray[np.bool_]
 
 
 @dataclass(frozen=True)

@@ -20,14 +20,14 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-import numpy.typing as npt
 from scipy import ndimage
 
 from objnav.contracts.common import AGENT_RADIUS_M
 from objnav.contracts.gibson import GIBSON_PROTOCOL
+from objnav.grids import BoolGrid, Float64Grid
 from services.sim.core import episode as ep
 from services.sim.core.agent import AgentState
-from services.sim.core.geodesic import FloatGrid, distance_at, geodesic_field
+from services.sim.core.geodesic import distance_at, geodesic_field
 from services.sim.core.navgrid import NavGrid
 from services.sim.core.render import NEAR_CLIP_M
 from services.sim.core.scene import SceneObject
@@ -37,7 +37,6 @@ GEODESIC_DILATION_CELLS = 2
 SUCCESS_DISTANCE_M = 1.0
 MIN_START_DISTANCE_M = 1.5
 MAX_START_DISTANCE_M = 100.0
-BoolGrid = npt.NDArray[np.bool_]
 
 
 def dilate_disk(mask: BoolGrid, radius_cells: float) -> BoolGrid:
@@ -80,14 +79,14 @@ class GibsonTask:
 
     def goal_field(
         self, category: str, instances: list[SceneObject] | None = None
-    ) -> tuple[BoolGrid, FloatGrid]:
+    ) -> tuple[BoolGrid, Float64Grid]:
         """The goal region and the geodesic distance (m) to it on the grid."""
         region = self.goal_region(category)
         field = geodesic_field(self.geodesic_grid | region, region, self.grids.frame.cell_size_m)
         return region, field
 
     def sample_start(
-        self, nav: NavGrid, field_m: FloatGrid, scene_id: str, goal: str, index: int
+        self, nav: NavGrid, field_m: Float64Grid, scene_id: str, goal: str, index: int
     ) -> AgentState:
         """A start on the navigable channel within the start range (deterministic per index)."""
         lo, hi = self.start_range_m
@@ -95,7 +94,7 @@ class GibsonTask:
             replace(nav, navigable=self.start_cells), field_m, scene_id, goal, index, lo, hi
         )
 
-    def metrics(self, state: ep.EpisodeState, field_m: FloatGrid, nav: NavGrid) -> ep.Metrics:
+    def metrics(self, state: ep.EpisodeState, field_m: Float64Grid, nav: NavGrid) -> ep.Metrics:
         dtg = distance_at(field_m, nav.frame, state.agent.x_m, state.agent.y_m)
         success = state.stopped and dtg == 0.0
         return ep.Metrics(dtg, success, ep.spl(success, state.geodesic_start_m, state.path_length_m))

@@ -36,8 +36,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
-BoolGrid = npt.NDArray[np.bool_]
-FloatGrid = npt.NDArray[np.float64]
+from objnav.grids import BoolGrid, Float64Grid
 
 WALL_SETBACK_M = 0.10
 WALL_BAND_M = 0.5
@@ -79,7 +78,7 @@ def _shift(grid: npt.NDArray[np.generic], d_row: int, d_col: int, fill: object) 
 
 
 def thin_partitions(
-    floor: BoolGrid, objects_any: BoolGrid, dist_floor_m: FloatGrid, reach_cells: int
+    floor: BoolGrid, objects_any: BoolGrid, dist_floor_m: Float64Grid, reach_cells: int
 ) -> BoolGrid:
     """Middle cells of every non-floor, non-object gap with floor on both sides within
     ``reach_cells`` along a row, column or diagonal (a partition too thin for the band)."""
@@ -101,7 +100,7 @@ def thin_partitions(
 
 
 def sight_lenses(
-    objects: BoolGrid, dist_floor_m: FloatGrid, dist_stand_m: FloatGrid, cell_size_m: float
+    objects: BoolGrid, dist_floor_m: Float64Grid, dist_stand_m: Float64Grid, cell_size_m: float
 ) -> BoolGrid:
     """Cells to keep free of walls so every instance can be seen from where the agent stands: for an
     instance farther than :data:`OBJECT_RING_M` from the floor whose footprint lies ``gap`` (at most
