@@ -13,16 +13,15 @@ import importlib.util
 import logging
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 from enum import StrEnum
 from pathlib import Path
 
+from objnav.child import run_module
 from objnav.files import file_sha256
 
 log = logging.getLogger("objnav.detector")
-PROJECT_ROOT = Path(__file__).resolve().parents[3]
 EXPORT_TIMEOUT_S = 600.0
 
 
@@ -72,22 +71,13 @@ def export_in_child(
     """:func:`export_onnx` in a child process: ultralytics and torch (about 0.5 GB) never enter
     the process that then runs the export on onnxruntime. Raises RuntimeError with the child's
     last output when the export fails."""
-    env = {
-        **os.environ,
-        "PYTHONPATH": os.pathsep.join(filter(None, [str(PROJECT_ROOT), os.environ.get("PYTHONPATH")])),
-    }
-    module = "services.detector.core.runtime"
-    command = [sys.executable, "-m", module, str(weights), str(out), str(image_size_px)]
-    try:
-        done = subprocess.run(
-            command, env=env, cwd=str(PROJECT_ROOT), capture_output=True, text=True, timeout=timeout_s,
-            check=False,
-        )
-    except subprocess.TimeoutExpired:
-        raise RuntimeError(f"the ONNX export took longer than {timeout_s:g} s") from None
-    if done.returncode != 0 or not out.is_file():
-        tail = (done.stderr or done.stdout or "").strip().splitlines()[-3:]
-        raise RuntimeError(f"the ONNX export failed (exit {done.returncode}): {' | '.join(tail)}")
+    run_module(
+        "services.detector.core.runtime",
+        [weights, out, image_size_px],
+        what="the ONNX export",
+        timeout_s=timeout_s,
+        produced=out.is_file,
+    )
     return out
 
 

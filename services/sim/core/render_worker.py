@@ -18,19 +18,17 @@ import sys
 from dataclasses import asdict
 from multiprocessing import resource_tracker
 from multiprocessing.shared_memory import SharedMemory
-from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 
+from objnav.child import PROJECT_ROOT, module_command
 from objnav.contracts.common import Camera
 from objnav.contracts.sim import SimError
 from objnav.errors import ObjnavError
 from services.sim.core.agent import AgentState
 from services.sim.core.assets import Body, RenderAssets
 from services.sim.core.render import Backend, Observation
-
-PROJECT_ROOT = Path(__file__).resolve().parents[3]
 
 
 def _views(buf: Any, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -94,16 +92,11 @@ class IsolatedRenderer:
         self.restarts = 0
 
     def _start(self) -> None:
-        env = {
-            **os.environ,
-            "PYTHONPATH": os.pathsep.join(filter(None, [str(PROJECT_ROOT), os.environ.get("PYTHONPATH")])),
-        }
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", "services.sim.core.render_worker"],
+            module_command("services.sim.core.render_worker"),
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=self._log or subprocess.DEVNULL,
-            env=env,
             cwd=str(PROJECT_ROOT),
         )
         config = {
