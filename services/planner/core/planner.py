@@ -116,6 +116,49 @@ def check_inputs(grids: MapGrids, pose: Pose, goal_cells: npt.NDArray[np.int64])
     return agent
 
 
+@dataclass(frozen=True)
+class PlanInputs:
+    """One checked plan request: what every step of :meth:`Planner.plan` reads. ``state`` is
+    the working copy of the episode's stuck state (committed only when the plan succeeds)."""
+
+    grids: MapGrids
+    pose: Pose
+    agent: Cell
+    kind: GoalKind
+    goal_cells: npt.NDArray[np.int64]
+    field_key: str
+    options: PlanOptions
+    state: EpisodeState
+
+
+@dataclass(frozen=True)
+class WindowView:
+    """The window a plan is made in: its box in map cells and its traversable cells."""
+
+    window: Window
+    whole: bool
+    traversable: BoolGrid
+    agent: Cell
+    """The agent's cell in window coordinates."""
+
+    def to_map(self, cell: Cell) -> Cell:
+        return cell[0] + self.window[0], cell[1] + self.window[1]
+
+
+@dataclass(frozen=True)
+class FieldChoice:
+    """The distance field a plan follows: reused from the cache (``reused_path`` set) or
+    computed now (``entry`` set), from ``start`` (window cells)."""
+
+    field: Float32Grid
+    traversable: BoolGrid
+    seeds_count: int
+    start: Cell
+    substitute: str | None = None
+    entry: FieldEntry | None = None
+    reused_path: list[Cell] | None = None
+
+
 class Planner:
     """Stateless apart from an optional :class:`FieldCache`; stuck state is passed in."""
 
@@ -142,251 +185,274 @@ class Planner:
         """
         goal_cells = np.asarray(goal_cells, np.int64).reshape(-1, 2)
         agent = check_inputs(grids, pose, goal_cells)
-        geo = grids.geometry
         goal_key = goal_key_of(kind, goal_cells)
         state = state if state is not None else EpisodeState()
-        work = EpisodeState.from_json(state.to_json())  # commit to `state` only on success
-        notes: list[str] = []
+        work = state.copy()  # commit to `state` only on success
         work.start_goal(goal_key)
-        marked: list[Cell] = []
         repeat = step is not None and step == work.last_step
-        if not repeat and forward_failed(work, pose, collided, options.collision_threshold_m):
-            marked = mark_collision(work, pose, geo)
-            work.failed_moves += 1
-            notes.append(f"forward move failed: marked {len(marked)} collision cell(s), replanning")
-        plan = self._plan_field(grids, pose, agent, kind, goal_cells, goal_key, options, work, cache_key)
+        marked, notes = _stuck_update(work, pose, grids.geometry, collided, options, repeat)
+        field_key = f"{goal_key}:{options.goal_dilation_cells}:{options.obstacle_dilation_cells}"
+        inputs = PlanInputs(grids, pose, agent, kind, goal_cells, field_key, options, work)
+        plan = self._plan_field(inputs, cache_key)
         plan.notes[:0] = notes
         plan.collision_cells_marked = len(marked)
-        self._apply_stuck_limits(plan, work, options, count_progress=not repeat)
+        _apply_stuck_limits(plan, work, options, count_progress=not repeat)
         plan.failed_moves = work.failed_moves
         work.last_pose = (pose.x_m, pose.y_m, pose.heading_rad)
         work.last_action = plan.action.value if plan.action else None
         work.steps += 1
         work.last_step = step
-        state.__dict__.update(work.__dict__)
+        state.update_from(work)
         return plan
 
-    # -- stuck limits -----------------------------------------------------------
-    @staticmethod
-    def _apply_stuck_limits(
-        plan: Plan, state: EpisodeState, options: PlanOptions, count_progress: bool
-    ) -> None:
-        if plan.status != PlanStatus.MOVING:
-            return
-        if plan.remaining_m is not None and count_progress:
-            state.record_progress(plan.remaining_m, min_gain_m=PROGRESS_M, rebase_m=REBASE_M)
-        why = None
-        if state.failed_moves > options.max_replans:
-            why = (
-                f"{state.failed_moves} failed forward moves toward this goal "
-                f"(max_replans {options.max_replans})"
-            )
-        elif state.plans_without_progress >= options.max_steps_without_progress:
-            why = f"no progress toward this goal in {state.plans_without_progress} plans"
-        if why:
-            plan.status, plan.action = PlanStatus.UNREACHABLE, None
-            plan.notes.append(f"goal unreachable: {why}")
-
-    # -- the field and the action ---------------------------------------------------
-    def _plan_field(
-        self,
-        grids: MapGrids,
-        pose: Pose,
-        agent: Cell,
-        kind: GoalKind,
-        goal_cells: npt.NDArray[np.int64],
-        goal_key: str,
-        options: PlanOptions,
-        state: EpisodeState,
-        cache_key: str | None,
-    ) -> Plan:
-        size = grids.geometry.size_cells
-        field_key = f"{goal_key}:{options.goal_dilation_cells}:{options.obstacle_dilation_cells}"
-        entry = self.cache.get(cache_key) if (self.cache and cache_key and options.use_cache) else None
-        if entry is not None and (entry.goal_key != field_key or entry.geometry != grids.geometry):
-            entry = None  # another goal, or another map (an inline map under the same episode id)
-        margin = options.window_margin_cells
-        if (
-            entry is not None
-            and not entry.whole_map_fallback
-            and margin > 0
-            and not keeps_agent_inside(entry.window, agent, size, margin // 2)
-        ):
-            entry = None
-        if entry is not None:
-            window = entry.window
-        elif margin == 0:
-            window = (0, 0, size, size)
-        else:
-            grow = margin + options.goal_dilation_cells + options.obstacle_dilation_cells
-            window = plan_window(agent, goal_cells, size, grow)
-        args = (grids, pose, agent, kind, goal_cells, field_key, options, state)
-        result = self._plan_in_window(*args, entry, window)
+    # -- the window and the field ---------------------------------------------------
+    def _plan_field(self, inputs: PlanInputs, cache_key: str | None) -> Plan:
+        """Plan in the window (the cached field's, if it still holds the agent); the whole map
+        decides when the goal is not reachable inside it."""
+        options, size = inputs.options, inputs.grids.geometry.size_cells
+        use_cache = self.cache is not None and bool(cache_key) and options.use_cache
+        entry = self.cache.get(cache_key) if (self.cache and cache_key and use_cache) else None
+        entry = _usable_entry(inputs, entry)
+        window = entry.window if entry is not None else _window_for(inputs)
+        result = self._plan_in_window(inputs, entry, window)
         if result is None:  # not reachable inside the window: the whole map decides
-            result = self._plan_in_window(*args, None, (0, 0, size, size))
+            result = self._plan_in_window(inputs, None, (0, 0, size, size))
             assert result is not None
         plan, new_entry = result
-        if self.cache is not None and cache_key and options.use_cache and new_entry is not None:
+        if self.cache is not None and cache_key and use_cache and new_entry is not None:
             self.cache.put(cache_key, new_entry)
         return plan
 
     def _plan_in_window(
-        self,
-        grids: MapGrids,
-        pose: Pose,
-        agent: Cell,
-        kind: GoalKind,
-        goal_cells: npt.NDArray[np.int64],
-        field_key: str,
-        options: PlanOptions,
-        state: EpisodeState,
-        entry: FieldEntry | None,
-        window: Window,
+        self, inputs: PlanInputs, entry: FieldEntry | None, window: Window
     ) -> tuple[Plan, FieldEntry | None] | None:
         """The plan and the field entry it computed (None if reused); None if unreachable here."""
-        size = grids.geometry.size_cells
-        whole = window == (0, 0, size, size)
-        r0, c0 = window[:2]
-        trav = traversable_in_window(
-            grids.obstacle, grids.collision, state.collision_cells, window, options.obstacle_dilation_cells
-        )
-        if not trav.any():
-            if whole:
-                raise ObjnavError(PlannerError.NO_TRAVERSABLE_AREA, "no traversable cell in the map")
+        view = _window_view(inputs, window)
+        if view is None:
             return None
-        notes: list[str] = []
-        agent_w = (agent[0] - r0, agent[1] - c0)
-        start = agent_w
-        if not trav[start]:
-            near = nearest_cell(trav, start)
-            assert near is not None
-            start = near
-            away_m = np.hypot(start[0] - agent_w[0], start[1] - agent_w[1]) * grids.geometry.cell_size_m
-            notes.append(
-                f"agent in obstacle: used nearest free cell {[start[0] + r0, start[1] + c0]} "
-                f"({away_m:.2f} m away)"
-            )
-        region = np.zeros(trav.shape, bool)
-        region[goal_cells[:, 0] - r0, goal_cells[:, 1] - c0] = True
-        region = dilate(region, options.goal_dilation_cells)
-        substitute: str | None = None
-        new_entry: FieldEntry | None = None
-        reused_path = None
-        if entry is not None:
-            reused_path = self._reuse(entry, trav, start, options, grids.version, state, pose.heading_rad)
-        if entry is not None and reused_path is not None:
-            fld, goal_distance = entry.field, entry.goal_distance
-            trav_used = entry.traversable
-            seeds_count = int(((fld == 0) & trav_used).sum())
-        else:
-            seeds = region & trav
-            goal_distance = distance_to_mask_cells(region)
-            if not seeds.any():
-                cell = argmin_where(goal_distance, trav)
-                seeds = np.zeros_like(trav)
-                seeds[cell] = True
-                substitute = (
-                    f"goal region has no traversable cell: planning to the nearest one "
-                    f"{[cell[0] + r0, cell[1] + c0]}, "
-                    f"{goal_distance[cell] * grids.geometry.cell_size_m:.2f} m from the goal region"
-                )
-            fld = distance_field(trav, seeds)
-            if not np.isfinite(fld[start]) and start != agent_w:
-                # The nearest free cell is cut off (a pocket behind the noise): try the nearest
-                # free cell that does reach the goal.
-                near = nearest_cell(np.isfinite(fld), agent_w)
-                if near is not None and math.dist(near, agent_w) <= ESCAPE_CELLS:
-                    start = near
-                    notes[-1] = (
-                        f"agent in obstacle: used nearest free cell that reaches the goal "
-                        f"{[start[0] + r0, start[1] + c0]} "
-                        f"({math.dist(near, agent_w) * grids.geometry.cell_size_m:.2f} m away)"
-                    )
-            if not np.isfinite(fld[start]):
-                if not whole:
-                    return None
-                cell = nearest_reachable(trav, start, goal_distance)
-                seeds = np.zeros_like(trav)
-                seeds[cell] = True
-                fld = distance_field(trav, seeds)
-                substitute = (
-                    f"goal unreachable from the agent: planning to the nearest reachable cell "
-                    f"{[cell[0] + r0, cell[1] + c0]}, "
-                    f"{goal_distance[cell] * grids.geometry.cell_size_m:.2f} m from the goal region"
-                )
-            trav_used = trav
-            seeds_count = int(seeds.sum())
-            # A substituted goal is not the goal: its field is never reused for a later step.
-            new_entry = FieldEntry(
-                field_key if substitute is None else f"{field_key}:substitute",
-                window,
-                trav,
-                fld,
-                goal_distance,
-                grids.version,
-                grids.geometry,
-                state.collisions_marked,
-                whole_map_fallback=whole and options.window_margin_cells > 0,
-            )
-        if substitute:
-            notes.append(substitute)
-        cell_m = grids.geometry.cell_size_m
-        remaining_m = float(fld[start]) * cell_m
-        path_w = reused_path or path_waypoints(
-            fld, start, options.step_cells, max(options.max_path_points, 1), pose.heading_rad
-        )
-        to_map = [(r + r0, c + c0) for r, c in path_w[: options.max_path_points]]
-        plan = Plan(
-            action=None,
-            status=PlanStatus.MOVING,
-            short_term_goal=None,
-            path=to_map,
-            remaining_m=remaining_m,
-            agent_cell=agent,
-            start_cell=(start[0] + r0, start[1] + c0),
-            goal_cells_used=seeds_count,
-            failed_moves=0,
-            collision_cells_marked=0,
-            recomputed=new_entry is not None,
-            window=window,
-            notes=notes,
-            field=fld,
-            traversable=trav_used,
-        )
-        if remaining_m < options.reach_m:
-            if substitute:
-                plan.status = PlanStatus.UNREACHABLE
-                plan.notes.append("reached the nearest reachable cell: the goal itself is unreachable")
-            else:
-                plan.status = PlanStatus.REACHED
-                plan.action = Action.STOP if kind == GoalKind.OBJECT else None
-            return plan, new_entry
-        stg = short_term_goal(fld, start, options.step_cells, pose.heading_rad)
-        plan.short_term_goal = (stg[0] + r0, stg[1] + c0)
-        agent_rc = _fractional_cell(grids.geometry, pose)
-        plan.action = action_toward(
-            (agent_rc[0] - r0, agent_rc[1] - c0), pose.heading_rad, stg, options.turn_angle_deg
-        )
-        return plan, new_entry
+        start, notes = _start_cell(inputs, view)
+        choice = _reused_field(inputs, view, start, entry) if entry is not None else None
+        if choice is None:
+            choice = _fresh_field(inputs, view, start, notes)
+        if choice is None:
+            return None
+        if choice.substitute:
+            notes.append(choice.substitute)
+        return _plan_on_field(inputs, view, choice, notes), choice.entry
 
-    def _reuse(
-        self,
-        entry: FieldEntry,
-        trav: BoolGrid,
-        start: Cell,
-        options: PlanOptions,
-        version: int | None,
-        state: EpisodeState,
-        heading_rad: float,
-    ) -> list[Cell] | None:
-        """The path on the cached field if that field still gives this step's plan, else None."""
-        if not np.isfinite(entry.field[start]) or not entry.traversable[start]:
+
+# -- the steps of one plan ----------------------------------------------------------------
+def _stuck_update(
+    state: EpisodeState, pose: Pose, geometry: MapGeometry, collided: bool, options: PlanOptions, repeat: bool
+) -> tuple[list[Cell], list[str]]:
+    """A forward move that did not move the agent marks collision cells ahead of it."""
+    if repeat or not forward_failed(state, pose, collided, options.collision_threshold_m):
+        return [], []
+    marked = mark_collision(state, pose, geometry)
+    state.failed_moves += 1
+    return marked, [f"forward move failed: marked {len(marked)} collision cell(s), replanning"]
+
+
+def _apply_stuck_limits(plan: Plan, state: EpisodeState, options: PlanOptions, count_progress: bool) -> None:
+    if plan.status != PlanStatus.MOVING:
+        return
+    if plan.remaining_m is not None and count_progress:
+        state.record_progress(plan.remaining_m, min_gain_m=PROGRESS_M, rebase_m=REBASE_M)
+    why = None
+    if state.failed_moves > options.max_replans:
+        why = (
+            f"{state.failed_moves} failed forward moves toward this goal (max_replans {options.max_replans})"
+        )
+    elif state.plans_without_progress >= options.max_steps_without_progress:
+        why = f"no progress toward this goal in {state.plans_without_progress} plans"
+    if why:
+        plan.status, plan.action = PlanStatus.UNREACHABLE, None
+        plan.notes.append(f"goal unreachable: {why}")
+
+
+def _usable_entry(inputs: PlanInputs, entry: FieldEntry | None) -> FieldEntry | None:
+    """The cached field, unless it is of another goal or map, or its window lost the agent."""
+    if entry is None or entry.goal_key != inputs.field_key or entry.geometry != inputs.grids.geometry:
+        return None  # another goal, or another map (an inline map under the same episode id)
+    margin, size = inputs.options.window_margin_cells, inputs.grids.geometry.size_cells
+    if (
+        not entry.whole_map_fallback
+        and margin > 0
+        and not keeps_agent_inside(entry.window, inputs.agent, size, margin // 2)
+    ):
+        return None
+    return entry
+
+
+def _window_for(inputs: PlanInputs) -> Window:
+    """Agent and goal bounding box plus a margin (the whole map with no margin)."""
+    options, size = inputs.options, inputs.grids.geometry.size_cells
+    if options.window_margin_cells == 0:
+        return (0, 0, size, size)
+    grow = options.window_margin_cells + options.goal_dilation_cells + options.obstacle_dilation_cells
+    return plan_window(inputs.agent, inputs.goal_cells, size, grow)
+
+
+def _window_view(inputs: PlanInputs, window: Window) -> WindowView | None:
+    """The window's traversable cells; None if it has none (the whole map then raises)."""
+    grids, size = inputs.grids, inputs.grids.geometry.size_cells
+    whole = window == (0, 0, size, size)
+    trav = traversable_in_window(
+        grids.obstacle,
+        grids.collision,
+        inputs.state.collision_cells,
+        window,
+        inputs.options.obstacle_dilation_cells,
+    )
+    if not trav.any():
+        if whole:
+            raise ObjnavError(PlannerError.NO_TRAVERSABLE_AREA, "no traversable cell in the map")
+        return None
+    agent_w = (inputs.agent[0] - window[0], inputs.agent[1] - window[1])
+    return WindowView(window, whole, trav, agent_w)
+
+
+def _start_cell(inputs: PlanInputs, view: WindowView) -> tuple[Cell, list[str]]:
+    """The agent's cell, or (the agent inside an obstacle) the nearest free one, with a note."""
+    if view.traversable[view.agent]:
+        return view.agent, []
+    start = nearest_cell(view.traversable, view.agent)
+    assert start is not None
+    away_m = math.dist(start, view.agent) * inputs.grids.geometry.cell_size_m
+    note = f"agent in obstacle: used nearest free cell {list(view.to_map(start))} ({away_m:.2f} m away)"
+    return start, [note]
+
+
+def _reused_field(inputs: PlanInputs, view: WindowView, start: Cell, entry: FieldEntry) -> FieldChoice | None:
+    """The cached field, if it still gives this step's plan (see :func:`_reuse`)."""
+    path = _reuse(entry, view.traversable, start, inputs)
+    if path is None:
+        return None
+    seeds_count = int(((entry.field == 0) & entry.traversable).sum())
+    return FieldChoice(entry.field, entry.traversable, seeds_count, start, reused_path=path)
+
+
+def _reuse(entry: FieldEntry, trav: BoolGrid, start: Cell, inputs: PlanInputs) -> list[Cell] | None:
+    """The path on the cached field if that field still gives this step's plan, else None."""
+    if not np.isfinite(entry.field[start]) or not entry.traversable[start]:
+        return None
+    step_cells = inputs.options.step_cells
+    path = path_waypoints(entry.field, start, step_cells, MAX_CHECKED_POINTS, inputs.pose.heading_rad)
+    version = inputs.grids.version
+    same_map = version is not None and version == entry.map_version
+    if same_map and inputs.state.collisions_marked == entry.collision_count:
+        return path
+    return path if field_still_valid(entry, trav, path, step_cells) else None
+
+
+def _goal_region(inputs: PlanInputs, view: WindowView) -> BoolGrid:
+    """The goal cells dilated (thesis: a disk of 10 cells), in the window."""
+    region = np.zeros(view.traversable.shape, bool)
+    r0, c0 = view.window[:2]
+    region[inputs.goal_cells[:, 0] - r0, inputs.goal_cells[:, 1] - c0] = True
+    return dilate(region, inputs.options.goal_dilation_cells)
+
+
+def _single_seed(like: BoolGrid, cell: Cell) -> BoolGrid:
+    seeds = np.zeros_like(like)
+    seeds[cell] = True
+    return seeds
+
+
+def _fresh_field(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[str]) -> FieldChoice | None:
+    """The FMM field from the goal region (or a substitute goal: the nearest traversable cell
+    to it, or the nearest cell the agent can reach); None if the goal is cut off in the window."""
+    trav, cell_m = view.traversable, inputs.grids.geometry.cell_size_m
+    region = _goal_region(inputs, view)
+    seeds = region & trav
+    goal_distance = distance_to_mask_cells(region)
+    substitute: str | None = None
+    if not seeds.any():
+        cell = argmin_where(goal_distance, trav)
+        seeds = _single_seed(trav, cell)
+        substitute = (
+            f"goal region has no traversable cell: planning to the nearest one {list(view.to_map(cell))}, "
+            f"{goal_distance[cell] * cell_m:.2f} m from the goal region"
+        )
+    fld = distance_field(trav, seeds)
+    if not np.isfinite(fld[start]) and start != view.agent:
+        # The nearest free cell is cut off (a pocket behind the noise): try the nearest
+        # free cell that does reach the goal.
+        near = nearest_cell(np.isfinite(fld), view.agent)
+        if near is not None and math.dist(near, view.agent) <= ESCAPE_CELLS:
+            start = near
+            notes[-1] = (
+                f"agent in obstacle: used nearest free cell that reaches the goal {list(view.to_map(start))} "
+                f"({math.dist(near, view.agent) * cell_m:.2f} m away)"
+            )
+    if not np.isfinite(fld[start]):
+        if not view.whole:
             return None
-        path = path_waypoints(entry.field, start, options.step_cells, MAX_CHECKED_POINTS, heading_rad)
-        same_map = version is not None and version == entry.map_version
-        if same_map and state.collisions_marked == entry.collision_count:
-            return path
-        return path if field_still_valid(entry, trav, path, options.step_cells) else None
+        cell = nearest_reachable(trav, start, goal_distance)
+        seeds = _single_seed(trav, cell)
+        fld = distance_field(trav, seeds)
+        substitute = (
+            "goal unreachable from the agent: planning to the nearest reachable cell "
+            f"{list(view.to_map(cell))}, "
+            f"{goal_distance[cell] * cell_m:.2f} m from the goal region"
+        )
+    grids, options, state = inputs.grids, inputs.options, inputs.state
+    # A substituted goal is not the goal: its field is never reused for a later step.
+    entry = FieldEntry(
+        inputs.field_key if substitute is None else f"{inputs.field_key}:substitute",
+        view.window,
+        trav,
+        fld,
+        goal_distance,
+        grids.version,
+        grids.geometry,
+        state.collisions_marked,
+        whole_map_fallback=view.whole and options.window_margin_cells > 0,
+    )
+    return FieldChoice(fld, trav, int(seeds.sum()), start, substitute, entry)
+
+
+def _plan_on_field(inputs: PlanInputs, view: WindowView, choice: FieldChoice, notes: list[str]) -> Plan:
+    """The plan along ``choice``'s field: reached (stop at an object), or the short-term goal
+    and the action toward it."""
+    options, pose, fld, start = inputs.options, inputs.pose, choice.field, choice.start
+    remaining_m = float(fld[start]) * inputs.grids.geometry.cell_size_m
+    path_w = choice.reused_path or path_waypoints(
+        fld, start, options.step_cells, max(options.max_path_points, 1), pose.heading_rad
+    )
+    plan = Plan(
+        action=None,
+        status=PlanStatus.MOVING,
+        short_term_goal=None,
+        path=[view.to_map(cell) for cell in path_w[: options.max_path_points]],
+        remaining_m=remaining_m,
+        agent_cell=inputs.agent,
+        start_cell=view.to_map(start),
+        goal_cells_used=choice.seeds_count,
+        failed_moves=0,
+        collision_cells_marked=0,
+        recomputed=choice.entry is not None,
+        window=view.window,
+        notes=notes,
+        field=fld,
+        traversable=choice.traversable,
+    )
+    if remaining_m < options.reach_m:
+        if choice.substitute:
+            plan.status = PlanStatus.UNREACHABLE
+            plan.notes.append("reached the nearest reachable cell: the goal itself is unreachable")
+        else:
+            plan.status = PlanStatus.REACHED
+            plan.action = Action.STOP if inputs.kind == GoalKind.OBJECT else None
+        return plan
+    stg = short_term_goal(fld, start, options.step_cells, pose.heading_rad)
+    plan.short_term_goal = view.to_map(stg)
+    r0, c0 = view.window[:2]
+    agent_rc = _fractional_cell(inputs.grids.geometry, pose)
+    plan.action = action_toward(
+        (agent_rc[0] - r0, agent_rc[1] - c0), pose.heading_rad, stg, options.turn_angle_deg
+    )
+    return plan
 
 
 def _fractional_cell(geometry: MapGeometry, pose: Pose) -> tuple[float, float]:

@@ -7,7 +7,7 @@ plan (any replica can serve the next step of any episode).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from objnav.contracts.common import Action, Pose
@@ -51,6 +51,15 @@ class EpisodeState:
         state.last_pose = tuple(state.last_pose) if state.last_pose else None  # type: ignore[assignment]
         state.collision_cells = [(int(r), int(c)) for r, c in state.collision_cells]
         return state
+
+    def copy(self) -> EpisodeState:
+        """A working copy: changing it (its collision cells included) leaves this one as it is."""
+        return replace(self, collision_cells=list(self.collision_cells))
+
+    def update_from(self, other: EpisodeState) -> None:
+        """Take every field of ``other`` (a working copy that succeeded), in place."""
+        for name in self.__dataclass_fields__:
+            setattr(self, name, getattr(other, name))
 
     def start_goal(self, goal_key: str) -> bool:
         """Reset the per-goal counters when the goal changed; True if it did."""
