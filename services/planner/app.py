@@ -1,17 +1,14 @@
 """HTTP edge of the planner service: validate, call the core, store, respond.
 
 The map is read from Redis (the mapper's versioned hash) or sent inline; the
-per-episode stuck state is JSON at ``keys.episode(episode_id, "planner")``. Distance
-fields are cached in process only, so any replica can serve any step.
+per-episode stuck state is JSON at ``keys.episode(episode_id, "planner")`` (see
+:mod:`services.planner.state`). Distance fields are cached in process only, so any replica
+can serve any step.
 """
 
 from __future__ import annotations
 
-import json
-import random
-import time
-from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any
 
 from fastapi import APIRouter, FastAPI, Request, Response
 from fastapi.concurrency import run_in_threadpool
@@ -21,25 +18,21 @@ from starlette.datastructures import UploadFile
 from objnav import keys
 from objnav.contracts.common import ErrorResponse
 from objnav.contracts.planner import (
-    PLANNER_STATE_FIELD,
-    PLANNER_STATE_PART,
     InlinePlanRequest,
     PlannerError,
     PlanRequest,
     PlanResponse,
 )
-from objnav.errors import CommonError, ConflictError, ObjnavError, first_validation_problem
-from objnav.layout_map import MAP_PART, LayoutMap
+from objnav.errors import CommonError, ObjnavError, first_validation_problem
 from objnav.service.app import create_service_app
 from objnav.service.deps import EpisodeIdPath, JsonBody, StoreDep, media_type_of
 from objnav.store import Store
 from services.planner.core.cache import FieldCache
 from services.planner.core.planner import Planner
-from services.planner.core.stuck import EpisodeState
 from services.planner.planning import debug_picture, decode_inline_map, layout_of_array, plan_for_episode
 from services.planner.settings import PlannerSettings
+from services.planner.state import RedisStates, load_map
 
-T = TypeVar("T")
 MULTIPART = "multipart/form-data"
 
 ERRORS: dict[int | str, dict[str, object]] = {
@@ -47,68 +40,9 @@ ERRORS: dict[int | str, dict[str, object]] = {
 }
 
 
-class RedisStates:
-    """Stuck state in a versioned hash in Redis (TTL: the store's episode TTL), updated by
-    compare-and-set like the mapper's map: concurrent plans for one episode lose no update."""
-
-    def __init__(self, store: Store, attempts: int = 64) -> None:
-        self.store = store
-        self.attempts = attempts
-
-    def _key(self, episode_id: str) -> str:
-        return keys.episode(episode_id, PLANNER_STATE_PART)
-
-    @staticmethod
-    def _state_of(fields: dict[str, bytes]) -> EpisodeState:
-        blob = fields.get(PLANNER_STATE_FIELD)
-        if blob is None:
-            return EpisodeState()
-        try:
-            return EpisodeState.from_json(json.loads(blob))
-        except (TypeError, ValueError):  # written by an incompatible version: start afresh
-            return EpisodeState()
-
-    def load(self, episode_id: str) -> EpisodeState:
-        return self._state_of(self.store.get_versioned(self._key(episode_id)).fields)
-
-    def update(self, episode_id: str, change: Callable[[EpisodeState], T]) -> T:
-        key = self._key(episode_id)
-        for attempt in range(self.attempts):
-            current = self.store.get_versioned(key)
-            state = self._state_of(current.fields)
-            result = change(state)
-            blob = json.dumps(state.to_json()).encode()
-            try:
-                self.store.put_versioned(key, current.version, {PLANNER_STATE_FIELD: blob})
-                return result
-            except ConflictError:  # another plan of this episode committed first: redo on its state
-                time.sleep(random.uniform(0, 0.002 * (attempt + 1)))
-        raise ConflictError(f"{key}: gave up after {self.attempts} concurrent updates", key=key)
-
-    def drop(self, episode_id: str) -> None:
-        self.store.delete(self._key(episode_id))
-
-
 def _states(request: Request, store: Store) -> RedisStates:
     settings: PlannerSettings = request.app.state.settings
     return RedisStates(store, settings.update_attempts)
-
-
-def load_map(store: Store, episode_id: str) -> tuple[LayoutMap, int]:
-    """The episode's layout map and its version; MAP_NOT_FOUND if the mapper wrote none."""
-    versioned = store.get_versioned(keys.episode(episode_id, MAP_PART))
-    if versioned.version == 0 or not versioned.fields:
-        raise ObjnavError(
-            PlannerError.MAP_NOT_FOUND,
-            f"no map for episode {episode_id!r} (the mapper writes it at its first observation)",
-            episode_id=episode_id,
-        )
-    try:
-        return LayoutMap.from_fields(versioned.fields), versioned.version
-    except (KeyError, ValueError, TypeError) as exc:
-        raise ObjnavError(
-            PlannerError.INVALID_MAP, f"the stored map of {episode_id!r} is unreadable: {exc!r}"
-        ) from None
 
 
 def _planner(request: Request) -> Planner:
@@ -124,10 +58,7 @@ def plan(body: PlanRequest, request: Request, store: StoreDep) -> PlanResponse:
     """Next action for the episode's map in Redis."""
     keys.check_id(body.episode_id, "episode id")
     layout, version = load_map(store, body.episode_id)
-    return plan_for_episode(
-        _planner(request), layout, version, body.pose, body.goal, body.options, body.collided,
-        body.episode_id, _states(request, store), body.step,
-    )
+    return plan_for_episode(_planner(request), layout, version, body, _states(request, store))
 
 
 @router.post(
@@ -176,10 +107,8 @@ async def plan_inline(request: Request, store: StoreDep) -> PlanResponse:
         keys.check_id(parsed.episode_id, "episode id")
     settings: PlannerSettings = request.app.state.settings
     layout = layout_of_array(decode_inline_map(blob, settings.max_array_bytes), parsed.cell_size_m)
-    return await run_in_threadpool(
-        plan_for_episode, _planner(request), layout, None, parsed.pose, parsed.goal, parsed.options,
-        parsed.collided, parsed.episode_id, _states(request, store), parsed.step,
-    )
+    states = _states(request, store)
+    return await run_in_threadpool(plan_for_episode, _planner(request), layout, None, parsed, states)
 
 
 async def _read_parts(request: Request, max_part_bytes: int) -> tuple[bytes, bytes]:

@@ -7,9 +7,7 @@ the benchmarks' baseline.
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable
-from typing import TypeVar
 
 from objnav import keys
 from objnav.contracts.planner import InlinePlanRequest, PlannerError, PlanRequest, PlanResponse
@@ -17,29 +15,11 @@ from objnav.errors import ObjnavError
 from objnav.layout_map import LayoutMap
 from services.planner.core.cache import FieldCache
 from services.planner.core.planner import Planner
-from services.planner.core.stuck import EpisodeState
 from services.planner.planning import debug_picture, plan_for_episode
+from services.planner.state import MemoryStates
 
-T = TypeVar("T")
 MapSource = Callable[[str], tuple[LayoutMap, int | None] | None]
 """episode id -> (its layout map, the map's version or None), or None if there is no map."""
-
-
-class MemoryStates:
-    def __init__(self) -> None:
-        self.states: dict[str, EpisodeState] = {}
-        self._lock = threading.Lock()
-
-    def load(self, episode_id: str) -> EpisodeState:
-        state = self.states.get(episode_id)
-        return EpisodeState.from_json(state.to_json()) if state else EpisodeState()
-
-    def update(self, episode_id: str, change: Callable[[EpisodeState], T]) -> T:
-        with self._lock:  # in process, one update at a time is the atomicity
-            state = self.load(episode_id)
-            result = change(state)
-            self.states[episode_id] = EpisodeState.from_json(state.to_json())
-            return result
 
 
 class LocalPlannerClient:
@@ -59,18 +39,12 @@ class LocalPlannerClient:
     def plan(self, request: PlanRequest) -> PlanResponse:
         keys.check_id(request.episode_id, "episode id")
         layout, version = self._map(request.episode_id)
-        return plan_for_episode(
-            self.planner, layout, version, request.pose, request.goal, request.options, request.collided,
-            request.episode_id, self.states, request.step,
-        )
+        return plan_for_episode(self.planner, layout, version, request, self.states)
 
     def plan_inline(self, request: InlinePlanRequest, layout: LayoutMap) -> PlanResponse:
         if request.episode_id is not None:
             keys.check_id(request.episode_id, "episode id")
-        return plan_for_episode(
-            self.planner, layout, None, request.pose, request.goal, request.options, request.collided,
-            request.episode_id, self.states, request.step,
-        )
+        return plan_for_episode(self.planner, layout, None, request, self.states)
 
     def debug_png(self, episode_id: str) -> bytes:
         keys.check_id(episode_id, "episode id")

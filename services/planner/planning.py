@@ -6,8 +6,7 @@ Shared by the HTTP app and the in-process client so both answer the same.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any, Protocol, TypeVar
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -18,8 +17,10 @@ from objnav.contracts.planner import (
     MAX_MAP_CELLS,
     MIN_MAP_CELLS,
     Goal,
+    InlinePlanRequest,
     PlannerError,
     PlanOptions,
+    PlanRequest,
     PlanResponse,
 )
 from objnav.encoding import decode_array, read_header
@@ -29,8 +30,7 @@ from objnav.layout_map import LayoutMap
 from services.planner.core.planner import MapGrids, Plan, Planner
 from services.planner.core.render import render_plan
 from services.planner.core.stuck import EpisodeState
-
-T = TypeVar("T")
+from services.planner.state import EpisodeStates
 
 
 def goal_cells_of(goal: Goal, geometry: MapGeometry) -> npt.NDArray[np.int64]:
@@ -143,36 +143,24 @@ def _finite_or_none(value: float | None) -> float | None:
     return value if value is not None and math.isfinite(value) else None
 
 
-class EpisodeStates(Protocol):
-    """Where the per-episode stuck state lives: Redis for the service, a dict in process."""
-
-    def load(self, episode_id: str) -> EpisodeState: ...
-
-    def update(self, episode_id: str, change: Callable[[EpisodeState], T]) -> T:
-        """Run ``change`` on the current state and store what it made of it, atomically: a
-        concurrent update makes ``change`` run again on the newer state (none is lost). A
-        failure inside ``change`` stores nothing."""
-        ...
-
-
 def plan_for_episode(
     planner: Planner,
     layout: LayoutMap,
     version: int | None,
-    pose: Pose,
-    goal: Goal,
-    options: PlanOptions,
-    collided: bool,
-    episode_id: str | None,
+    request: PlanRequest | InlinePlanRequest,
     states: EpisodeStates,
-    step: int | None = None,
 ) -> PlanResponse:
-    """One step: plan on the stuck state and store it, atomically (only if planning succeeded)."""
+    """One step: plan on the stuck state and store it, atomically (only if planning succeeded).
+    An inline request without an episode id plans on a fresh state and keeps none."""
     grids = grids_of(layout, version)
+    episode_id = request.episode_id
 
     def change(state: EpisodeState) -> PlanResponse:
         # Inline maps carry no version: the cache then compares the traversable cells itself.
-        return plan_step(planner, grids, pose, goal, options, state, collided, episode_id, step)[0]
+        return plan_step(
+            planner, grids, request.pose, request.goal, request.options, state, request.collided,
+            episode_id, request.step,
+        )[0]  # fmt: skip
 
     return states.update(episode_id, change) if episode_id else change(EpisodeState())
 
