@@ -76,7 +76,7 @@ def test_turn_in_place_finds_frontiers_through_the_doorways(
         mapper.integrate(episode, step.frame_key, step.pose, collided=step.collided)
         frame_keys.append(step.frame_key)
     assert abs(step.pose.x_m) < 1e-6 and abs(step.pose.y_m) < 1e-6
-    start = sim._states[episode].start  # ground truth for the check only: world pose of the start
+    start = sim.state(episode).start  # ground truth for the check only: world pose of the start
     sim.close()
 
     frontiers = mapper.frontiers(episode)

@@ -19,7 +19,9 @@ def test_a_child_that_writes_its_output_succeeds(tmp_path: Path) -> None:
 def test_a_failing_child_raises_the_asked_error_with_its_last_output(tmp_path: Path) -> None:
     missing = tmp_path / "missing.json"
     with pytest.raises(OSError, match=r"formatting failed \(exit [1-9]\d*\): .*missing\.json"):
-        run_module("json.tool", [missing], what="formatting", timeout_s=60, produced=lambda: True, error=OSError)
+        run_module(
+            "json.tool", [missing], what="formatting", timeout_s=60, produced=lambda: True, error=OSError
+        )
 
 
 def test_a_child_that_leaves_no_product_fails(tmp_path: Path) -> None:
