@@ -10,7 +10,11 @@ registered with :func:`register_codes`.
 from __future__ import annotations
 
 from enum import StrEnum
-from typing import Any
+from typing import Any, TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+M = TypeVar("M", bound=BaseModel)
 
 
 class CommonError(StrEnum):
@@ -134,6 +138,16 @@ def first_validation_problem(exc: Any, unnamed: str | None = "value") -> str:
     first = details[0] if details else {"loc": [], "msg": "invalid"}
     field = ".".join(first["loc"]) or unnamed
     return f"{field}: {first['msg']}" if field else str(first["msg"])
+
+
+def parse_json_as(model: type[M], raw: bytes | str, what: str, unnamed: str) -> M:
+    """``model`` from JSON ``raw``; a VALIDATION_ERROR ``'<what>: <field>: <message>'`` if it is
+    not one (``unnamed`` names a problem of the whole value). For bodies a route reads itself."""
+    try:
+        return model.model_validate_json(raw)
+    except ValidationError as exc:
+        problem = first_validation_problem(exc, unnamed)
+        raise ObjnavError(CommonError.VALIDATION_ERROR, f"{what}: {problem}") from None
 
 
 class InvalidValueError(ObjnavError):

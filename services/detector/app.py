@@ -13,12 +13,11 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends, FastAPI, Request, Response
 from fastapi.concurrency import run_in_threadpool
-from pydantic import ValidationError
 
 from objnav.contracts.common import ErrorResponse
 from objnav.contracts.detector import DetectBatchRequest, DetectBatchResponse, DetectRequest, DetectResponse
 from objnav.contracts.detector import ModelInfo as ModelInfoModel
-from objnav.errors import CommonError, ObjnavError, first_validation_problem
+from objnav.errors import CommonError, ObjnavError, parse_json_as
 from objnav.service.app import create_service_app
 from objnav.service.deps import JsonBody, media_type_of
 from objnav.store import Store
@@ -69,12 +68,7 @@ async def detect(request: Request, runner: RunnerDep) -> Response:
             f"Content-Type must be {JSON}, image/png or image/jpeg, got {media_type or 'none'}",
             accepted=[JSON, "image/png", "image/jpeg"],
         )
-    try:
-        parsed = DetectRequest.model_validate_json(body)
-    except ValidationError as exc:
-        raise ObjnavError(
-            CommonError.VALIDATION_ERROR, f"invalid request: {first_validation_problem(exc, 'body')}"
-        ) from None
+    parsed = parse_json_as(DetectRequest, body, "invalid request", unnamed="body")
     return _json(await run_in_threadpool(runner.detect, parsed.frame_key))
 
 

@@ -12,7 +12,6 @@ from typing import Any
 
 from fastapi import APIRouter, FastAPI, Request, Response
 from fastapi.concurrency import run_in_threadpool
-from pydantic import ValidationError
 from starlette.datastructures import UploadFile
 
 from objnav import keys
@@ -23,7 +22,7 @@ from objnav.contracts.planner import (
     PlanRequest,
     PlanResponse,
 )
-from objnav.errors import CommonError, ObjnavError, first_validation_problem
+from objnav.errors import CommonError, ObjnavError, parse_json_as
 from objnav.service.app import create_service_app
 from objnav.service.deps import EpisodeIdPath, JsonBody, StoreDep, media_type_of
 from objnav.store import Store
@@ -97,12 +96,7 @@ async def plan_inline(request: Request, store: StoreDep) -> PlanResponse:
             f"got {media_type_of(request) or 'none'}",
         )
     body, blob = await _read_parts(request, request.app.state.settings.max_body_bytes)
-    try:
-        parsed = InlinePlanRequest.model_validate_json(body)
-    except ValidationError as exc:
-        raise ObjnavError(
-            CommonError.VALIDATION_ERROR, f"invalid request part: {first_validation_problem(exc, 'request')}"
-        ) from None
+    parsed = parse_json_as(InlinePlanRequest, body, "invalid request part", unnamed="request")
     if parsed.episode_id is not None:
         keys.check_id(parsed.episode_id, "episode id")
     settings: PlannerSettings = request.app.state.settings
