@@ -18,14 +18,14 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 OUTPUT_TAIL_LINES = 3
 
 
-def module_command(module: str, args: Sequence[str] = ()) -> list[str]:
+def module_command(module: str, args: Sequence[object] = ()) -> list[str]:
     """``[python, -m, module, *args]`` with this interpreter; run it with ``cwd=PROJECT_ROOT``."""
-    return [sys.executable, "-m", module, *args]
+    return [sys.executable, "-m", module, *(str(a) for a in args)]
 
 
 def run_module(
     module: str,
-    args: Sequence[str],
+    args: Sequence[object],
     *,
     what: str,
     timeout_s: float,
@@ -37,7 +37,7 @@ def run_module(
     then ends with the child's last lines of output)."""
     try:
         done = subprocess.run(
-            module_command(module, [str(a) for a in args]),
+            module_command(module, args),
             cwd=str(PROJECT_ROOT),
             capture_output=True,
             text=True,

@@ -6,7 +6,7 @@ VENV="$(bash "$ROOT/scripts/bootstrap.sh" | tail -n 1)"
 cd "$ROOT"
 echo "[test] ruff"
 "$VENV/bin/ruff" check objnav services tests benchmarks
-echo "[test] mypy (shared contracts and edge: objnav/)"
+echo "[test] mypy (objnav/ and services/, strict: see [tool.mypy] in pyproject.toml)"
 "$VENV/bin/mypy"
 echo "[test] pytest"
 PATH="$VENV/bin:$PATH" "$VENV/bin/python" -m pytest "$@"

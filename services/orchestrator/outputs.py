@@ -10,6 +10,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from objnav import keys
 from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec
 from objnav.errors import ObjnavError
@@ -83,7 +85,7 @@ def run_episode(
             rgb = wired.store.get_frame(state.step.frame_key, ["rgb"])["rgb"]
             caption = f"step {state.step.step}  {trajectory.actions[-1] if trajectory.actions else ''}"
             animation.add(
-                rgb,
+                np.asarray(rgb, np.uint8),
                 trajectory.detections.get(state.step.frame_key, []),
                 _layout(wired, state.episode_id),
                 path_cells,

@@ -52,7 +52,8 @@ def summary_picture(
     panels: list[Image8] = []
     if sim_topdown_png:
         house = cv2.imdecode(np.frombuffer(sim_topdown_png, np.uint8), cv2.IMREAD_COLOR)
-        panels.append(cv2.cvtColor(house, cv2.COLOR_BGR2RGB))
+        if house is not None:  # the sim's PNG always decodes; a broken one is left out
+            panels.append(np.asarray(cv2.cvtColor(house, cv2.COLOR_BGR2RGB), np.uint8))
     if layout is not None:
         image = map_image(layout)
         _draw_path(image, path_cells)
@@ -152,7 +153,9 @@ class Animation:
                 r0 + half : r0 + half + MAP_VIEW_CELLS, c0 + half : c0 + half + MAP_VIEW_CELLS
             ].copy()
             _draw_path(crop, path_cells, offset=(r0, c0))
-            panel = cv2.resize(crop, (MAP_VIEW_PX, MAP_VIEW_PX), interpolation=cv2.INTER_NEAREST)
+            panel = np.asarray(
+                cv2.resize(crop, (MAP_VIEW_PX, MAP_VIEW_PX), interpolation=cv2.INTER_NEAREST), np.uint8
+            )
         view = cv2.resize(view, (int(RGB_SIZE_PX[0] * MAP_VIEW_PX / RGB_SIZE_PX[1]), MAP_VIEW_PX))
         frame = Image.fromarray(cv2.hconcat([view, panel])).quantize(colors=128)
         self.frames.append(frame)

@@ -75,7 +75,8 @@ def _describe_random_frames(ctx: PolicyContext, frontiers: Sequence[Frontier]) -
     described: dict[str, list[str]] = {}
     for frontier in frontiers:
         count = min(len(ctx.frames), max(1, len(frontier.observation_keys)))
-        picks = ctx.rng.choice(len(ctx.frames), size=count, replace=False) if count else []
+        none = np.array([], np.int64)
+        picks = ctx.rng.choice(len(ctx.frames), size=count, replace=False) if count else none
         described[frontier.id] = _words(ctx, [ctx.frames[int(i)] for i in picks])
     return described
 

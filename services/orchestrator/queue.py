@@ -79,20 +79,17 @@ class RunQueue:
 
     def _queued_keys(self) -> set[str]:
         """Episodes still waiting or in progress: finished entries are deleted from the stream."""
-        return {
-            str(json.loads(fields[FIELD])["episode_key"])
-            for _, fields in self.redis.xrange(self.jobs_key)
-            if fields
-        }
+        rows: Any = self.redis.xrange(self.jobs_key)  # redis-py types replies loosely: bytes here
+        return {str(json.loads(fields[FIELD])["episode_key"]) for _, fields in rows if fields}
 
     # -- consumer -------------------------------------------------------------
     def take(self, consumer: str, block_ms: int, claim_idle_ms: int) -> Job | None:
-        claimed = self.redis.xautoclaim(
+        claimed: Any = self.redis.xautoclaim(
             self.jobs_key, GROUP, consumer, min_idle_time=claim_idle_ms, start_id="0-0", count=1
         )
-        entries = claimed[1] if claimed else []
+        entries: Any = claimed[1] if claimed else []
         if not entries:
-            got = self.redis.xreadgroup(GROUP, consumer, {self.jobs_key: ">"}, count=1, block=block_ms)
+            got: Any = self.redis.xreadgroup(GROUP, consumer, {self.jobs_key: ">"}, count=1, block=block_ms)
             entries = got[0][1] if got else []
         for entry_id, fields in entries:
             if fields is None:  # deleted entry
@@ -116,7 +113,8 @@ class RunQueue:
 
     # -- progress -------------------------------------------------------------
     def finished_keys(self) -> set[str]:
-        return {k.decode() for k in self.redis.hkeys(self.results_key)}
+        keys: Any = self.redis.hkeys(self.results_key)
+        return {k.decode() for k in keys}
 
     def results(self) -> list[dict[str, Any]]:
         return [json.loads(v) for v in self.redis.hvals(self.results_key)]

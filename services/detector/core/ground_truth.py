@@ -89,7 +89,7 @@ class GroundTruthBackend:
 
     kind = GROUND_TRUTH
     model = GROUND_TRUTH
-    channels = ("semantic",)
+    channels: tuple[str, ...] = ("semantic",)
 
     def __init__(self, aliases: Mapping[str, str], min_pixels: int = 1) -> None:
         self.aliases = dict(aliases)

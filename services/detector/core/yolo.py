@@ -107,7 +107,7 @@ class YoloBackend:
     """Ultralytics YOLO detection weights; ``load()`` must succeed before ``detect_batch``."""
 
     kind = YOLO
-    channels = ("rgb",)
+    channels: tuple[str, ...] = ("rgb",)
 
     def __init__(
         self,

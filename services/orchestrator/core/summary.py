@@ -81,11 +81,12 @@ def format_table(summary: Mapping[str, Mapping[str, Cell]], title: str = "") -> 
     for label, cells in summary.items():
         row = []
         for cat in categories:
-            c = cells.get(cat)
+            found = cells.get(cat)
             row.append(
                 "-"
-                if c is None
-                else f"{_fmt(c.success_rate, 2)} / {_fmt(c.spl, 2)} / {_fmt(c.dtg_m, 2)} ({c.episodes})"
+                if found is None
+                else f"{_fmt(found.success_rate, 2)} / {_fmt(found.spl, 2)} / {_fmt(found.dtg_m, 2)} "
+                f"({found.episodes})"
             )
         lines.append(f"| {label} | " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"

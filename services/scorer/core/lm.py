@@ -95,7 +95,7 @@ def _convert_gguf(gguf: Path, target: Path, dtype: str = "float32") -> None:
     config = quantized.config
     if hasattr(config, "quantization_config"):
         delattr(config, "quantization_config")
-    plain = AutoModelForCausalLM.from_config(config, dtype=torch.float32)
+    plain = AutoModelForCausalLM.from_config(config, dtype=torch.float32)  # type: ignore[no-untyped-call]
     plain.load_state_dict(quantized.state_dict())
     plain.to(getattr(torch, dtype))
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -181,8 +181,8 @@ def load_causal_lm(
         attn_implementation=attn_implementation,
     )
     tokenizer = AutoTokenizer.from_pretrained(path, local_files_only=offline)
-    model.to(device)
-    model.eval()
+    model.to(device)  # type: ignore[arg-type]  # transformers' stubs take a model, not a device
+    model.eval()  # type: ignore[no-untyped-call]
     release_freed_memory()
     return LoadedModel(
         name=name, model=model, tokenizer=tokenizer, load_s=time.perf_counter() - started, source=source

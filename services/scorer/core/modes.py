@@ -82,7 +82,8 @@ class LanguageScorer:
             return result.sentence_mean_logprob()
         if mode == ScoreMode.LABEL:
             return result.label_logprob
-        return result.label_logprob[:-1] - result.label_logprob[-1][None, :]
+        relative: npt.NDArray[np.float64] = result.label_logprob[:-1] - result.label_logprob[-1][None, :]
+        return relative
 
     def score(
         self, descriptions: Sequence[Description], labels: Sequence[str], mode: ScoreMode

@@ -53,7 +53,8 @@ class SentenceLogProbs:
         """
         total = self.prefix_logprob[:, None] + self.label_logprob
         count = (self.prefix_tokens[:, None] - 1) + self.label_tokens[None, :]
-        return total / np.maximum(count, 1)
+        mean: npt.NDArray[np.float64] = total / np.maximum(count, 1)
+        return mean
 
 
 def tokenize(tokenizer: Any, text: str) -> list[int]:

@@ -130,7 +130,8 @@ class PybulletRenderer:
     def render(self, state: AgentState) -> Observation:
         rgba, zbuf, seg = self.render_raw(state)
         h, w = self.camera.height_px, self.camera.width_px
-        rgb = cv2.cvtColor(np.asarray(rgba, np.uint8).reshape(h, w, 4), cv2.COLOR_RGBA2RGB)  # 10x numpy's
+        rgba_u8 = np.asarray(rgba, np.uint8).reshape(h, w, 4)
+        rgb = np.asarray(cv2.cvtColor(rgba_u8, cv2.COLOR_RGBA2RGB), np.uint8)  # 10x numpy's
         depth = depth_from_zbuffer(np.asarray(zbuf, np.float32).reshape(h, w), self.camera)
         ids = np.asarray(seg, np.int32).reshape(h, w)
         # body uid == instance id when bodies were created in id order (then no lookup is needed);

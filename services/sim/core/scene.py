@@ -40,11 +40,13 @@ class OrientedBox:
         local = np.array([[-half_w, -half_d], [half_w, -half_d], [half_w, half_d], [-half_w, half_d]])
         c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
         rot = np.array([[c, -s], [s, c]])
-        return local @ rot.T + np.asarray(self.center_xy)
+        corners: npt.NDArray[np.float64] = local @ rot.T + np.asarray(self.center_xy)
+        return corners
 
     def transform(self) -> npt.NDArray[np.float64]:
         """4x4 local-to-world transform (local origin: footprint centre on the base)."""
-        t = trimesh.transformations.rotation_matrix(self.yaw_rad, (0, 0, 1))
+        rotation = trimesh.transformations.rotation_matrix(self.yaw_rad, (0, 0, 1))
+        t: npt.NDArray[np.float64] = np.asarray(rotation)
         t[:3, 3] = (self.center_xy[0], self.center_xy[1], self.base_z_m)
         return t
 

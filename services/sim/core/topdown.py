@@ -43,7 +43,8 @@ def draw_topdown(
     img[nav.floor & ~nav.free] = (90, 90, 90)
     if view_points is not None:
         img[view_points] = (0.5 * img[view_points] + 0.5 * np.array(VIEW_POINT_BGR)).astype(np.uint8)
-    img = cv2.resize(img, None, fx=PIXELS_PER_CELL, fy=PIXELS_PER_CELL, interpolation=cv2.INTER_NEAREST)
+    scaled = cv2.resize(img, None, fx=PIXELS_PER_CELL, fy=PIXELS_PER_CELL, interpolation=cv2.INTER_NEAREST)
+    img = np.asarray(scaled, np.uint8)
     scale = PIXELS_PER_CELL
     for obj in scene.objects:
         px = np.round(frame.pixels_of(obj.box.corners_xy()) * scale).astype(np.int32)

@@ -64,7 +64,7 @@ class GibsonTask:
         to_wall_m = ndimage.distance_transform_edt(~self.grids.walls) * cs - cs / 2
         self.motion_grid = (
             self.geodesic_grid
-            & ~dilate_disk(self.grids.objects.any(axis=0), 1)
+            & ~dilate_disk(np.asarray(self.grids.objects.any(axis=0), bool), 1)
             & (to_wall_m > NEAR_CLIP_M)
             & ~self.grids.partitions
         )

@@ -31,12 +31,15 @@ the cells that are neither, by these rules (chosen with the visibility audit, ``
 from __future__ import annotations
 
 import math
+from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
 from objnav.grids import BoolGrid, Float64Grid
+
+G = TypeVar("G", bound=np.generic)
 
 WALL_SETBACK_M = 0.10
 WALL_BAND_M = 0.5
@@ -67,7 +70,7 @@ def closed_floor(navigable: BoolGrid, objects_any: BoolGrid) -> BoolGrid:
     return np.asarray(closed)
 
 
-def _shift(grid: npt.NDArray[np.generic], d_row: int, d_col: int, fill: object) -> npt.NDArray[np.generic]:
+def _shift(grid: npt.NDArray[G], d_row: int, d_col: int, fill: object) -> npt.NDArray[G]:
     """``out[r, c] = grid[r + d_row, c + d_col]`` (``fill`` outside)."""
     out = np.full_like(grid, fill)
     h, w = grid.shape
@@ -132,7 +135,7 @@ def wall_cells(
     only the band keeps it a near plane away (a partition is thinner than the camera's near plane
     and the agent's radius together, and the cells beside it stay where the agent may stand, so
     every start on the navigable channel stays valid)."""
-    any_obj = objects.any(axis=0)
+    any_obj = np.asarray(objects.any(axis=0), bool)
     floor = closed_floor(navigable, any_obj)
     dist_floor = ndimage.distance_transform_edt(~floor) * cell_size_m
     if any_obj.any():
