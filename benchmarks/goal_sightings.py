@@ -14,33 +14,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections import Counter
 from pathlib import Path
-from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from objnav.contracts.orchestrator import RunRequest
-from services.orchestrator.core.summary import OUTCOMES, outcome, policy_label
-
-
-def sightings(episode_dir: Path, max_steps: int) -> dict[str, Any]:
-    result = json.loads((episode_dir / "result.json").read_text())
-    trajectory = json.loads((episode_dir / "trajectory.json").read_text())
-    goal = result["goal"]
-    seen = [
-        (step, d["confidence"])
-        for step, key in enumerate(trajectory["frame_keys"])
-        for d in trajectory["detections"].get(key, [])
-        if d["category"] == goal
-    ]
-    return {
-        "episode_key": result["episode_key"],
-        "setting": policy_label(result),
-        "outcome": outcome(result, max_steps),
-        "frames_with_goal": len({step for step, _ in seen}),
-        "first_confidence": round(seen[0][1], 3) if seen else None,
-    }
+from services.orchestrator.run_tables import format_sightings, sightings
 
 
 def main() -> int:
@@ -56,16 +35,8 @@ def main() -> int:
     rows = [sightings(d, args.max_steps) for d in dirs]
     if args.write:
         args.write.write_text("".join(json.dumps(r) + "\n" for r in rows))
-    counts: Counter[tuple[str, str]] = Counter()
-    for row in rows:
-        n = row["frames_with_goal"]
-        counts[row["outcome"], "never" if n == 0 else "1 frame" if n == 1 else ">= 2 frames"] += 1
     print(f"{len(rows)} episodes of {args.run}: frames in which the goal category was detected\n")
-    print("| how the episode ended | episodes | never | 1 frame | >= 2 frames |")
-    print("|---|---|---|---|---|")
-    for name in [o for o in OUTCOMES if any(k[0] == o for k in counts)]:
-        cells = [counts[name, k] for k in ("never", "1 frame", ">= 2 frames")]
-        print(f"| {name} | {sum(cells)} | " + " | ".join(str(c) for c in cells) + " |")
+    print(format_sightings(rows))
     return 0
 
 

@@ -16,73 +16,15 @@ bootstrap interval on the SPL difference (services/orchestrator/core/paired.py).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from collections import defaultdict
 from pathlib import Path
-from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from objnav.contracts.orchestrator import RunRequest
-from services.orchestrator.core.paired import compare, episode_of, format_paired
-from services.orchestrator.core.summary import (
-    RUN_NAME,
-    format_outcomes,
-    format_table,
-    outcomes,
-    policy_label,
-    summarise,
-)
-
-THESIS_GIBSON = {  # (SR, SPL, DTG m): Table 4.1's Random walking, Frontier based, Random sample
-    # on map, the Random RGB ablation and the thesis's method
-    "random-walk": (0.030, 0.030, 2.580),
-    "nearest-frontier": (0.417, 0.214, 2.634),
-    "random-map-sample": (0.544, 0.288, 1.918),
-    "random-rgb": (0.549, 0.102, 2.097),
-    "llm-frontier": (0.784, 0.393, 0.750),
-}
-
-
-def load(run_dirs: list[str]) -> list[dict[str, Any]]:
-    """Records of each ``RUN_DIR`` or ``RUN_DIR=NAME``; NAME tells a run's settings apart from another
-    run of the same policy and detector (its rows show as ``<policy> [NAME]``, summary.policy_label)."""
-    records = []
-    for given in run_dirs:
-        folder, _, name = given.partition("=")
-        path = Path(folder) / "results.jsonl"
-        for line in path.read_text().splitlines():
-            if line.strip():
-                record = json.loads(line)
-                if name:
-                    record[RUN_NAME] = name
-                records.append(record)
-    return records
-
-
-def common_episodes(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The records of the episodes every setting has finished."""
-    by_setting: dict[str, set[tuple[str, str, str]]] = defaultdict(set)
-    for record in records:
-        by_setting[policy_label(record)].add(episode_of(record))
-    shared = set.intersection(*by_setting.values()) if by_setting else set()
-    return [r for r in records if episode_of(r) in shared]
-
-
-def side_by_side(summary: dict[str, Any], houses: int) -> str:
-    lines = [
-        "| method | episodes | houses | SR | SPL | DTG (m) | thesis SR | thesis SPL | thesis DTG (m) |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for label, cells in summary.items():
-        cell = cells["all"]
-        policy = label.split(" (")[0]
-        thesis = THESIS_GIBSON.get(policy) if "(" not in label else None
-        ours = f"{cell.success_rate:.3f} | {cell.spl:.3f} | {cell.dtg_m:.3f}"
-        theirs = " | ".join(f"{v:.3f}" for v in thesis) if thesis else "- | - | -"
-        lines.append(f"| {label} | {cell.episodes} | {houses} | {ours} | {theirs} |")
-    return "\n".join(lines)
+from services.orchestrator.core.paired import compare, format_paired
+from services.orchestrator.core.summary import format_outcomes, format_table, outcomes, summarise
+from services.orchestrator.run_tables import common_episodes, load_runs, side_by_side
 
 
 def main() -> int:
@@ -101,7 +43,7 @@ def main() -> int:
         help="the setting the others are compared with, episode by episode",
     )
     args = parser.parse_args()
-    records = load(args.runs)
+    records = load_runs(args.runs)
     counted = records if args.all else common_episodes(records)
     if not counted:
         print("no episode finished by every setting yet", file=sys.stderr)

@@ -4,8 +4,14 @@ from __future__ import annotations
 
 from typing import Any
 
-from benchmarks.table41 import common_episodes, side_by_side
 from services.orchestrator.core.summary import summarise
+from services.orchestrator.run_tables import (
+    common_episodes,
+    format_sightings,
+    load_runs,
+    side_by_side,
+    sightings,
+)
 
 
 def _record(policy: str, file_id: str, success: bool, detector: str = "yolo") -> dict[str, Any]:
@@ -89,11 +95,9 @@ def test_paired_comparison_names_a_missing_reference() -> None:
 
 
 def test_goal_sightings_counts_the_frames_that_saw_the_goal(
-    tmp_path: Any, capsys: Any, monkeypatch: Any
+    tmp_path: Any
 ) -> None:
     import json
-
-    from benchmarks import goal_sightings
 
     def episode(name: str, success: bool, steps: int, dtg_m: float, goal_in: list[int]) -> None:
         folder = tmp_path / "episodes" / name
@@ -109,26 +113,22 @@ def test_goal_sightings_counts_the_frames_that_saw_the_goal(
     episode("a", False, 12, 4.0, [3])  # one sighting, a stop far away: a false detection
     episode("b", True, 20, 0.0, [5, 6, 7])
     episode("c", False, 500, 6.0, [])
-    rows = [goal_sightings.sightings(p, 500) for p in sorted((tmp_path / "episodes").iterdir())]
+    rows = [sightings(p, 500) for p in sorted((tmp_path / "episodes").iterdir())]
     assert [(r["outcome"], r["frames_with_goal"], r["first_confidence"]) for r in rows] == [
         ("stopped elsewhere", 1, 0.3), ("success", 3, 0.3), ("step limit, goal never seen", 0, None),
     ]  # fmt: skip
-    monkeypatch.setattr("sys.argv", ["goal_sightings.py", str(tmp_path)])
-    assert goal_sightings.main() == 0
-    table = capsys.readouterr().out
+    table = format_sightings(rows)
     assert "| stopped elsewhere | 1 | 0 | 1 | 0 |" in table and "| success | 1 | 0 | 0 | 1 |" in table
 
 
 def test_two_runs_of_the_same_policy_are_told_apart_by_their_names(tmp_path: Any) -> None:
     import json
 
-    from benchmarks.table41 import load
-
     for name, success in (("first", False), ("second", True)):
         (tmp_path / name).mkdir()
         record = _record("llm-frontier", "0", success)
         (tmp_path / name / "results.jsonl").write_text(json.dumps(record) + "\n")
-    records = load([str(tmp_path / "first"), f"{tmp_path / 'second'}=goal_min_frames_2"])
+    records = load_runs([str(tmp_path / "first"), f"{tmp_path / 'second'}=goal_min_frames_2"])
     summary = summarise(common_episodes(records))
     assert summary["llm-frontier"]["all"].success_rate == 0.0
     assert summary["llm-frontier [goal_min_frames_2]"]["all"].success_rate == 1.0
