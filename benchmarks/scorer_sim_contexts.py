@@ -40,11 +40,9 @@ import argparse
 import hashlib
 import json
 import math
-import statistics
 import sys
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -52,8 +50,11 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from objnav.contracts.common import GOAL_CATEGORIES, Detection  # noqa: E402
-from services.scorer.core.descriptions import describe  # noqa: E402
+from objnav.contracts.common import GOAL_CATEGORIES  # noqa: E402
+from services.scorer.core.room_contexts import (  # noqa: E402
+    contexts_of,
+    summarize,
+)
 
 CONTEXTS_VERSION = 1
 """Bump when the poses, headings or context rules change: cached files of another version are rebuilt."""
@@ -65,97 +66,10 @@ SECOND_POSE_MIN_AREA_M2 = 12.0
 SECOND_POSE_MIN_DISTANCE_M = 1.5
 DATA_DIR = ROOT / "benchmarks" / "data" / "scorer"
 DETECTORS = ("yolo", "ground-truth")
-LENGTH_BUCKETS = {"0": (0, 0), "1-2": (1, 2), "3-4": (3, 4), "5-6": (5, 6), "7-9": (7, 9), "10-12": (10, 12)}
 
 
 def default_path(detector: str) -> Path:
     return DATA_DIR / f"sim_contexts_{detector}.json"
-
-
-@dataclass(frozen=True)
-class RoomFrames:
-    """One room's frames as detected.
-
-    ``per_frame``: for each frame, the (category, confidence) of each detection;
-    ``goals``: the goal categories the room holds (simulator ground truth), in label order.
-    """
-
-    room_id: str
-    kind: str
-    goals: tuple[str, ...]
-    per_frame: tuple[tuple[tuple[str, float], ...], ...]
-
-
-def room_contexts(room: RoomFrames, labels: Sequence[str] = GOAL_CATEGORIES) -> list[dict[str, Any]]:
-    """The benchmark contexts of one room: one per goal label it holds, or one ``no-goal`` context.
-
-    Each context's ``objects`` is the room's description (as the scorer describes a frontier's
-    frames) with the expected goal left out; ``also`` lists the room's other goals.
-    """
-    frames = [
-        [
-            Detection(category=name, confidence=conf, box_xyxy_px=(0, 0, 0, 0), source="sim")
-            for name, conf in f
-        ]
-        for f in room.per_frame
-    ]
-    goals = [g for g in labels if g in room.goals]
-    note = f"{room.kind}; holds {', '.join(goals) or 'no goal'}; {len(frames)} frames"
-    if not goals:
-        objects = list(describe(frames).names)
-        return [
-            {
-                "id": f"{room.room_id}/none",
-                "objects": objects,
-                "expected": None,
-                "also": [],
-                "kind": "no-goal" if objects else "empty",
-                "note": note,
-            }
-        ]
-    out = []
-    for goal in goals:
-        objects = list(describe(frames, exclude=[goal]).names)
-        kind = "empty" if not objects else "clear" if len(goals) == 1 else "ambiguous"
-        out.append(
-            {
-                "id": f"{room.room_id}/{goal}",
-                "objects": objects,
-                "expected": goal,
-                "also": [g for g in goals if g != goal],
-                "kind": kind,
-                "note": note,
-            }
-        )
-    return out
-
-
-def summarize(contexts: Sequence[dict[str, Any]], rooms: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Counts and the distribution of context lengths (objects in the description)."""
-    kinds: dict[str, int] = {}
-    for c in contexts:
-        kinds[c["kind"]] = kinds.get(c["kind"], 0) + 1
-    lengths = [len(c["objects"]) for c in contexts]
-    buckets = {name: sum(lo <= n <= hi for n in lengths) for name, (lo, hi) in LENGTH_BUCKETS.items()}
-    expected: dict[str, int] = {}
-    for c in contexts:
-        if c["expected"] is not None:
-            expected[c["expected"]] = expected.get(c["expected"], 0) + 1
-    return {
-        "houses": len({r["scene"] for r in rooms}),
-        "rooms": len(rooms),
-        "frames": sum(len(r["frames"]) for r in rooms),
-        "contexts": len(contexts),
-        "kinds": kinds,
-        "expected": expected,
-        "length": {
-            "min": min(lengths, default=0),
-            "median": statistics.median(lengths) if lengths else 0,
-            "mean": round(statistics.mean(lengths), 2) if lengths else 0.0,
-            "max": max(lengths, default=0),
-            "histogram": buckets,
-        },
-    }
 
 
 # -- rendering and detecting (needs the simulator and the detector) ------------------------------
@@ -282,16 +196,6 @@ def render_and_detect(
     finally:
         world.close()
     return rooms
-
-
-def contexts_of(
-    rooms: Sequence[dict[str, Any]], labels: Sequence[str] = GOAL_CATEGORIES
-) -> list[dict[str, Any]]:
-    out: list[dict[str, Any]] = []
-    for r in rooms:
-        frames = tuple(tuple((name, float(conf)) for name, conf in f) for f in r["frames"])
-        out += room_contexts(RoomFrames(r["id"], r["kind"], tuple(r["goals"]), frames), labels)
-    return out
 
 
 def load_or_build(

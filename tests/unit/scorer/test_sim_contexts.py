@@ -1,11 +1,12 @@
 """Contexts of the scorer's quality benchmark built from a simulator room's detections
-(benchmarks/scorer_sim_contexts.py): literal rooms, no rendering."""
+(services/scorer/core/room_contexts.py, used by benchmarks/scorer_sim_contexts.py):
+literal rooms, no rendering."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from benchmarks.scorer_sim_contexts import RoomFrames, contexts_of, room_contexts, summarize
+from services.scorer.core.room_contexts import RoomFrames, contexts_of, room_contexts, summarize
 
 LIVING = RoomFrames(
     room_id="procgen:1/room0",
