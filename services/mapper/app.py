@@ -1,6 +1,6 @@
 """HTTP edge of the mapper service: validate, call the core, store, respond.
 
-All state lives in Redis (see :mod:`services.mapper.episodes`), so any replica
+All state lives in Redis (see :mod:`services.mapper.state`), so any replica
 can serve any episode. The routes run in FastAPI's thread pool (plain ``def``):
 the cores are numpy and release the GIL for most of their work.
 """
@@ -26,9 +26,9 @@ from objnav.contracts.mapper import (
 from objnav.encoding import ARRAY_MEDIA_TYPE, encode_array
 from objnav.service.app import create_service_app
 from objnav.service.deps import EpisodeIdPath, JsonBody
-from services.mapper.episodes import RedisEpisodes
 from services.mapper.operations import Mapper
 from services.mapper.settings import MapperSettings
+from services.mapper.state import RedisEpisodes
 
 
 def get_mapper(request: Request) -> Mapper:

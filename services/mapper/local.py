@@ -26,9 +26,9 @@ from objnav.contracts.mapper import (
 )
 from objnav.layout_map import LayoutMap
 from services.mapper.core.config import MapperConfig
-from services.mapper.episodes import MemoryEpisodes
 from services.mapper.inputs import FrameStore
 from services.mapper.operations import Mapper
+from services.mapper.state import MemoryEpisodes
 
 
 class LocalMapper:

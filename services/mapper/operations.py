@@ -41,8 +41,8 @@ from services.mapper.core.episode import (
 from services.mapper.core.frontiers import find_frontiers, local_window
 from services.mapper.core.objects import ObjectCells, integrate_detections
 from services.mapper.core.render import render_map
-from services.mapper.episodes import Episodes
 from services.mapper.inputs import FrameStore, frame_camera, frame_pose, read_depth
+from services.mapper.state import Episodes
 
 WITHOUT_COLLISION = ("obstacle", "explored")
 CONFLICT_BACKOFF_S = 0.002
