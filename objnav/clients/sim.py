@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from objnav.clients.base import ServiceClient
 from objnav.contracts.common import Action
 from objnav.contracts.sim import (
     ActionRequest,
+    ConvertedEpisode,
     CreateEpisodeRequest,
     EpisodeMetrics,
     EpisodeStep,
+    HabitatEpisodeRequest,
     SceneInfo,
     ScenePose,
 )
@@ -52,3 +56,8 @@ class SimClient(ServiceClient):
 
     def scene(self, scene: str) -> SceneInfo:
         return self.get_model(f"/v1/scenes/{scene}", SceneInfo)
+
+    def convert_habitat_episode(self, episode: Any, where: str = "episode") -> ConvertedEpisode:
+        """One Habitat ObjectNav episode converted by the simulator into its scene frame."""
+        body = HabitatEpisodeRequest(episode=episode, where=where)
+        return self.post_model("/v1/habitat/episodes/convert", body, ConvertedEpisode)

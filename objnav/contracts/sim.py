@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import re
 from enum import StrEnum
+from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -208,3 +209,20 @@ class SceneInfo(BaseModel):
     goal_categories: list[str] = Field(description="Goal categories with at least one reachable instance.")
     navigable_area_m2: float
     bounds_xy_m: tuple[float, float, float, float]
+
+
+class HabitatEpisodeRequest(BaseModel):
+    """One unconverted episode of a Habitat ObjectNav file, for the simulator to convert into
+    its scene frame (``POST /v1/habitat/episodes/convert``): only the simulator reads house data."""
+
+    episode: Any = Field(description="The episode as the file holds it (a JSON object).")
+    where: str = Field("episode", max_length=400, description="Names the episode in error messages.")
+
+
+class ConvertedEpisode(BaseModel):
+    """A Habitat episode converted by the simulator: its scene, goal and start (scene frame)."""
+
+    scene: str
+    goal: str
+    start_scene: ScenePose
+    episode_index: int = 0

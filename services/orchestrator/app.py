@@ -69,8 +69,8 @@ def _status(queue: RunQueue, config: dict[str, Any]) -> RunStatus:
 def create_run(body: RunRequest, request: Request, store: StoreDep) -> RunStatus:
     """Queue a run (re-posting the same request resumes it) and start working on it.
 
-    ``episodes`` (Habitat ObjectNav episodes, inline) are converted into their scenes with this
-    machine's Gibson data and checked, all of them, before anything is queued."""
+    ``episodes`` (Habitat ObjectNav episodes, inline) are converted into their scenes by the
+    simulator (which alone reads house data) and checked, all of them, before anything is queued."""
     settings: OrchestratorSettings = request.app.state.settings
     with sim_only(settings, in_process=False) as sim:
         queue, _, _ = queue_run(body, sim, store, out_dir=None)

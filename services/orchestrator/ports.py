@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 from objnav.contracts.common import Action, Detection, Pose
 from objnav.contracts.detector import DetectResponse
@@ -21,7 +21,7 @@ from objnav.contracts.mapper import (
 )
 from objnav.contracts.planner import PlanRequest, PlanResponse
 from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
-from objnav.contracts.sim import EpisodeMetrics, EpisodeStep, SceneInfo, ScenePose
+from objnav.contracts.sim import ConvertedEpisode, EpisodeMetrics, EpisodeStep, SceneInfo, ScenePose
 from objnav.layout_map import LayoutMap
 
 
@@ -36,6 +36,9 @@ class SimPort(Protocol):
     def metrics(self, episode_id: str) -> EpisodeMetrics: ...
     def topdown_png(self, episode_id: str) -> bytes: ...
     def scene(self, scene: str) -> SceneInfo: ...
+    def convert_habitat_episode(self, episode: Any, where: str) -> ConvertedEpisode:
+        """One Habitat ObjectNav episode in the scene frame (typed errors naming ``where``)."""
+        ...
 
 
 class MapperPort(Protocol):

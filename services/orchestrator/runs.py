@@ -22,8 +22,8 @@ from pydantic import ValidationError
 from objnav.cli_errors import refused
 from objnav.contracts.gibson import GibsonError
 from objnav.contracts.orchestrator import DetectorKind, EpisodeResult, EpisodeSpec, Policy, RunRequest
-from objnav.contracts.sim import ScenePose
 from objnav.errors import InvalidValueError, ObjnavError
+from objnav.habitat_file import parse_habitat_json, read_habitat_bytes
 from objnav.store import Store, connect
 from services.orchestrator.core.results import not_started_result
 from services.orchestrator.evaluation import (
@@ -72,8 +72,6 @@ def _request(args: argparse.Namespace) -> RunRequest:
 def read_episodes_file(path: Path) -> tuple[list[dict[str, Any]], str]:
     """The unconverted episodes of a Habitat ObjectNav file (gzip or plain JSON) and its source
     ``'<name> sha256:<hex>'``, which enters the run id: re-running the same file continues the run."""
-    from services.sim.gibson.episodes import parse_habitat_json, read_habitat_bytes
-
     raw = read_habitat_bytes(path)
     episodes = parse_habitat_json(raw, path.name)
     for i, episode in enumerate(episodes):
@@ -84,17 +82,13 @@ def read_episodes_file(path: Path) -> tuple[list[dict[str, Any]], str]:
     return episodes, f"{path.name} sha256:{hashlib.sha256(raw).hexdigest()}"
 
 
-def habitat_reader() -> EpisodeReader:
-    """Habitat ObjectNav episodes converted into the scene frame with the Gibson data of this
-    machine (``OBJNAV_SIM_GIBSON_*``); the simulator checks each start again when it runs."""
-    from services.sim.gibson.episodes import HouseTasks, episode_from_habitat
-
-    houses = HouseTasks()
+def habitat_reader(sim: SimPort) -> EpisodeReader:
+    """Habitat ObjectNav episodes converted into the scene frame by the simulator, which alone
+    reads house data (and checks each start again when it runs)."""
 
     def read(raw: Any, where: str) -> GivenEpisode:
-        episode = episode_from_habitat(raw, houses, where)
-        start = ScenePose(x_m=episode.start.x_m, y_m=episode.start.y_m, yaw_rad=episode.start.yaw_rad)
-        return GivenEpisode(episode.scene, episode.goal, start, episode.episode_index)
+        episode = sim.convert_habitat_episode(raw, where)
+        return GivenEpisode(episode.scene, episode.goal, episode.start_scene, episode.episode_index)
 
     return read
 
@@ -118,7 +112,7 @@ def queue_run(
         return cache[scene]
 
     if request.episodes and read_episode is None:
-        read_episode = habitat_reader()
+        read_episode = habitat_reader(sim)
     specs, skipped = expand(request, goals_in, read_episode)
     if skipped:
         log.info("skipped %d episodes whose goal is absent from their scene", skipped)

@@ -8,9 +8,10 @@ same functions the in-process client calls.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 from fastapi import APIRouter, Depends, FastAPI, Path, Request
 from fastapi.responses import Response
@@ -21,9 +22,11 @@ from objnav.contracts.sim import (
     MAX_SCENE_ID_CHARS,
     SCENE_ID_PATTERN,
     ActionRequest,
+    ConvertedEpisode,
     CreateEpisodeRequest,
     EpisodeMetrics,
     EpisodeStep,
+    HabitatEpisodeRequest,
     SceneInfo,
     check_scene_id,
 )
@@ -36,6 +39,9 @@ from services.sim.core.episode import EpisodeState
 from services.sim.settings import SimSettings
 from services.sim.state import LOCK_MARGIN_S, STATE_PART, RedisEpisodes
 from services.sim.world import World, frame_id
+
+if TYPE_CHECKING:
+    from services.sim.gibson.episodes import HouseTasks
 
 __all__ = ["STATE_PART", "create_app", "load_state"]
 
@@ -102,6 +108,26 @@ def topdown(episode_id: EpisodeIdPath, world: WorldDep, store: StoreDep) -> Resp
     return Response(encode_png(world.topdown(load_state(store, episode_id)[1])), media_type="image/png")
 
 
+@router.post("/habitat/episodes/convert", response_model=ConvertedEpisode, dependencies=[JsonBody])
+def convert_habitat_episode(body: HabitatEpisodeRequest, request: Request) -> ConvertedEpisode:
+    """One episode of a Habitat ObjectNav file in the scene frame, with this simulator's Gibson
+    data (``OBJNAV_SIM_GIBSON_*``): callers never read house data themselves. An episode that
+    cannot run is a 422 GIBSON_EPISODE_INVALID naming ``where``."""
+    from services.sim.gibson.episodes import convert_habitat_episode as convert
+
+    return convert(body.episode, _houses(request.app), body.where)
+
+
+def _houses(app: FastAPI) -> HouseTasks:
+    with app.state.houses_lock:
+        if app.state.houses is None:
+            from services.sim.gibson.episodes import HouseTasks
+
+            app.state.houses = HouseTasks()
+        houses: HouseTasks = app.state.houses
+    return houses
+
+
 @router.get("/scenes/{scene:path}", response_model=SceneInfo)
 def scene_info(
     scene: Annotated[
@@ -117,6 +143,7 @@ def create_app(settings: SimSettings) -> FastAPI:
     @contextmanager
     def resources(app: FastAPI) -> Iterator[None]:
         app.state.world = World(settings)
+        app.state.houses, app.state.houses_lock = None, threading.Lock()  # Gibson tasks, on first use
         try:
             yield
         finally:

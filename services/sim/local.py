@@ -7,11 +7,13 @@ unchanged); without one they stay in memory (:meth:`LocalSimClient.frame`).
 
 from __future__ import annotations
 
-from typing import Any
+import threading
+from typing import TYPE_CHECKING, Any
 
 from objnav import keys
 from objnav.contracts.common import Action
 from objnav.contracts.sim import (
+    ConvertedEpisode,
     CreateEpisodeRequest,
     EpisodeMetrics,
     EpisodeStep,
@@ -26,6 +28,9 @@ from services.sim.settings import SimSettings
 from services.sim.state import MemoryEpisodes, act, create_episode
 from services.sim.world import World, frame_id
 
+if TYPE_CHECKING:  # the Gibson code loads only when a Habitat file is converted
+    from services.sim.gibson.episodes import HouseTasks
+
 
 class LocalSimClient:
     service = "sim"
@@ -36,6 +41,8 @@ class LocalSimClient:
         self.world = world or World(settings or SimSettings())
         self.store = store
         self.episodes = MemoryEpisodes(store)
+        self._houses: HouseTasks | None = None
+        self._houses_lock = threading.Lock()
 
     def state(self, episode_id: str) -> EpisodeState:
         """The episode's full simulator state (world frame: for tests and evaluation, not policies)."""
@@ -78,6 +85,14 @@ class LocalSimClient:
 
     def scene(self, scene: str) -> SceneInfo:
         return self.world.scene_info(scene)
+
+    def convert_habitat_episode(self, episode: Any, where: str = "episode") -> ConvertedEpisode:
+        from services.sim.gibson.episodes import HouseTasks, convert_habitat_episode
+
+        with self._houses_lock:
+            if self._houses is None:
+                self._houses = HouseTasks()  # the Gibson data of this simulator (OBJNAV_SIM_GIBSON_*)
+        return convert_habitat_episode(episode, self._houses, where)
 
     def frame(self, frame_key: str) -> tuple[Observation, dict[str, Any]]:
         """An in-memory frame (only without a store)."""

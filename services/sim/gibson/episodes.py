@@ -27,8 +27,9 @@ import numpy as np
 
 from objnav.contracts.common import GOAL_CATEGORIES
 from objnav.contracts.gibson import HOUSE_NAME_PATTERN, GibsonError, parse_scene_id, scene_id_of
-from objnav.contracts.sim import MAX_EPISODE_INDEX
+from objnav.contracts.sim import MAX_EPISODE_INDEX, ConvertedEpisode, ScenePose
 from objnav.errors import ObjnavError
+from objnav.habitat_file import parse_habitat_json, read_habitat_bytes
 from services.sim.core.agent import AgentState
 from services.sim.core.episode import stable_seed
 from services.sim.gibson.build import padded_grids
@@ -180,24 +181,13 @@ def episode_from_habitat(raw: Any, houses: HouseTasks, where: str = "episode") -
     )
 
 
-def parse_habitat_json(raw: bytes, name: str) -> list[Any]:
-    """The unconverted episodes of a Habitat ObjectNav file's bytes (gzip or plain JSON)."""
-    try:
-        text = gzip.decompress(raw) if raw[:2] == b"\x1f\x8b" else raw
-        data = json.loads(text)
-    except (EOFError, gzip.BadGzipFile, UnicodeDecodeError, ValueError, OSError) as exc:
-        raise _invalid(name, f"not readable (gzip) JSON: {exc}") from None
-    episodes = data.get("episodes") if isinstance(data, dict) else None
-    if not isinstance(episodes, list):
-        raise _invalid(name, 'expected {"episodes": [...]}')
-    return episodes
-
-
-def read_habitat_bytes(path: Path) -> bytes:
-    try:
-        return path.read_bytes()
-    except OSError as exc:
-        raise _invalid(path.name, f"not readable: {exc.strerror or exc}", file=str(path)) from None
+def convert_habitat_episode(raw: Any, houses: HouseTasks, where: str) -> ConvertedEpisode:
+    """What the simulator answers for one episode of a Habitat file: its start in the scene frame."""
+    episode = episode_from_habitat(raw, houses, where)
+    start = ScenePose(x_m=episode.start.x_m, y_m=episode.start.y_m, yaw_rad=episode.start.yaw_rad)
+    return ConvertedEpisode(
+        scene=episode.scene, goal=episode.goal, start_scene=start, episode_index=episode.episode_index
+    )
 
 
 def read_habitat_episodes(path: Path, houses: HouseTasks | None = None) -> list[GibsonEpisode]:

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from fastapi.testclient import TestClient
 
 from objnav.contracts.gibson import GIBSON_PROTOCOL
-from objnav.contracts.sim import EpisodeMetrics, EpisodeStep
+from objnav.contracts.sim import ConvertedEpisode, EpisodeMetrics, EpisodeStep
 from objnav.store import Store
 from services.sim.gibson.episodes import (
     HouseTasks,
@@ -96,3 +97,24 @@ def test_an_episode_files_start_runs_as_given(client: TestClient, store: Store, 
         "GOAL_NOT_IN_SCENE",
     )
     assert sorted(store.redis.keys("objnav:*")) == before
+
+
+def test_the_simulator_converts_a_habitat_episode_into_its_scene_frame(
+    client: TestClient, tmp_path: Path
+) -> None:
+    houses = HouseTasks()
+    path = tmp_path / "one.json"
+    write_habitat_episodes(path, generate_episodes([SCENE], seed=3, per_house=1, houses=houses), houses)
+    raw = json.loads(path.read_text())["episodes"][0]
+    given = read_habitat_episodes(path, houses)[0]  # what the file means, converted here
+    r = client.post("/v1/habitat/episodes/convert", json={"episode": raw, "where": "one.json episode 0"})
+    assert r.status_code == 200, r.text
+    converted = ConvertedEpisode.model_validate(r.json())
+    assert (converted.scene, converted.goal) == (given.scene, given.goal)
+    start = converted.start_scene
+    assert (start.x_m, start.y_m, start.yaw_rad) == (given.start.x_m, given.start.y_m, given.start.yaw_rad)
+    moved = {**raw, "scene_id": "not a house"}
+    bad = client.post("/v1/habitat/episodes/convert", json={"episode": moved, "where": "one.json episode 0"})
+    _error(bad, 422, "GIBSON_EPISODE_INVALID")
+    assert bad.json()["error"]["message"].startswith("one.json episode 0: scene_id")
+    _error(client.post("/v1/habitat/episodes/convert", json={"where": "x"}), 422, "VALIDATION_ERROR")

@@ -1,23 +1,29 @@
 """``POST /v1/runs`` with Habitat episodes inline (the orchestrator app in process, a real Redis).
 
-The services the run's workers would call point at a closed port: these tests are about what is
-queued and what is refused, not about running the episodes (tests/service/orchestrator/
-test_eval_episodes_file.py runs one)."""
+The simulator app runs in process (it converts the episodes into their scenes); the services the
+run's workers would call point at a closed port: these tests are about what is queued and what is
+refused, not about running the episodes (tests/service/orchestrator/test_eval_episodes_file.py
+runs one)."""
 
 from __future__ import annotations
 
 import json
 from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
 
+from objnav.clients.sim import SimClient
 from objnav.store import Store
 from objnav.testing import free_port
+from services.orchestrator import app as orchestrator_app
 from services.orchestrator.app import create_app
 from services.orchestrator.settings import OrchestratorSettings
+from services.sim.app import create_app as create_sim_app
 from services.sim.gibson.episodes import HouseTasks, generate_episodes, write_habitat_episodes
+from services.sim.settings import SimSettings
 
 HOUSE = "gibson:Allensville"
 
@@ -32,7 +38,9 @@ def episodes(tmp_path_factory: pytest.TempPathFactory) -> list[dict[str, Any]]:
 
 
 @pytest.fixture
-def client(redis_url: str) -> Iterator[TestClient]:
+def client(redis_url: str, monkeypatch: pytest.MonkeyPatch) -> Iterator[TestClient]:
+    """The orchestrator app with the simulator app in process (it converts the episodes: the
+    orchestrator reads no house data); the services the workers would call are absent."""
     dead = f"http://127.0.0.1:{free_port()}"  # never a real service (one may run on the default ports)
     settings = OrchestratorSettings(
         redis_url=redis_url,
@@ -43,8 +51,15 @@ def client(redis_url: str) -> Iterator[TestClient]:
         planner_url=dead,
         request_timeout_s=1.0,
     )
-    with TestClient(create_app(settings)) as c:
-        yield c
+    with TestClient(create_sim_app(SimSettings(redis_url=redis_url))) as sim_http:
+
+        @contextmanager
+        def sim_only(_: OrchestratorSettings, in_process: bool) -> Iterator[SimClient]:
+            yield SimClient(sim_http)
+
+        monkeypatch.setattr(orchestrator_app, "sim_only", sim_only)
+        with TestClient(create_app(settings)) as c:
+            yield c
 
 
 def _body(episodes: list[dict[str, Any]]) -> dict[str, Any]:
