@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterator
-from contextlib import suppress
+from contextlib import ExitStack, contextmanager, suppress
 from typing import Any
 
 import pytest
@@ -88,6 +88,18 @@ def _apps(redis_url: str, tmp: str) -> dict[str, Callable[[], FastAPI]]:
     }
 
 
+def _in_process_sim(sim_http: TestClient, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The orchestrator app's simulator (what queueing a run asks) as the sim app in process."""
+    from objnav.clients.sim import SimClient
+    from services.orchestrator import app as orchestrator_app
+
+    @contextmanager
+    def sim_only(_: Any, in_process: bool) -> Iterator[SimClient]:
+        yield SimClient(sim_http)
+
+    monkeypatch.setattr(orchestrator_app, "sim_only", sim_only)
+
+
 @pytest.fixture(scope="module")
 def redis_for_fuzz() -> Iterator[RedisServer]:
     server = RedisServer()
@@ -142,10 +154,16 @@ def _fuzz(client: TestClient, operation: Any, mode: GenerationMode, failures: li
 
 
 @pytest.mark.parametrize("service", ["sim", "mapper", "detector", "scorer", "planner", "orchestrator"])
-def test_fuzz_every_operation(service: str, redis_for_fuzz: RedisServer, tmp_path: Any) -> None:
-    make = _apps(redis_for_fuzz.url, str(tmp_path))[service]
+def test_fuzz_every_operation(
+    service: str, redis_for_fuzz: RedisServer, tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    apps = _apps(redis_for_fuzz.url, str(tmp_path))
+    make = apps[service]
     failures: list[str] = []
-    with TestClient(make(), raise_server_exceptions=False) as client:
+    with ExitStack() as stack:
+        if service == "orchestrator":  # it asks the simulator to convert Habitat episodes
+            _in_process_sim(stack.enter_context(TestClient(apps["sim"]())), monkeypatch)
+        client = stack.enter_context(TestClient(make(), raise_server_exceptions=False))
         schema = schemathesis.openapi.from_dict(client.get("/openapi.json").json())
         for result in schema.get_all_operations():
             operation = result.ok()
