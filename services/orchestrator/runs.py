@@ -19,11 +19,13 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from objnav.cli_errors import refused
 from objnav.contracts.gibson import GibsonError
 from objnav.contracts.orchestrator import DetectorKind, EpisodeResult, EpisodeSpec, Policy, RunRequest
-from objnav.contracts.sim import ScenePose
 from objnav.errors import InvalidValueError, ObjnavError
+from objnav.habitat_file import parse_habitat_json, read_habitat_bytes
 from objnav.store import Store, connect
+from services.orchestrator.core.results import not_started_result
 from services.orchestrator.evaluation import (
     EpisodeReader,
     GivenEpisode,
@@ -70,8 +72,6 @@ def _request(args: argparse.Namespace) -> RunRequest:
 def read_episodes_file(path: Path) -> tuple[list[dict[str, Any]], str]:
     """The unconverted episodes of a Habitat ObjectNav file (gzip or plain JSON) and its source
     ``'<name> sha256:<hex>'``, which enters the run id: re-running the same file continues the run."""
-    from services.sim.gibson.episodes import parse_habitat_json, read_habitat_bytes
-
     raw = read_habitat_bytes(path)
     episodes = parse_habitat_json(raw, path.name)
     for i, episode in enumerate(episodes):
@@ -82,17 +82,13 @@ def read_episodes_file(path: Path) -> tuple[list[dict[str, Any]], str]:
     return episodes, f"{path.name} sha256:{hashlib.sha256(raw).hexdigest()}"
 
 
-def habitat_reader() -> EpisodeReader:
-    """Habitat ObjectNav episodes converted into the scene frame with the Gibson data of this
-    machine (``OBJNAV_SIM_GIBSON_*``); the simulator checks each start again when it runs."""
-    from services.sim.gibson.episodes import HouseTasks, episode_from_habitat
-
-    houses = HouseTasks()
+def habitat_reader(sim: SimPort) -> EpisodeReader:
+    """Habitat ObjectNav episodes converted into the scene frame by the simulator, which alone
+    reads house data (and checks each start again when it runs)."""
 
     def read(raw: Any, where: str) -> GivenEpisode:
-        episode = episode_from_habitat(raw, houses, where)
-        start = ScenePose(x_m=episode.start.x_m, y_m=episode.start.y_m, yaw_rad=episode.start.yaw_rad)
-        return GivenEpisode(episode.scene, episode.goal, start, episode.episode_index)
+        episode = sim.convert_habitat_episode(raw, where)
+        return GivenEpisode(episode.scene, episode.goal, episode.start_scene, episode.episode_index)
 
     return read
 
@@ -116,7 +112,7 @@ def queue_run(
         return cache[scene]
 
     if request.episodes and read_episode is None:
-        read_episode = habitat_reader()
+        read_episode = habitat_reader(sim)
     specs, skipped = expand(request, goals_in, read_episode)
     if skipped:
         log.info("skipped %d episodes whose goal is absent from their scene", skipped)
@@ -152,8 +148,7 @@ def run_evaluation(args: argparse.Namespace) -> int:
     try:
         request = _request(args)
     except ObjnavError as exc:
-        print(f"objnav eval: {exc.code}: {exc.message}", file=sys.stderr)
-        return 2
+        return refused("objnav eval", exc)
     store = _store(settings)
     if args.report:
         return _report(RunQueue(store, run_id_of(request)), args.out)
@@ -162,8 +157,7 @@ def run_evaluation(args: argparse.Namespace) -> int:
         with sim_only(settings, args.in_process) as sim:
             queue, total, added = queue_run(request, sim, store, args.out, restored=restored)
     except ObjnavError as exc:
-        print(f"objnav eval: {exc.code}: {exc.message}", file=sys.stderr)
-        return 2
+        return refused("objnav eval", exc)
     done_before = len(queue.finished_keys())
     print(
         f"run {queue.run_id}: {total} episodes, {done_before} already finished, {added} queued",
@@ -292,23 +286,4 @@ def _run_job(
             wired, spec, _episode_dir(out, job.episode_key), animate=False, extra_hook=heartbeat
         )
     except ObjnavError as exc:  # the episode could not start (e.g. its goal is absent): say why
-        return EpisodeResult(
-            episode_key=spec.episode_key,
-            episode_id="-",
-            scene=spec.scene,
-            goal=spec.goal,
-            episode_index=spec.episode_index,
-            policy=spec.policy,
-            detector=spec.detector,
-            success=False,
-            spl=0.0,
-            dtg_m=float("nan"),
-            steps=0,
-            path_length_m=0.0,
-            geodesic_start_m=float("nan"),
-            start_scene=spec.start_scene,
-            file_episode_id=spec.file_episode_id,
-            failure_reason=f"{exc.code}: {exc.message}",
-            wall_time_s=0.0,
-            step_time_ms_median=0.0,
-        )
+        return not_started_result(spec, f"{exc.code}: {exc.message}")

@@ -76,7 +76,7 @@ def test_turn_in_place_finds_frontiers_through_the_doorways(
         mapper.integrate(episode, step.frame_key, step.pose, collided=step.collided)
         frame_keys.append(step.frame_key)
     assert abs(step.pose.x_m) < 1e-6 and abs(step.pose.y_m) < 1e-6
-    start = sim._states[episode].start  # ground truth for the check only: world pose of the start
+    start = sim.state(episode).start  # ground truth for the check only: world pose of the start
     sim.close()
 
     frontiers = mapper.frontiers(episode)
@@ -139,4 +139,4 @@ def test_cli_saves_the_picture_and_prints_frontiers(
     assert '"frontiers"' in capsys.readouterr().out
     with pytest.raises(SystemExit) as exit_info:
         main(["mapper", "frontiers", "no-such-episode", "--url", url])
-    assert exit_info.value.code == 1
+    assert exit_info.value.code == 2  # EXIT_REFUSED: a typed error
