@@ -4,7 +4,9 @@ Each case starts a fresh service process (uvicorn, real redis-server), warms it 
 small valid request on the same route, then sends one body and reads the process's memory
 from /proc: ``peak_above_idle`` = VmHWM after the request - VmRSS before it (the most the
 request can have added on top of an idle process). The baseline, measured in the same run,
-is a legitimate body of about the route's full body limit (incompressible random data).
+is a legitimate body of about the route's full body limit (incompressible random data). The
+"budget off" row runs the same JSON body against a planner whose JSON value budget is set out of
+reach (``OBJNAV_PLANNER_MAX_JSON_VALUES``): what the edge cost before the budget, in the same run.
 
 Target: a body within the route's limit never makes a service allocate more than 4x that
 limit, nor take more than 1 s to refuse it.
@@ -20,7 +22,7 @@ import statistics
 import tempfile
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import httpx
@@ -59,6 +61,7 @@ class Case:
     path: str
     limit_bytes: int
     make: Callable[[], dict[str, object]]
+    env: dict[str, str] = field(default_factory=dict)
 
 
 def _cases() -> list[Case]:
@@ -68,6 +71,18 @@ def _cases() -> list[Case]:
         {"episode_id": "ep", "pose": POSE, "goal": {"kind": "point", "cells": [[80, 90]] * 400_000}}
     )
     scenes = ",".join(f"procgen:{seed}" for seed in range(20_000))
+    # the worst body within both limits: 48,000 values (a 10,000-cell goal and 6,000 one-key
+    # objects, the costliest value per byte) and a 3.3 MB string
+    padded = json.dumps(
+        {
+            "episode_id": "ep",
+            "pose": POSE,
+            "goal": {"kind": "point", "cells": [[80, 90]] * 10_000},
+            "pad": [{f"k{i}": i} for i in range(6_000)],
+            "text": "x" * 3_300_000,
+        }
+    )
+    json_headers = {"content-type": "application/json"}
 
     def chunked() -> Iterator[bytes]:
         block = b"\0" * 65536
@@ -148,12 +163,29 @@ def _cases() -> list[Case]:
             lambda: inline(forged([3, 2**20, 2**20], "|b1")),
         ),
         Case(
+            "planner: 400,000 goal cells (3.6 MB JSON), value budget off (before)",
+            "planner",
+            "POST",
+            "/v1/plan",
+            JSON_LIMIT,
+            lambda: {"content": cells, "headers": json_headers},
+            {"OBJNAV_PLANNER_MAX_JSON_VALUES": str(10**9)},
+        ),
+        Case(
             "planner: 400,000 goal cells (3.6 MB JSON)",
             "planner",
             "POST",
             "/v1/plan",
             JSON_LIMIT,
-            lambda: {"content": cells, "headers": {"content-type": "application/json"}},
+            lambda: {"content": cells, "headers": json_headers},
+        ),
+        Case(
+            "planner: 48,000 values and a 3.3 MB string (within both limits: parsed)",
+            "planner",
+            "POST",
+            "/v1/plan",
+            JSON_LIMIT,
+            lambda: {"content": padded, "headers": json_headers},
         ),
     ]
 
@@ -170,7 +202,7 @@ def _memory_kib(pid: int) -> dict[str, int]:
 def _measure(case: Case, redis_url: str, logs: Path, frame_no: int) -> tuple[int, str, float, float]:
     port = free_port()
     prefix = f"OBJNAV_{case.service.upper()}_"
-    env = {f"{prefix}REDIS_URL": redis_url}
+    env = {f"{prefix}REDIS_URL": redis_url, **case.env}
     if case.service == "orchestrator":
         env[f"{prefix}SIM_URL"] = f"http://127.0.0.1:{free_port()}"  # nothing there
     proc = ServiceProcess(case.service, env, port, logs)

@@ -53,6 +53,10 @@ DEFAULT_PORTS: dict[ServiceName, int] = {
 }
 
 
+DEFAULT_MAX_JSON_VALUES = 50_000
+"""A planner goal of 10,000 cells is 30,000; at 80 bytes a value, 50,000 values cost 4 MB parsed."""
+
+
 class ServiceSettings(BaseSettings):
     """Fields every service has. Subclasses set ``service`` and their env prefix."""
 
@@ -66,6 +70,12 @@ class ServiceSettings(BaseSettings):
     max_body_bytes: int = Field(8 * MEBIBYTE, gt=0, description="Largest request body accepted.")
     max_json_body_bytes: int = Field(
         4 * MEBIBYTE, gt=0, description="Largest JSON request body (at most max_body_bytes applies too)."
+    )
+    max_json_values: int = Field(
+        DEFAULT_MAX_JSON_VALUES,
+        gt=0,
+        description="Most values (objects, arrays, items, members) in a JSON body, bounded on its raw "
+        "bytes before parsing (parsed JSON costs 35-80 bytes of memory per value).",
     )
     max_array_bytes: int = Field(
         24 * MEBIBYTE,

@@ -113,6 +113,7 @@ def create_service_app(
         BodyLimitMiddleware,
         limit_bytes=settings.max_body_bytes,
         json_limit_bytes=settings.max_json_body_bytes,
+        json_max_values=settings.max_json_values,
     )
     if settings.api_token is not None:  # outermost but metrics: refused before any body is read
         app.add_middleware(TokenMiddleware, token=settings.api_token.get_secret_value())

@@ -27,6 +27,11 @@ class OrchestratorSettings(ServiceSettings):
     max_json_body_bytes: int = Field(
         8 * MEBIBYTE, gt=0, description="Largest JSON body: runs carry their Habitat episodes inline."
     )
+    max_json_values: int = Field(
+        100_000,
+        gt=0,
+        description="Most values in a JSON body (a SemExp Habitat episode has 22: about 4,500 inline).",
+    )
     request_timeout_s: float = Field(30.0, gt=0, description="Timeout of one call to a service.")
     retry_window_s: float = Field(
         DEFAULT_RETRY_WINDOW_S,
