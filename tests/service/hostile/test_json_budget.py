@@ -56,7 +56,9 @@ def test_400_000_goal_cells_under_the_byte_limit_are_a_413_on_their_values(plann
     assert error["details"] == {"limit_values": DEFAULT_MAX_JSON_VALUES}
 
 
-@pytest.mark.parametrize("content_type", [None, "application/merge-patch+json", "Application/JSON; charset=utf-8"])
+@pytest.mark.parametrize(
+    "content_type", [None, "application/merge-patch+json", "Application/JSON; charset=utf-8"]
+)
 def test_every_body_fastapi_parses_as_json_is_counted(planner: TestClient, content_type: str | None) -> None:
     headers = {"content-type": content_type} if content_type else {}
     answer = planner.post("/v1/plan", content=plan_body(100_000), headers=headers)
@@ -75,9 +77,10 @@ def test_a_chunked_json_body_is_counted_too(planner: TestClient) -> None:
 
 
 def test_the_largest_goal_the_planner_accepts_is_within_the_budget(planner: TestClient) -> None:
-    answer = planner.post("/v1/plan", content=plan_body(10_000), headers={"content-type": "application/json"})
+    json_type = {"content-type": "application/json"}
+    answer = planner.post("/v1/plan", content=plan_body(10_000), headers=json_type)
     assert answer.status_code == 200, answer.text
-    one_more = planner.post("/v1/plan", content=plan_body(10_001), headers={"content-type": "application/json"})
+    one_more = planner.post("/v1/plan", content=plan_body(10_001), headers=json_type)
     assert one_more.status_code == 422  # the contract's own bound, after parsing
 
 
