@@ -13,13 +13,16 @@ x-service: &service
 services:
   redis:
     image: redis:7
-    command: ["redis-server", "--appendonly", "yes", "--requirepass", "${OBJNAV_REDIS_PASSWORD:?set OBJNAV_REDIS_PASSWORD}"]
+    # the password reaches redis-server on stdin (`redis-server -`) and redis-cli in REDISCLI_AUTH,
+    # never on a command line: the host's `ps` shows the containers' processes to every user; the
+    # image's entrypoint still drops to its redis user (stdin passes through its exec)
+    command: ["sh", "-c", "printf 'requirepass %s\\n' \"$$OBJNAV_REDIS_PASSWORD\" | exec docker-entrypoint.sh redis-server - --appendonly yes"]
     environment:
       OBJNAV_REDIS_PASSWORD: ${OBJNAV_REDIS_PASSWORD:?set OBJNAV_REDIS_PASSWORD}
     volumes: ["redis-data:/data"]
     ports: ["127.0.0.1:6390:6379"]
     healthcheck:
-      test: ["CMD-SHELL", "redis-cli -a \"$$OBJNAV_REDIS_PASSWORD\" --no-auth-warning ping"]
+      test: ["CMD-SHELL", "REDISCLI_AUTH=\"$$OBJNAV_REDIS_PASSWORD\" redis-cli ping"]
       interval: 5s
       timeout: 3s
       retries: 20

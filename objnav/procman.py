@@ -150,12 +150,12 @@ def up(stack: StackSettings, names: Iterable[ServiceName] = START_ORDER) -> list
     run_dir.mkdir(parents=True, exist_ok=True)
     redis_url = stack.managed_redis_url()
     if stack.redis_url is None:
+        config = _redis_config(run_dir, stack)
         _start_once(
             REDIS,
-            [stack.redis_server_bin, "--port", str(stack.redis_port), "--bind", "127.0.0.1",
-             "--dir", str(run_dir), "--appendonly", "yes", "--save", "",
-             *(["--requirepass", stack.redis_password.get_secret_value()] if stack.redis_password else [])],
-            dict(os.environ), redis_url, redis_url, run_dir, stack.ready_timeout_s,
+            [stack.redis_server_bin, str(config), "--port", str(stack.redis_port), "--bind", "127.0.0.1",
+             "--dir", str(run_dir), "--appendonly", "yes", "--save", ""],
+            dict(os.environ), redacted(redis_url), redis_url, run_dir, stack.ready_timeout_s,
         )
     envs = service_env(stack, redis_url)
     urls = _service_urls()
@@ -164,6 +164,31 @@ def up(stack: StackSettings, names: Iterable[ServiceName] = START_ORDER) -> list
         cmd = [sys.executable, "-m", "objnav", "serve", name.value]
         _start_once(name.value, cmd, env, urls[name], urls[name], run_dir, stack.ready_timeout_s)
     return status(stack)
+
+
+REDIS_CONFIG = "redis.conf"
+"""The managed redis-server's config file in the run folder (mode 0600): its password, if any,
+is read from there, never from its command line, which every user of the host sees in ``ps``."""
+
+
+def _redis_config(run_dir: Path, stack: StackSettings) -> Path:
+    path = run_dir / REDIS_CONFIG
+    password = stack.redis_password.get_secret_value() if stack.redis_password else None
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    os.fchmod(fd, 0o600)  # an older file keeps its mode on O_CREAT: set it again
+    with os.fdopen(fd, "w") as config:
+        config.write("# written by objnav up\n" + (f"requirepass {password}\n" if password else ""))
+    return path
+
+
+def redacted(url: str) -> str:
+    """``url`` with any password replaced by ``***`` (for pid files, tables and logs)."""
+    scheme, sep, rest = url.partition("://")
+    credentials, at, host = rest.rpartition("@")
+    if not sep or not at:
+        return url
+    user, colon, _ = credentials.partition(":")
+    return f"{scheme}://{user}{':***' if colon else ''}@{host}"
 
 
 def _start_once(
@@ -187,7 +212,7 @@ def status(stack: StackSettings) -> list[ProcessStatus]:
     redis_record = _read_record(_pid_file(run_dir, REDIS))
     redis_url = stack.managed_redis_url()
     ready, reasons = _redis_ready(redis_url)
-    rows.append(_row(REDIS, redis_url, redis_record, ready, reasons))
+    rows.append(_row(REDIS, redacted(redis_url), redis_record, ready, reasons))
     for name, url in _service_urls().items():
         record = _read_record(_pid_file(run_dir, name))
         ready, reasons = _http_ready(url)

@@ -11,8 +11,9 @@ import ipaddress
 from enum import StrEnum
 from pathlib import Path
 from typing import ClassVar
+from urllib.parse import quote
 
-from pydantic import AliasChoices, Field, SecretStr, model_validator
+from pydantic import AliasChoices, Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 DEFAULT_REDIS_URL = "redis://127.0.0.1:6390/0"
@@ -118,14 +119,24 @@ class StackSettings(BaseSettings):
     )
     redis_port: int = Field(6390, ge=1, le=65535, description="Port of the managed redis-server.")
     redis_password: SecretStr | None = Field(
-        None, description="Password of the managed redis-server (--requirepass), in the services' URLs."
+        None,
+        description="Password of the managed redis-server (requirepass, in a 0600 config file in the "
+        "run folder, never on its command line), in the services' URLs.",
     )
     redis_server_bin: str = Field("redis-server", description="redis-server executable.")
     ready_timeout_s: float = Field(120.0, gt=0, description="How long `up` waits per service.")
+
+    @field_validator("redis_password")
+    @classmethod
+    def _config_file_safe(cls, password: SecretStr | None) -> SecretStr | None:
+        if password is not None and any(c.isspace() or c in "\"'\\" for c in password.get_secret_value()):
+            raise ValueError("must not contain spaces, quotes or backslashes (redis.conf syntax)")
+        return password
 
     def managed_redis_url(self) -> str:
         """The URL of the Redis in use: ``redis_url``, else the managed one (with its password)."""
         if self.redis_url:
             return self.redis_url
-        auth = f":{self.redis_password.get_secret_value()}@" if self.redis_password else ""
+        password = self.redis_password.get_secret_value() if self.redis_password else None
+        auth = f":{quote(password, safe='')}@" if password else ""
         return f"redis://{auth}127.0.0.1:{self.redis_port}/0"

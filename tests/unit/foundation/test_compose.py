@@ -27,11 +27,16 @@ def test_every_service_and_redis_is_present(compose: dict[str, Any]) -> None:
 def test_redis_is_persistent_and_healthchecked(compose: dict[str, Any]) -> None:
     redis = compose["services"]["redis"]
     assert redis["image"].startswith("redis:")
-    assert "--appendonly" in redis["command"] and "yes" in redis["command"]
-    assert "--requirepass" in redis["command"]  # the password comes from OBJNAV_REDIS_PASSWORD
+    command = " ".join(redis["command"])
+    assert "--appendonly yes" in command
+    # the password comes from OBJNAV_REDIS_PASSWORD through stdin, never as an argument
+    assert "requirepass" in command and "redis-server -" in command
+    assert "${OBJNAV_REDIS_PASSWORD" not in command  # compose would put the value on argv
+    assert redis["environment"]["OBJNAV_REDIS_PASSWORD"].startswith("${OBJNAV_REDIS_PASSWORD:?")
     assert redis["ports"] == ["127.0.0.1:6390:6379"]
     assert any(v.endswith(":/data") for v in redis["volumes"])
-    assert "ping" in " ".join(redis["healthcheck"]["test"])
+    check = " ".join(redis["healthcheck"]["test"])
+    assert "ping" in check and "REDISCLI_AUTH=" in check and " -a " not in check
 
 
 @pytest.mark.parametrize("name", [n.value for n in SERVICES])
