@@ -16,6 +16,7 @@ from contextlib import ExitStack, contextmanager
 from typing import Any
 
 import httpx
+import redis
 from fastapi import APIRouter, FastAPI, Request
 
 from objnav import keys
@@ -33,6 +34,7 @@ from objnav.errors import ObjnavError
 from objnav.service.app import create_service_app
 from objnav.service.deps import EpisodeIdPath, JsonBody, RunIdPath, StoreDep
 from objnav.service.frames import router as frames_router
+from objnav.store import Store
 from services.orchestrator.agent import AgentPorts
 from services.orchestrator.agents import AgentSessions
 from services.orchestrator.agents_api import router as agents_router
@@ -40,7 +42,7 @@ from services.orchestrator.core.summary import format_table, summarise
 from services.orchestrator.evaluation import summary_json
 from services.orchestrator.outputs import LIVE_PART, live_state, publish_live
 from services.orchestrator.queue import RunQueue
-from services.orchestrator.runs import queue_run, work_on
+from services.orchestrator.runs import queue_run, served_runs_to_resume, work_on
 from services.orchestrator.settings import OrchestratorSettings
 from services.orchestrator.viewer.api import router as viewer_router
 from services.orchestrator.wiring import agent_ports, sim_only
@@ -73,7 +75,7 @@ def create_run(body: RunRequest, request: Request, store: StoreDep) -> RunStatus
     machine's Gibson data and checked, all of them, before anything is queued."""
     settings: OrchestratorSettings = request.app.state.settings
     with sim_only(settings, in_process=False) as sim:
-        queue, _, _ = queue_run(body, sim, store, out_dir=None)
+        queue, _, _ = queue_run(body, sim, store, out_dir=None, served=True)
     request.app.state.start_workers(queue.run_id)
     return _status(queue, store.get_json(queue.config_key))
 
@@ -96,6 +98,19 @@ def get_episode(episode_id: EpisodeIdPath, store: StoreDep) -> LiveEpisode:
             OrchestratorError.EPISODE_NOT_FOUND, f"episode {episode_id!r} not found", episode_id=episode_id
         )
     return LiveEpisode.model_validate(store.get_json(key))
+
+
+def _resume_served_runs(store: Store, start_workers: Callable[[str], None]) -> None:
+    """After a restart (a crash, ``kill -9``, ``objnav up``), go on with the runs posted here:
+    finished episodes stay recorded; the one a dead worker of this machine held is redone."""
+    try:
+        runs = served_runs_to_resume(store)
+    except (ObjnavError, redis.RedisError) as exc:  # Redis down: re-posting a run resumes it too
+        log.warning("could not look for runs to resume: %s", exc)
+        return
+    for run_id in runs:
+        log.info("resuming run %s", run_id)
+        start_workers(run_id)
 
 
 def create_app(
@@ -148,6 +163,7 @@ def create_app(
                     active.discard(run_id)
 
         app.state.start_workers = start_workers
+        _resume_served_runs(app.state.store, start_workers)
         yield
         stop.set()
         pool.shutdown(wait=True, cancel_futures=True)

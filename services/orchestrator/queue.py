@@ -7,15 +7,16 @@
 
 A worker reads new entries with ``XREADGROUP`` and, when there are none, claims entries
 that another consumer has held for longer than ``claim_idle_ms`` (``XAUTOCLAIM``): a
-worker killed with SIGKILL loses only the episode it was running, which another redoes.
-Run keys never expire.
+worker killed with SIGKILL loses only the episode it was running, which another redoes: at once
+when the dead worker ran on the same machine (its consumer name holds its host and pid), else after
+``claim_idle_ms``. Run keys never expire.
 """
 
 from __future__ import annotations
 
 import json
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -86,11 +87,18 @@ class RunQueue:
         }
 
     # -- consumer -------------------------------------------------------------
-    def take(self, consumer: str, block_ms: int, claim_idle_ms: int) -> Job | None:
-        claimed = self.redis.xautoclaim(
-            self.jobs_key, GROUP, consumer, min_idle_time=claim_idle_ms, start_id="0-0", count=1
-        )
-        entries = claimed[1] if claimed else []
+    def take(
+        self, consumer: str, block_ms: int, claim_idle_ms: int, is_gone: Callable[[str], bool] | None = None
+    ) -> Job | None:
+        """The next job: first one held by a consumer ``is_gone`` says is dead (a worker known to
+        have exited: its episode is redone at once), then one held longer than ``claim_idle_ms``
+        by anyone, then a new one (waiting up to ``block_ms``)."""
+        entries = self._claim_from_gone(consumer, is_gone) if is_gone else []
+        if not entries:
+            claimed = self.redis.xautoclaim(
+                self.jobs_key, GROUP, consumer, min_idle_time=claim_idle_ms, start_id="0-0", count=1
+            )
+            entries = claimed[1] if claimed else []
         if not entries:
             got = self.redis.xreadgroup(GROUP, consumer, {self.jobs_key: ">"}, count=1, block=block_ms)
             entries = got[0][1] if got else []
@@ -100,6 +108,25 @@ class RunQueue:
             spec = json.loads(fields[FIELD])
             return Job(entry_id.decode(), str(spec["episode_key"]), spec)
         return None
+
+    def _claim_from_gone(self, consumer: str, is_gone: Callable[[str], bool]) -> list[Any]:
+        for info in self.redis.xinfo_consumers(self.jobs_key, GROUP):
+            name = info["name"].decode() if isinstance(info["name"], bytes) else str(info["name"])
+            if name == consumer or not is_gone(name):
+                continue
+            if not info["pending"]:
+                self.redis.xgroup_delconsumer(self.jobs_key, GROUP, name)
+                continue
+            for pending in self.redis.xpending_range(self.jobs_key, GROUP, "-", "+", 1, consumername=name):
+                # min_idle_time: of two workers claiming the same entry, the second gets nothing
+                # (unless both saw it idle 0 ms: then both run it, and its result counts once)
+                idle_ms = int(pending["time_since_delivered"])
+                claimed = self.redis.xclaim(
+                    self.jobs_key, GROUP, consumer, min_idle_time=idle_ms, message_ids=[pending["message_id"]]
+                )
+                if claimed:
+                    return list(claimed)
+        return []
 
     def finish(self, job: Job, result: dict[str, Any]) -> bool:
         """Record the result once, then acknowledge and delete the entry; False if already recorded."""

@@ -17,6 +17,7 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
+import psutil
 from pydantic import ValidationError
 
 from objnav.contracts.gibson import GibsonError
@@ -104,10 +105,12 @@ def queue_run(
     out_dir: Path | None,
     read_episode: EpisodeReader | None = None,
     restored: list[EpisodeResult] | None = None,
+    served: bool = False,
 ) -> tuple[RunQueue, int, int]:
     """Validate and queue a run; returns the queue, its total episodes and how many were added.
     Nothing is queued unless every episode is valid; ``restored`` results (checked against the
-    run's episodes first) count as finished and are not queued."""
+    run's episodes first) count as finished and are not queued. ``served``: the run was posted to
+    the orchestrator service, whose workers run it and take it up again when it restarts."""
     cache: dict[str, list[str]] = {}
 
     def goals_in(scene: str) -> list[str]:
@@ -131,10 +134,23 @@ def queue_run(
         "out": str(out_dir.resolve()) if out_dir else None,
         "total": len(specs),
         "skipped": skipped,
+        "served": served,
     }
     jobs = [{"episode_key": s.episode_key, "spec": s.model_dump(mode="json")} for s in specs]
     added = queue.enqueue(jobs, config)
     return queue, len(specs), added
+
+
+def served_runs_to_resume(store: Store) -> list[str]:
+    """Active runs posted to the orchestrator service with episodes left: what a restarted
+    orchestrator goes on with (``objnav eval`` runs have their own workers)."""
+    resume = []
+    for run_id in active_runs(store.redis):
+        queue = RunQueue(store, run_id)
+        served = store.exists(queue.config_key) and store.get_json(queue.config_key).get("served")
+        if served and queue.remaining() > 0:
+            resume.append(run_id)
+    return resume
 
 
 def run_page_url(settings: OrchestratorSettings, run_id: str) -> str:
@@ -251,6 +267,20 @@ def run_worker(run_id: str | None, in_process: bool, forever: bool, claim_idle_s
             time.sleep(POLL_S)
 
 
+def consumer_name() -> str:
+    """``<host>-<pid>-<thread>``: unique per worker thread, and tells the worker's process."""
+    return f"{socket.gethostname()}-{os.getpid()}-{threading.get_ident()}"
+
+
+def consumer_is_gone(name: str) -> bool:
+    """True for a consumer of this machine whose process has exited (killed, crashed, restarted):
+    its episodes can be taken over at once. Other machines' consumers are never judged here."""
+    parts = name.rsplit("-", 2)
+    if len(parts) != 3 or parts[0] != socket.gethostname() or not parts[1].isdigit():
+        return False
+    return not psutil.pid_exists(int(parts[1]))
+
+
 def work_on(
     run_id: str,
     settings: OrchestratorSettings,
@@ -262,12 +292,12 @@ def work_on(
 ) -> None:
     """Take the run's episodes until none is left (or ``stopping()``), recording each result once."""
     queue = RunQueue(store, run_id)
-    consumer = f"{socket.gethostname()}-{os.getpid()}-{threading.get_ident()}"
+    consumer = consumer_name()
     config: dict[str, Any] = store.get_json(queue.config_key) if store.exists(queue.config_key) else {}
     with ExitStack() as stack:
         wired: dict[DetectorKind, Wired] = {}
         while not stopping():
-            job = queue.take(consumer, block_ms=1000, claim_idle_ms=int(claim_idle_s * 1000))
+            job = queue.take(consumer, 1000, int(claim_idle_s * 1000), is_gone=consumer_is_gone)
             if job is None:
                 if not forever and queue.remaining() == 0:
                     return

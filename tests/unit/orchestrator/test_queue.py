@@ -49,3 +49,36 @@ def test_runs_with_work_are_listed_until_retired(store: Store) -> None:
     queue.finish(job, {})
     assert queue.retire_if_done() is True
     assert "run-c" not in active_runs(store.redis)
+
+
+def test_a_job_of_a_consumer_known_to_be_gone_is_taken_at_once(store: Store) -> None:
+    queue = RunQueue(store, "run-d")
+    queue.enqueue(_specs(2), {})
+    held = queue.take("killed-worker", block_ms=100, claim_idle_ms=60_000)
+    assert held is not None
+    gone = {"killed-worker"}.__contains__
+    # without the verdict, w2 gets the other (new) job; with it, the dead worker's one first
+    taken = queue.take("w2", block_ms=50, claim_idle_ms=60_000, is_gone=gone)
+    assert taken is not None and taken.episode_key == held.episode_key
+    other = queue.take("w3", block_ms=50, claim_idle_ms=60_000, is_gone=gone)
+    assert other is not None and other.episode_key != held.episode_key
+    assert queue.take("w4", block_ms=50, claim_idle_ms=60_000, is_gone=gone) is None  # w2, w3 alive
+    consumers = {c["name"].decode() for c in store.redis.xinfo_consumers(queue.jobs_key, "workers")}
+    assert "killed-worker" not in consumers  # a gone consumer with nothing left is forgotten
+
+
+def test_only_this_machines_exited_workers_are_judged_gone() -> None:
+    import os
+    import socket
+    import subprocess
+    import sys
+
+    from services.orchestrator.runs import consumer_is_gone, consumer_name
+
+    assert not consumer_is_gone(consumer_name())  # this process
+    exited = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True)
+    dead_pid = int(exited.stdout)
+    assert consumer_is_gone(f"{socket.gethostname()}-{dead_pid}-1")
+    assert not consumer_is_gone(f"another-host-{dead_pid}-1")  # never judged from here
+    assert not consumer_is_gone(f"{socket.gethostname()}-{os.getpid()}-7")
+    assert not consumer_is_gone("w2")
