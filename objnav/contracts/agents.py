@@ -19,7 +19,7 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
-from objnav.contracts.common import Action, Camera, Pose
+from objnav.contracts.common import GOAL_CATEGORIES, Action, Camera, Pose
 from objnav.contracts.orchestrator import GOAL_MIN_FRAMES, DetectorKind, Policy
 from objnav.contracts.planner import Goal
 from objnav.errors import register_codes
@@ -62,7 +62,10 @@ register_codes(
 class AgentRequest(BaseModel):
     """``POST /v1/agents``: what the robot looks for, with which camera, and how to explore."""
 
-    goal: str = Field(description="Goal category: chair, couch, potted plant, bed, toilet, tv.")
+    goal: str = Field(
+        description="Goal category: chair, couch, potted plant, bed, toilet, tv (else 422 UNKNOWN_GOAL).",
+        json_schema_extra={"enum": list(GOAL_CATEGORIES)},
+    )
     camera: Camera = Field(default_factory=Camera, description="The robot's RGB-D camera (pinhole).")
     policy: Policy = Policy.LLM_FRONTIER
     detector: DetectorKind = Field(

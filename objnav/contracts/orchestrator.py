@@ -5,10 +5,10 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Any
 
-from pydantic import BaseModel, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from objnav.contracts.common import Identifier
-from objnav.contracts.sim import ScenePose
+from objnav.contracts.common import GOAL_CATEGORIES, Identifier
+from objnav.contracts.sim import SCENE_ID_PATTERN, ScenePose
 from objnav.errors import register_codes
 
 MAX_RUN_EPISODES = 100_000
@@ -156,15 +156,38 @@ class EpisodeResult(BaseModel):
     )
 
 
+_SCENE_ITEM = SCENE_ID_PATTERN[1:-1]
+SCENES_TEXT_PATTERN = (
+    rf"^(\s*procgen:\d+-\d+\s*|[\s,]*{_SCENE_ITEM}(\s*,[\s,]*{_SCENE_ITEM})*[\s,]*)$"
+)
+"""What ``RunRequest.scenes`` may hold (else 422 INVALID_SCENE): a range, or a comma list of ids."""
+_GOAL_ITEM = "(" + "|".join(GOAL_CATEGORIES) + ")"
+GOALS_TEXT_PATTERN = rf"^(\s*all\s*|[\s,]*{_GOAL_ITEM}(\s*,[\s,]*{_GOAL_ITEM})*[\s,]*)$"
+"""What ``RunRequest.goals`` may hold (else 422 UNKNOWN_GOAL)."""
+
+
 class RunRequest(BaseModel):
+    model_config = ConfigDict(  # "give scenes, episodes, or both" (the validator below), documented
+        json_schema_extra={
+            "anyOf": [
+                {"required": ["scenes"], "properties": {"scenes": {"type": "string"}}},
+                {"required": ["episodes"], "properties": {"episodes": {"type": "array", "minItems": 1}}},
+            ]
+        }
+    )
+
     scenes: str | None = Field(
         None,
         max_length=MAX_SCENES_TEXT_CHARS,
         description="'procgen:A-B' (inclusive) or a comma list of scene ids (duplicates count once; at most "
         f"{MAX_RUN_SCENES} scenes); optional with episodes.",
+        json_schema_extra={"pattern": SCENES_TEXT_PATTERN},
     )
     goals: str = Field(
-        "all", max_length=1000, description="'all' or a comma list of goal categories (for scenes only)."
+        "all",
+        max_length=1000,
+        description="'all' or a comma list of goal categories (for scenes only).",
+        json_schema_extra={"pattern": GOALS_TEXT_PATTERN},
     )
     episodes_per_goal: int = Field(1, ge=1, le=1000, description="Drawn episodes per (scene, goal).")
     episodes: list[dict[str, Any]] | None = Field(
@@ -187,6 +210,7 @@ class RunRequest(BaseModel):
         min_length=1,
         max_length=len(Policy),
         description="Distinct policies; every episode is run with each.",
+        json_schema_extra={"uniqueItems": True},
     )
     detector: DetectorKind = DetectorKind.YOLO
     max_steps: int = Field(500, ge=1, le=5000)

@@ -15,7 +15,7 @@ from enum import StrEnum
 
 from pydantic import BaseModel, Field
 
-from objnav.contracts.common import Detection
+from objnav.contracts.common import FRAME_KEY_REGEX, Detection
 from objnav.errors import register_codes
 
 
@@ -82,7 +82,9 @@ class ScoreOptions(BaseModel):
 
     goal: str = Field(min_length=1, max_length=64, examples=["bed"])
     mode: str | None = Field(
-        None, description="thesis, label, label-calibrated, embedding or ensemble (unset: the default)."
+        None,
+        description="thesis, label, label-calibrated, embedding or ensemble (unset: the default).",
+        json_schema_extra={"enum": [*(m.value for m in ScoreMode), None]},
     )
     model: str | None = Field(None, description="Must name the loaded model if given.")
     labels: list[str] | None = None
@@ -94,16 +96,19 @@ class FrontierObjects(BaseModel):
 
 
 class ScoreDescriptionsRequest(ScoreOptions):
-    frontiers: list[FrontierObjects]
+    frontiers: list[FrontierObjects] = Field(json_schema_extra={"minItems": 1})  # else NO_FRONTIERS
 
 
 class FrontierFrames(BaseModel):
     id: str = Field(min_length=1, max_length=128)
-    frame_keys: list[str] = Field(description="Observation frames of the frontier (Redis keys or ids).")
+    frame_keys: list[str] = Field(
+        description="Observation frames of the frontier (Redis keys or ids).",
+        json_schema_extra={"items": {"type": "string", "pattern": FRAME_KEY_REGEX, "maxLength": 141}},
+    )
 
 
 class ScoreFrontiersRequest(ScoreOptions):
-    frontiers: list[FrontierFrames]
+    frontiers: list[FrontierFrames] = Field(json_schema_extra={"minItems": 1})  # else NO_FRONTIERS
 
 
 class ObjectCountOut(BaseModel):

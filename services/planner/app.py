@@ -143,7 +143,10 @@ def plan(body: PlanRequest, request: Request, store: StoreDep) -> PlanResponse:
                         "type": "object",
                         "required": ["request", "map"],
                         "properties": {
-                            "request": {"type": "string", "description": "InlinePlanRequest as JSON"},
+                            "request": {
+                                "$ref": "#/components/schemas/InlinePlanRequest",
+                                "description": "InlinePlanRequest as JSON",
+                            },
                             "map": {
                                 "type": "string",
                                 "format": "binary",
@@ -151,7 +154,8 @@ def plan(body: PlanRequest, request: Request, store: StoreDep) -> PlanResponse:
                                 "explored, collision",
                             },
                         },
-                    }
+                    },
+                    "encoding": {"request": {"contentType": "application/json"}},
                 }
             },
         }
@@ -235,4 +239,25 @@ def create_app(settings: PlannerSettings) -> FastAPI:
         info=lambda app: {"cached_fields": len(app.state.planner.cache or ())},
     )
     app.state.planner = Planner(FieldCache(settings.cache_entries) if settings.cache_entries else None)
+    _document_inline_request(app)
     return app
+
+
+def _document_inline_request(app: FastAPI) -> None:
+    """The ``request`` part of ``/v1/plan/inline`` is JSON: its schema joins the document's
+    components (FastAPI lists only models it validates itself)."""
+    generate = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is not None:
+            return app.openapi_schema
+        schema = generate()
+        extra = InlinePlanRequest.model_json_schema(ref_template="#/components/schemas/{model}")
+        components = schema.setdefault("components", {}).setdefault("schemas", {})
+        for name, definition in extra.pop("$defs", {}).items():
+            components.setdefault(name, definition)
+        components.setdefault("InlinePlanRequest", extra)
+        app.openapi_schema = schema
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]

@@ -21,6 +21,7 @@ from objnav.contracts.scorer import (
     ScoreDescriptionsRequest,
     ScoreFramesResponse,
     ScoreFrontiersRequest,
+    ScoreMode,
     ScoreOptions,
     ScorerError,
     ScoreResponse,
@@ -48,14 +49,17 @@ _FRAMES_BODY: dict[str, object] = {
                     "type": "object",
                     "required": ["goal"],
                     "properties": {
-                        "goal": {"type": "string"},
-                        "mode": {"type": "string"},
+                        "goal": {"type": "string", "minLength": 1, "maxLength": 64},
+                        "mode": {"type": "string", "enum": [m.value for m in ScoreMode]},
                         "model": {"type": "string"},
                         "labels": {"type": "string", "description": "repeatable, or comma-separated"},
                     },
+                    # at least one group besides the options (else 422 NO_FRONTIERS)
+                    "not": {"propertyNames": {"enum": sorted(RESERVED_FORM_FIELDS)}},
                     "additionalProperties": {
                         "description": "a group: image files (PNG/JPEG) and/or frame keys (text)",
                         "type": "array",
+                        "minItems": 1,
                         "items": {"type": "string", "format": "binary"},
                     },
                 }

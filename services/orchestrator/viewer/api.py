@@ -26,7 +26,7 @@ from objnav.contracts.orchestrator import EpisodeResult, OrchestratorError
 from objnav.errors import CommonError, KeyNotFoundError, ObjnavError
 from objnav.geometry import MapGeometry
 from objnav.layout_map import LayoutMap
-from objnav.service.deps import StoreDep
+from objnav.service.deps import EpisodeIdPath, RunIdPath, StoreDep
 from objnav.store import Store
 from services.orchestrator.outputs import LIVE_PART, TRAJECTORY_PART
 from services.orchestrator.queue import RunQueue
@@ -111,18 +111,18 @@ def live_episodes(store: StoreDep) -> list[dict[str, Any]]:
 
 
 @router.get("/episodes/{episode_id}/live", responses=_ERRORS)
-def live(episode_id: str, store: StoreDep) -> Any:
+def live(episode_id: EpisodeIdPath, store: StoreDep) -> Any:
     return _json(store, episode_id, LIVE_PART, "live state")
 
 
 @router.get("/episodes/{episode_id}/trajectory", responses=_ERRORS)
-def trajectory(episode_id: str, store: StoreDep) -> Any:
+def trajectory(episode_id: EpisodeIdPath, store: StoreDep) -> Any:
     """The recorded trajectory of a finished episode (poses, actions, decisions, detections)."""
     return _json(store, episode_id, TRAJECTORY_PART, "recorded trajectory")
 
 
 @router.get("/episodes/{episode_id}/events", responses=_ERRORS)
-async def events(episode_id: str, request: Request, store: StoreDep) -> StreamingResponse:
+async def events(episode_id: EpisodeIdPath, request: Request, store: StoreDep) -> StreamingResponse:
     """Server-sent events: one ``data:`` line (the live state) per new step, ``event: end`` when
     the episode is done. Waits for an episode that has not started yet."""
     key = keys.episode(episode_id, LIVE_PART)
@@ -193,7 +193,7 @@ def _at_step(episode_id: str, store: Store, step: int | None) -> dict[str, Any]:
 
 @router.get("/episodes/{episode_id}/frame.png", response_class=Response, responses=_ERRORS)
 def frame_png(
-    episode_id: str, store: StoreDep, step: Annotated[int | None, Query(ge=0, le=5000)] = None
+    episode_id: EpisodeIdPath, store: StoreDep, step: Annotated[int | None, Query(ge=0, le=5000)] = None
 ) -> Response:
     """The RGB frame of the live step (or of ``step`` of the recording) with its detections."""
     state = _at_step(episode_id, store, step)
@@ -205,7 +205,7 @@ def frame_png(
 
 @router.get("/episodes/{episode_id}/map.png", response_class=Response, responses=_ERRORS)
 def map_png(
-    episode_id: str,
+    episode_id: EpisodeIdPath,
     store: StoreDep,
     mapper: MapperDep,
     step: Annotated[int | None, Query(ge=0, le=5000)] = None,
@@ -222,7 +222,7 @@ def map_png(
 
 
 @router.get("/runs/{run_id}/episodes", responses=_ERRORS)
-def run_episodes(run_id: str, store: StoreDep) -> list[dict[str, Any]]:
+def run_episodes(run_id: RunIdPath, store: StoreDep) -> list[dict[str, Any]]:
     """The finished episodes of a run (what its page lists, each linking to its replay)."""
     queue = RunQueue(store, keys.check_id(run_id, "run id"))
     if not store.exists(queue.config_key):
