@@ -39,8 +39,17 @@ class DetectRequest(BaseModel):
     frame_key: FrameKey = Field(description="Redis key (or id) of a frame with an `rgb` channel.")
 
 
+DEFAULT_MAX_BATCH = 32
+"""``OBJNAV_DETECTOR_MAX_BATCH``'s default: the most frame keys the OpenAPI document promises."""
+
+
 class DetectBatchRequest(BaseModel):
-    frame_keys: list[FrameKey] = Field(min_length=1)
+    frame_keys: list[FrameKey] = Field(
+        min_length=1,
+        description=f"At most OBJNAV_DETECTOR_MAX_BATCH ({DEFAULT_MAX_BATCH} by default; "
+        "else 422 TOO_MANY_FRAMES).",
+        json_schema_extra={"maxItems": DEFAULT_MAX_BATCH},
+    )
 
 
 class DetectResponse(BaseModel):

@@ -87,7 +87,7 @@ class ScoreOptions(BaseModel):
         json_schema_extra={"enum": [*(m.value for m in ScoreMode), None]},
     )
     model: str | None = Field(None, description="Must name the loaded model if given.")
-    labels: list[str] | None = None
+    labels: list[str] | None = Field(None, json_schema_extra={"minItems": 1})  # [] is EMPTY_LABELS
 
 
 class FrontierObjects(BaseModel):

@@ -9,6 +9,7 @@ from typing import ClassVar
 from pydantic import Field
 from pydantic_settings import SettingsConfigDict
 
+from objnav.contracts.detector import DEFAULT_MAX_BATCH
 from objnav.settings import ServiceName, ServiceSettings
 from services.detector.core.runtime import Runtime
 
@@ -58,7 +59,9 @@ class DetectorSettings(ServiceSettings):
     max_image_pixels: int = Field(
         4096 * 4096, gt=0, description="Largest image (width x height) accepted; more is a 413."
     )
-    max_batch: int = Field(32, ge=1, le=1024, description="Most frame keys in one batch request.")
+    max_batch: int = Field(
+        DEFAULT_MAX_BATCH, ge=1, le=1024, description="Most frame keys in one batch request."
+    )
     category_aliases: dict[str, str] = Field(
         default_factory=dict,
         description="Class name -> objnav category, over the built-in table ('' drops a class); "
