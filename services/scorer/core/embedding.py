@@ -13,7 +13,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import torch
 
 MEAN_POOLED_MODULES = [
     "sentence_transformers.models.Transformer",
@@ -50,8 +49,13 @@ class MeanPoolingEncoder:
         config = json.loads((folder / "sentence_bert_config.json").read_text())
         self.max_tokens = int(config.get("max_seq_length", 256))
 
-    @torch.inference_mode()
     def encode(self, texts: list[str], normalize_embeddings: bool = True) -> npt.NDArray[np.float32]:
+        import torch  # here, not at import: the onnx runtime's scorer shares is_mean_pooled
+
+        with torch.inference_mode():
+            return self._encode(torch, texts, normalize_embeddings)
+
+    def _encode(self, torch: Any, texts: list[str], normalize_embeddings: bool) -> npt.NDArray[np.float32]:
         batch = self.tokenizer(
             texts, padding=True, truncation=True, max_length=self.max_tokens, return_tensors="pt"
         ).to(self.device)

@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from objnav.contracts.scorer import ScoreMode
 from services.scorer.core.descriptions import Description, room_sentence, sentence, sentence_parts
-from services.scorer.core.scoring import Strategy, score_continuations, softmax, tokenize
+from services.scorer.core.logprobs import SentenceLogProbs, Strategy, softmax, tokenize
 
 LM_MODES = (ScoreMode.THESIS, ScoreMode.LABEL, ScoreMode.LABEL_CALIBRATED)
 
@@ -48,6 +48,10 @@ class LanguageScorer:
 
     Calls are serialised by a lock: a forward pass already uses every core, and
     two at once would only slow both down.
+
+    ``model`` is a transformers causal LM (run by :mod:`~services.scorer.core.scoring`, torch)
+    or anything with that module's ``score_continuations`` as a method
+    (:class:`~services.scorer.core.onnx_models.OnnxCausalLM`).
     """
 
     def __init__(self, model: Any, tokenizer: Any, strategy: Strategy = Strategy.TREE) -> None:
@@ -70,19 +74,25 @@ class LanguageScorer:
         prefix_ids = [tokenize(self.tokenizer, c) for c in rows]
         label_ids = [tokenize(self.tokenizer, sentence_parts([], label)[1]) for label in labels]
         with self._lock:
-            result = score_continuations(
-                self.model,
-                prefix_ids,
-                label_ids,
-                pad_id=self._pad_id,
-                strategy=self.strategy,
-                need_prefix=mode == ScoreMode.THESIS,
-            )
+            result = self._score_continuations(prefix_ids, label_ids, need_prefix=mode == ScoreMode.THESIS)
         if mode == ScoreMode.THESIS:
             return result.sentence_mean_logprob()
         if mode == ScoreMode.LABEL:
             return result.label_logprob
         return result.label_logprob[:-1] - result.label_logprob[-1][None, :]
+
+    def _score_continuations(
+        self, prefix_ids: list[list[int]], label_ids: list[list[int]], need_prefix: bool
+    ) -> SentenceLogProbs:
+        options: dict[str, Any] = {
+            "pad_id": self._pad_id, "strategy": self.strategy, "need_prefix": need_prefix
+        }
+        if hasattr(self.model, "score_continuations"):
+            own: SentenceLogProbs = self.model.score_continuations(prefix_ids, label_ids, **options)
+            return own
+        from services.scorer.core import scoring  # torch: imported only for a torch model
+
+        return scoring.score_continuations(self.model, prefix_ids, label_ids, **options)
 
     def score(
         self, descriptions: Sequence[Description], labels: Sequence[str], mode: ScoreMode

@@ -22,43 +22,16 @@ it against the naive computation), at a fraction of the cost.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
-from enum import StrEnum
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 import torch
 
+from services.scorer.core.logprobs import SentenceLogProbs, Strategy, check_ids, softmax, tokenize
 
-@dataclass(frozen=True)
-class SentenceLogProbs:
-    """Summed log-probabilities (natural log) of a request's sentences.
-
-    Arrays of shape (F, L) unless noted: ``label_logprob`` = log P(label tokens | prefix);
-    ``prefix_logprob`` (F,) = sum over prefix tokens 2..P of log P(token | earlier tokens);
-    ``prefix_tokens`` (F,) and ``label_tokens`` (L,) are token counts.
-    """
-
-    label_logprob: npt.NDArray[np.float64]
-    prefix_logprob: npt.NDArray[np.float64]
-    prefix_tokens: npt.NDArray[np.int64]
-    label_tokens: npt.NDArray[np.int64]
-
-    def sentence_mean_logprob(self) -> npt.NDArray[np.float64]:
-        """Minus the mean token cross-entropy of each whole sentence (the thesis's score), (F, L).
-
-        Like ``model(ids, labels=ids).loss``: the first token is not predicted, so the
-        mean runs over P - 1 + C tokens.
-        """
-        total = self.prefix_logprob[:, None] + self.label_logprob
-        count = (self.prefix_tokens[:, None] - 1) + self.label_tokens[None, :]
-        return total / np.maximum(count, 1)
-
-
-def tokenize(tokenizer: Any, text: str) -> list[int]:
-    ids: list[int] = tokenizer(text, add_special_tokens=False)["input_ids"]
-    return ids
+__all__ = [
+    "SentenceLogProbs", "Strategy", "naive_sentence_logprobs", "score_continuations", "softmax", "tokenize"
+]
 
 
 def _left_pad(rows: Sequence[Sequence[int]], pad_id: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -74,14 +47,6 @@ def _left_pad(rows: Sequence[Sequence[int]], pad_id: int) -> tuple[torch.Tensor,
 
 def _positions(mask: torch.Tensor) -> torch.Tensor:
     return (mask.cumsum(-1) - 1).clamp(min=0)
-
-
-class Strategy(StrEnum):
-    TREE = "tree"
-    """One forward pass: each frontier's row holds its prefix then every label's tokens; a 4-D
-    attention mask lets each label attend to the prefix and to itself only."""
-    KV_CACHE = "kv-cache"
-    """Two passes: the prefixes, then the labels on the prefix key/value cache repeated L times."""
 
 
 def score_continuations(
@@ -106,10 +71,7 @@ def score_continuations(
         strategy then projects onto the vocabulary only the positions that predict label
         tokens, and ``prefix_logprob`` is returned as NaN.
     """
-    if not prefix_ids or not label_ids:
-        raise ValueError("need at least one prefix and one label")
-    if any(len(p) == 0 for p in prefix_ids) or any(len(c) == 0 for c in label_ids):
-        raise ValueError("prefixes and labels must have at least one token")
+    check_ids(prefix_ids, label_ids)
     if strategy == Strategy.TREE:
         return _tree(model, prefix_ids, label_ids, pad_id, need_prefix)
     return _kv_cache(model, prefix_ids, label_ids, pad_id)
@@ -266,10 +228,3 @@ def naive_sentence_logprobs(model: Any, token_ids: Sequence[int]) -> tuple[float
     logp = torch.log_softmax(out.logits.double(), dim=-1)
     total = torch.gather(logp[0, :-1], 1, ids[0, 1:, None]).sum()
     return float(total), -float(out.loss)
-
-
-def softmax(logits: npt.NDArray[np.float64], axis: int = -1) -> npt.NDArray[np.float64]:
-    shifted = logits - logits.max(axis=axis, keepdims=True)
-    e = np.exp(shifted)
-    out: npt.NDArray[np.float64] = e / e.sum(axis=axis, keepdims=True)
-    return out

@@ -94,6 +94,9 @@ def scorer_settings(redis_url: str, tiny_gpt2_dir: Path, tmp_path: Path) -> Scor
         model_cache_dir=tmp_path / "models",
         embedding_model="",
         dtype="float32",  # the same numbers on every machine (auto picks bfloat16 where native)
+        # the app's behaviour, not a runtime: torch needs no per-test export (the onnx runtime's
+        # scores are checked against it in tests/unit/scorer/test_onnx_runtime.py)
+        runtime="torch",
         load_in_background=False,
         max_frontiers=4,
         max_labels=8,

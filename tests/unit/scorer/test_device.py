@@ -33,8 +33,14 @@ def test_auto_dtype_is_bfloat16_only_where_the_cpu_has_it(monkeypatch: pytest.Mo
 
 
 def test_model_id_names_the_resolved_dtype() -> None:
-    models = Models(ScorerSettings(dtype="auto", device="cpu"))
+    models = Models(ScorerSettings(dtype="auto", device="cpu", runtime="torch"))
     assert models.model_id == f"{ScorerSettings().model}@{resolve_dtype('auto', 'cpu')}"
+
+
+def test_model_id_on_onnx_names_the_precision() -> None:
+    models = Models(ScorerSettings(device="cpu", runtime="onnx", onnx_precision="int8-weights"))
+    assert models.model_id == f"{ScorerSettings().model}@int8-weights"
+    assert models.info()["runtime"] == "onnx"
     assert models.info()["device"] == "cpu"
 
 
