@@ -186,11 +186,13 @@ def local_ports(detector: DetectorKind) -> Iterator[Wired]:
     from services.detector.local import LocalDetectorClient
     from services.detector.settings import DetectorSettings
     from services.mapper.local import LocalMapper
+    from services.orchestrator.runtimes import worker_imports_torch
     from services.planner.local import LocalPlannerClient
     from services.sim.local import LocalSimClient
     from services.sim.settings import SimSettings
 
-    preload_before_egl()  # the sim's EGL renderer and torch share this process
+    if worker_imports_torch(detector):
+        preload_before_egl()  # the sim's EGL renderer and torch share this process
     store = MemoryStore()
     sim = LocalSimClient(SimSettings(), store)  # type: ignore[arg-type]
     mapper = LocalMapper(store)
