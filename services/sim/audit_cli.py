@@ -54,7 +54,7 @@ def summary(audits: list[Any]) -> dict[str, Any]:
 
 def audit(args: argparse.Namespace) -> int:
     from objnav.errors import ObjnavError
-    from services.sim.audit import audit_scene, grids_of
+    from services.sim.audit import VIEWS_PER_INSTANCE, audit_scene, grids_of
     from services.sim.cli import _world
 
     try:
@@ -73,7 +73,8 @@ def audit(args: argparse.Namespace) -> int:
                 loaded = world.scene(scene_id)
                 grids = grids_of(loaded.scene, loaded.nav)
                 result = audit_scene(
-                    scene_id, loaded.scene.objects, grids, loaded.render, world.camera, args.views
+                    scene_id, loaded.scene.objects, grids, loaded.render, world.camera,
+                    VIEWS_PER_INSTANCE if args.views is None else args.views,
                 )
             except ObjnavError as exc:
                 failed.append(f"{scene_id}: {exc.code}: {exc.message}")
@@ -113,7 +114,6 @@ def _print_scene(result: Any) -> None:
 
 
 def register(sim_subparsers: Any) -> None:
-    from services.sim.audit import VIEWS_PER_INSTANCE
     from services.sim.cli import _seed_range
 
     a = sim_subparsers.add_parser(
@@ -121,7 +121,9 @@ def register(sim_subparsers: Any) -> None:
     )
     a.add_argument("--scenes", default="", help="comma list of scene ids; gibson:* for every Gibson house")
     a.add_argument("--seeds", type=_seed_range, help="procedural house seeds A-B")
-    a.add_argument("--views", type=int, default=VIEWS_PER_INSTANCE, help="views per instance")
+    # No default from services.sim.audit here: importing it loads scipy, trimesh and the sim core
+    # into every objnav command (`objnav serve mapper` included: +65 MB resident per service).
+    a.add_argument("--views", type=int, default=None, help="views per instance (default: 6)")
     a.add_argument("--json", action="store_true", help="print the whole report as JSON")
     a.add_argument("--out", help="also write the whole report (JSON) to this file")
     a.set_defaults(handler=audit)
