@@ -92,7 +92,9 @@ def load_onnx_language(name: str, cache_dir: Path, precision: Precision, threads
     exported = cached_path(folder, ModelKind.CAUSAL_LM, precision, onnx_dir).is_file()
     path = cached_export(folder, ModelKind.CAUSAL_LM, precision, onnx_dir)
     source = f"onnx {precision}, {'cached export' if exported else 'exported now'} ({found})"
-    return OnnxLanguageModel(OnnxCausalLM(path, threads), TokenizerFile(folder), source)
+    # float32: the embedding shares the projection's weights (share_tied_embedding), so no packed copy
+    model = OnnxCausalLM(path, threads, prepack=precision != Precision.FLOAT32)
+    return OnnxLanguageModel(model, TokenizerFile(folder), source)
 
 
 def load_onnx_embedding(folder: Path, cache_dir: Path, threads: int) -> Any:

@@ -28,7 +28,7 @@ from objnav.files import file_sha256
 log = logging.getLogger("objnav.scorer.onnx")
 PROJECT_ROOT = Path(__file__).resolve().parents[3]
 EXPORT_TIMEOUT_S = 900.0
-EXPORT_FORMAT = 1
+EXPORT_FORMAT = 2
 """Part of the cache key: bump when the exported graph's inputs or outputs change."""
 OPSET = 17
 WEIGHT_FILES = ("model.safetensors", "pytorch_model.bin")
@@ -107,6 +107,41 @@ def _export_causal_lm(folder: Path, out: Path) -> None:
             opset_version=OPSET,
             dynamo=False,
         )
+    share_tied_embedding(out)
+
+
+def share_tied_embedding(path: Path) -> bool:
+    """Let the token embedding's Gather read the output projection's weights when they are the
+    same matrix transposed (tied weights: the export writes both, 113 MB each for SmolLM2-135M).
+    ``Gather(E, ids)`` becomes ``Transpose(Gather(E^T, ids, axis=1), [1, 2, 0])``; True if done."""
+    import numpy as np
+    import onnx
+    from onnx import helper, numpy_helper
+
+    model = onnx.load(str(path))
+    graph = model.graph
+    weights = {i.name: i for i in graph.initializer if len(i.dims) == 2}
+    projections = [n.input[1] for n in graph.node if n.op_type == "MatMul" and n.input[1] in weights]
+    for node in graph.node:
+        if node.op_type != "Gather" or node.input[0] not in weights or node.attribute:
+            continue
+        table = numpy_helper.to_array(weights[node.input[0]])
+        for name in projections:
+            other = weights[name]
+            if list(other.dims) != list(table.shape[::-1]):
+                continue
+            if not np.array_equal(numpy_helper.to_array(other), table.T):
+                continue
+            by_column = f"{node.output[0]}/by_column"
+            index = list(graph.node).index(node)
+            graph.node.remove(node)
+            transpose = helper.make_node("Transpose", [by_column], list(node.output), perm=[1, 2, 0])
+            graph.node.insert(index, transpose)
+            graph.node.insert(index, helper.make_node("Gather", [name, node.input[1]], [by_column], axis=1))
+            graph.initializer.remove(weights[node.input[0]])
+            onnx.save(model, str(path))
+            return True
+    return False
 
 
 def _export_encoder(folder: Path, out: Path) -> None:

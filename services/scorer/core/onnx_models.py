@@ -21,12 +21,20 @@ from services.scorer.core.logprobs import SentenceLogProbs, Strategy
 from services.scorer.core.tree import TreeBatch, score_tree
 
 
-def session(path: Path, threads: int = 0) -> Any:
-    """An onnxruntime CPU session; ``threads`` intra-op threads (0: onnxruntime's default)."""
+def session(path: Path, threads: int = 0, prepack: bool = True) -> Any:
+    """An onnxruntime CPU session; ``threads`` intra-op threads (0: onnxruntime's default).
+
+    ``prepack=False`` keeps MatMul weights as they are in the file: a float32 export whose
+    projection shares its weights with the token embedding (``onnx_export.share_tied_embedding``)
+    would otherwise hold them twice, the packed copy beside the one the embedding reads (108 MB
+    for SmolLM2-135M, for about 5% more time per request).
+    """
     import onnxruntime
 
     options = onnxruntime.SessionOptions()
     options.intra_op_num_threads = threads
+    if not prepack:
+        options.add_session_config_entry("session.disable_prepacking", "1")
     # Request shapes vary (contexts, labels): an arena sized for the largest would stay for life.
     options.enable_cpu_mem_arena = False
     return onnxruntime.InferenceSession(str(path), sess_options=options, providers=["CPUExecutionProvider"])
@@ -68,9 +76,9 @@ class OnnxCausalLM:
     """A causal LM export; ``score_continuations`` is
     :func:`services.scorer.core.scoring.score_continuations` (tree strategy) on onnxruntime."""
 
-    def __init__(self, path: Path, threads: int = 0) -> None:
+    def __init__(self, path: Path, threads: int = 0, prepack: bool = True) -> None:
         self.path = Path(path)
-        self.session = session(self.path, threads)
+        self.session = session(self.path, threads, prepack)
 
     def logits(self, batch: TreeBatch) -> npt.NDArray[np.float32]:
         (out,) = self.session.run(

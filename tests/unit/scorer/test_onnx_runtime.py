@@ -79,6 +79,22 @@ def test_onnx_tree_equals_torch(tiny_gpt2_dir: Path, tiny_gpt2_onnx: Path, need_
         assert np.isnan(got.prefix_logprob).all()
 
 
+def test_tied_embedding_is_stored_once(tiny_gpt2_dir: Path, tiny_gpt2_onnx: Path) -> None:
+    import onnx
+    from transformers import AutoConfig
+
+    vocab = AutoConfig.from_pretrained(str(tiny_gpt2_dir)).vocab_size
+    graph = onnx.load(str(tiny_gpt2_onnx)).graph
+    tables = [i.name for i in graph.initializer if vocab in i.dims and len(i.dims) == 2]
+    assert len(tables) == 1  # the projection's (D, V) matrix, read by the embedding's Gather too
+    assert any(n.op_type == "Gather" and n.input[0] == tables[0] for n in graph.node)
+    # and without prepacking the session gives the same numbers (test_onnx_tree_equals_torch: with)
+    prefixes, labels = _ids(TokenizerFile(tiny_gpt2_dir))
+    packed = OnnxCausalLM(tiny_gpt2_onnx).score_continuations(prefixes, labels)
+    unpacked = OnnxCausalLM(tiny_gpt2_onnx, prepack=False).score_continuations(prefixes, labels)
+    np.testing.assert_allclose(unpacked.label_logprob, packed.label_logprob, atol=1e-5)
+
+
 def test_onnx_runs_the_tree_strategy_only(tiny_gpt2_onnx: Path) -> None:
     with pytest.raises(ValueError, match="tree"):
         OnnxCausalLM(tiny_gpt2_onnx).score_continuations([[1]], [[2]], strategy=Strategy.KV_CACHE)
