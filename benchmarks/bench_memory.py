@@ -18,6 +18,11 @@ episode and nothing of an episode left after its time-to-live.
 
     .venv/bin/python benchmarks/bench_memory.py [--scene procgen:100000] [--goal bed]
         [--max-steps 80] [--ttl-s 60] [--eval-scenes procgen:100000-100001] [--skip-eval]
+        [--scorer-runtimes torch,onnx]
+
+``--scorer-runtimes``: measure everything once per scorer runtime (``OBJNAV_SCORER_RUNTIME`` of
+the services and the evaluation workers), one after the other in the same run: a fresh Redis and
+fresh services each time; the verdicts of each are printed at the end.
 """
 
 from __future__ import annotations
@@ -138,7 +143,7 @@ def verdict(name: str, value_mb: float) -> str:
 
 
 def start_system(
-    redis_url: str, ttl_s: int, log_dir: Path
+    redis_url: str, ttl_s: int, log_dir: Path, scorer_runtime: str = "auto"
 ) -> tuple[dict[str, ServiceProcess], dict[str, str]]:
     ports = {name: free_port() for name in SERVICES}
     urls = {name.value: f"http://127.0.0.1:{port}" for name, port in ports.items()}
@@ -148,6 +153,7 @@ def start_system(
         env |= {f"{prefix}REDIS_URL": redis_url, f"{prefix}EPISODE_TTL_S": str(ttl_s)}
     env |= {f"OBJNAV_ORCHESTRATOR_{n.upper()}_URL": u for n, u in urls.items() if n != "orchestrator"}
     env["OBJNAV_SCORER_DETECTOR_URL"] = urls["detector"]
+    env["OBJNAV_SCORER_RUNTIME"] = scorer_runtime
     procs = {name.value: ServiceProcess(name.value, env, port, log_dir) for name, port in ports.items()}
     for proc in procs.values():
         proc.wait_responding(300)
@@ -163,15 +169,26 @@ def main() -> None:
     parser.add_argument("--ttl-s", type=int, default=60, help="episode time-to-live of every service")
     parser.add_argument("--eval-scenes", default="procgen:100000-100001")
     parser.add_argument("--skip-eval", action="store_true")
+    parser.add_argument("--scorer-runtimes", default="auto", help="comma-separated: auto, torch, onnx")
     args = parser.parse_args()
-    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start")
+    verdicts: list[str] = []
+    for runtime in [r.strip() for r in args.scorer_runtimes.split(",") if r.strip()]:
+        print(f"\n==== scorer runtime {runtime}: machine {os.cpu_count()} cores, load average "
+              f"{os.getloadavg()[0]:.1f} at start")
+        lines = measure(args, runtime)
+        verdicts += [f"scorer runtime {runtime}:", *(f"  {line}" for line in lines)]
+    print("\n" + "\n".join(verdicts))
+
+
+def measure(args: argparse.Namespace, runtime: str) -> list[str]:
+    """Every figure of the system with this scorer runtime; returns the verdict lines."""
     server = RedisServer()
     server.start()
     client = redis.Redis.from_url(server.url)
     work = Path(tempfile.mkdtemp(prefix="objnav-bench-memory-"))
     procs: dict[str, ServiceProcess] = {}
     try:
-        procs, env = start_system(server.url, args.ttl_s, work)
+        procs, env = start_system(server.url, args.ttl_s, work, runtime)
 
         def system() -> dict[str, int]:
             roots: dict[str, int] = {"redis": server.proc.pid if server.proc else 0}
@@ -182,6 +199,8 @@ def main() -> None:
         def snapshot() -> dict[str, tuple[float, float]]:
             return {label: rss_pss_mb(pid) for label, pid in system().items()}
 
+        scorer = httpx.get(f"{procs['scorer'].url}/readyz").json()["info"]
+        print(f"scorer: runtime {scorer.get('runtime')}, model {scorer.get('model')}, {scorer.get('source')}")
         table("at rest, every service ready", snapshot())
         base_redis_mb = used_memory_mb(client)
         child_env = {**os.environ, **env}
@@ -209,7 +228,8 @@ def main() -> None:
         print(f"\nafter the time-to-live ({args.ttl_s} s): redis used_memory {used_memory_mb(client):.1f} MB,"
               f" keys {dict(kinds)} (episode and frame keys left: "
               f"{kinds['objnav:episode'] + kinds['objnav:frame']})")
-        print("\n" + "\n".join(lines))
+        print(f"load average at the end: {os.getloadavg()[0]:.1f}")
+        return lines
     finally:
         for proc in procs.values():
             proc.stop()

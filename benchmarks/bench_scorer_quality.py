@@ -31,6 +31,11 @@ must get the uniform distribution in every mode and are not in the other figures
     .venv/bin/python benchmarks/bench_scorer_quality.py [--contexts hand|sim|both]
         [--sim-detector yolo|ground-truth|both] [--seeds 100020-100039] [--rebuild]
         [--model NAME_OR_FOLDER] [--threads N] [--json-out FILE]
+        [--runtimes torch,onnx-float32,onnx-int8,onnx-int8-weights] [--modes label,ensemble]
+
+``--runtimes``: which runtimes score (default torch): ``torch`` (float32, and bfloat16 unless
+``--no-bf16``) and ``onnx-<precision>`` (services/scorer/runtime.py; the embedding mode then runs
+on onnxruntime too). Every runtime scores the same contexts in the same run.
 """
 
 from __future__ import annotations
@@ -52,7 +57,9 @@ from objnav.contracts.scorer import ScoreMode  # noqa: E402
 from services.scorer.core.descriptions import describe_words  # noqa: E402
 from services.scorer.core.lm import PACKAGED_SMOLLM2, load_causal_lm  # noqa: E402
 from services.scorer.core.modes import EmbeddingScorer, LanguageScorer, ensemble  # noqa: E402
+from services.scorer.core.onnx_export import Precision  # noqa: E402
 from services.scorer.models import load_embedding  # noqa: E402
+from services.scorer.runtime import Runtime, load_onnx_language  # noqa: E402
 from services.scorer.settings import PACKAGED_MINILM  # noqa: E402
 
 DATA = ROOT / "benchmarks" / "data" / "scorer" / "rooms.json"
@@ -151,28 +158,47 @@ def evaluate(score: Any, contexts: list[dict[str, Any]], labels: list[str]) -> d
 def score_modes(
     contexts: list[dict[str, Any]],
     labels: list[str],
-    lm: list[tuple[str, Any]],
-    tokenizer: Any,
+    lm: list[tuple[str, Any, Any]],
     args: Any,
-    embedder: Any,
+    embedders: dict[str, Any],
 ) -> dict[str, dict[str, Any]]:
-    """Every mode's figures on one context set (``lm``: (dtype, model) pairs)."""
+    """Every mode's figures on one context set (``lm``: (variant, model, tokenizer); ``embedders``
+    by runtime, ``torch`` or ``onnx``)."""
     results: dict[str, dict[str, Any]] = {}
-    for dtype, model in lm:
+    label_scores: dict[str, Any] = {}  # per variant: the label mode's results, reused by ensemble
+    for dtype, model, tokenizer in lm:
         scorer = LanguageScorer(model, tokenizer)
         scorer.score([describe_words(["sink"])], labels, ScoreMode.LABEL)  # warm-up
-        for mode in (ScoreMode.THESIS, ScoreMode.LABEL, ScoreMode.LABEL_CALIBRATED):
+        label_scores[dtype] = memo = {}
+
+        def label_mode(ds: list[Any], s: LanguageScorer = scorer, m: dict[Any, Any] = memo) -> Any:
+            key = tuple(d.context for d in ds)
+            if key not in m:
+                m[key] = s.score(ds, labels, ScoreMode.LABEL)
+            return m[key]
+
+        for mode in args.modes:
+            if mode not in (ScoreMode.THESIS, ScoreMode.LABEL, ScoreMode.LABEL_CALIBRATED):
+                continue
             name = f"{mode} ({args.model}, {dtype})"
-            results[name] = evaluate(lambda ds, s=scorer, m=mode: s.score(ds, labels, m), contexts, labels)
-    if embedder is not None:
-        results[f"embedding ({PACKAGED_MINILM}, T=0.05)"] = evaluate(
-            lambda ds: embedder.score(ds, labels), contexts, labels
+            score = label_mode if mode == ScoreMode.LABEL else (
+                lambda ds, s=scorer, m=mode: s.score(ds, labels, m)
+            )
+            results[name] = evaluate(score, contexts, labels)
+    for runtime, embedder in embedders.items():
+        if ScoreMode.EMBEDDING not in args.modes and ScoreMode.ENSEMBLE not in args.modes:
+            break
+        results[f"embedding ({PACKAGED_MINILM}, T=0.05, {runtime})"] = evaluate(
+            lambda ds, e=embedder: e.score(ds, labels), contexts, labels
         )
-        for dtype, model in lm:
+    for dtype, model, tokenizer in lm:
+        embedder = embedders.get("onnx" if dtype.startswith("onnx") else "torch")
+        if embedder is not None and ScoreMode.ENSEMBLE in args.modes:
             language = LanguageScorer(model, tokenizer)
             results[f"ensemble (label {dtype} x embedding)"] = evaluate(
-                lambda ds, s=language: ensemble(
-                    s.score(ds, labels, ScoreMode.LABEL), embedder.score(ds, labels)
+                lambda ds, s=language, e=embedder, m=label_scores[dtype]: ensemble(
+                    m.get(tuple(d.context for d in ds)) or s.score(ds, labels, ScoreMode.LABEL),
+                    e.score(ds, labels),
                 ),
                 contexts,
                 labels,
@@ -217,6 +243,40 @@ def print_table(title: str, contexts: list[dict[str, Any]], results: dict[str, d
     print("empty contexts uniform in every mode:", all(r["empty_uniform"] for r in results.values()))
 
 
+def load_variants(runtimes: list[str], args: Any) -> tuple[list[tuple[str, Any, Any]], dict[str, Any]]:
+    """(variant name, model, tokenizer) per language-model variant, and the embedders by runtime."""
+    variants: list[tuple[str, Any, Any]] = []
+    embedders: dict[str, Any] = {}
+    if "torch" in runtimes:
+        import torch
+
+        if args.threads:
+            torch.set_num_threads(args.threads)
+        loaded = load_causal_lm(args.model, cache_dir=args.cache_dir)
+        variants.append(("float32", loaded.model, loaded.tokenizer))
+        if not args.no_bf16:
+            import copy
+
+            variants.append(("bfloat16", copy.deepcopy(loaded.model).to(torch.bfloat16), loaded.tokenizer))
+        if not args.no_embedding:
+            embedders["torch"] = EmbeddingScorer(load_embedding(PACKAGED_MINILM, offline=True))
+    for runtime in runtimes:
+        if not runtime.startswith("onnx-"):
+            continue
+        precision = Precision(runtime.removeprefix("onnx-"))
+        onnx = load_onnx_language(args.model, args.cache_dir, precision, args.threads)
+        variants.append((runtime, onnx.model, onnx.tokenizer))
+        if not args.no_embedding and "onnx" not in embedders:
+            encoder = load_embedding(
+                PACKAGED_MINILM, offline=True, runtime=Runtime.ONNX, cache_dir=args.cache_dir,
+                threads=args.threads,
+            )
+            embedders["onnx"] = EmbeddingScorer(encoder)
+    for embedder in embedders.values():
+        embedder.score([describe_words(["sink"])], ["bed"])
+    return variants, embedders
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--contexts", choices=("hand", "sim", "both"), default="both")
@@ -231,12 +291,13 @@ def main() -> None:
     parser.add_argument("--no-bf16", action="store_true")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
     parser.add_argument("--json-out", type=Path, default=None)
+    parser.add_argument("--runtimes", default="torch", help="comma-separated: torch, onnx-<precision>")
+    parser.add_argument(
+        "--modes", default=",".join(m.value for m in ScoreMode), help="comma-separated modes to score"
+    )
     args = parser.parse_args()
-
-    import torch
-
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    runtimes = [r.strip() for r in args.runtimes.split(",") if r.strip()]
+    args.modes = [ScoreMode(m.strip()) for m in args.modes.split(",") if m.strip()]
     sets: list[tuple[str, list[dict[str, Any]], list[str]]] = []
     if args.contexts in ("hand", "both"):
         data = json.loads(DATA.read_text())
@@ -255,19 +316,10 @@ def main() -> None:
                 f"histogram {length['histogram']}; contexts per expected goal {s['expected']}"
             )
             sets.append((title, data["contexts"], data["labels"]))
-    loaded = load_causal_lm(args.model, cache_dir=args.cache_dir)
-    variants: list[tuple[str, Any]] = [("float32", loaded.model)]
-    if not args.no_bf16:
-        import copy
-
-        variants.append(("bfloat16", copy.deepcopy(loaded.model).to(torch.bfloat16)))
-    embedder = None
-    if not args.no_embedding:
-        embedder = EmbeddingScorer(load_embedding(PACKAGED_MINILM, offline=True))
-        embedder.score([describe_words(["sink"])], ["bed"])
+    variants, embedders = load_variants(runtimes, args)
     out: dict[str, Any] = {}
     for title, contexts, labels in sets:
-        results = score_modes(contexts, labels, variants, loaded.tokenizer, args, embedder)
+        results = score_modes(contexts, labels, variants, args, embedders)
         print_table(title, contexts, results)
         out[title] = results
     if args.json_out:
