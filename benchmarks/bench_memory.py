@@ -18,11 +18,12 @@ episode and nothing of an episode left after its time-to-live.
 
     .venv/bin/python benchmarks/bench_memory.py [--scene procgen:100000] [--goal bed]
         [--max-steps 80] [--ttl-s 60] [--eval-scenes procgen:100000-100001] [--skip-eval]
-        [--scorer-runtimes torch,onnx]
+        [--scorer-runtimes torch,onnx,onnx:int8-weights]
 
 ``--scorer-runtimes``: measure everything once per scorer runtime (``OBJNAV_SCORER_RUNTIME`` of
-the services and the evaluation workers), one after the other in the same run: a fresh Redis and
-fresh services each time; the verdicts of each are printed at the end.
+the services and the evaluation workers; ``onnx:<precision>`` also sets
+``OBJNAV_SCORER_ONNX_PRECISION``), one after the other in the same run: a fresh Redis and fresh
+services each time; the verdicts of each are printed at the end.
 """
 
 from __future__ import annotations
@@ -153,7 +154,10 @@ def start_system(
         env |= {f"{prefix}REDIS_URL": redis_url, f"{prefix}EPISODE_TTL_S": str(ttl_s)}
     env |= {f"OBJNAV_ORCHESTRATOR_{n.upper()}_URL": u for n, u in urls.items() if n != "orchestrator"}
     env["OBJNAV_SCORER_DETECTOR_URL"] = urls["detector"]
-    env["OBJNAV_SCORER_RUNTIME"] = scorer_runtime
+    runtime, _, precision = scorer_runtime.partition(":")
+    env["OBJNAV_SCORER_RUNTIME"] = runtime
+    if precision:
+        env["OBJNAV_SCORER_ONNX_PRECISION"] = precision
     procs = {name.value: ServiceProcess(name.value, env, port, log_dir) for name, port in ports.items()}
     for proc in procs.values():
         proc.wait_responding(300)
