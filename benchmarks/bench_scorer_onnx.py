@@ -12,6 +12,7 @@ The ranking figures (AUC, pick-1-of-4) of the same runtimes come from
 ``bench_scorer_quality.py --runtimes torch,onnx-float32,...``.
 
     .venv/bin/python benchmarks/bench_scorer_onnx.py [--precisions float32,int8,int8-weights] [--threads 1]
+        [--every K]
 """
 
 from __future__ import annotations
@@ -57,6 +58,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--precisions", default="float32,int8,int8-weights")
     parser.add_argument("--threads", type=int, default=1, help="intra-op threads of both runtimes")
+    parser.add_argument("--every", type=int, default=1, help="score every k-th context only (a shorter run)")
     args = parser.parse_args()
     import torch
 
@@ -65,6 +67,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     settings = ScorerSettings()
     texts, labels = contexts()
+    texts = texts[:: max(args.every, 1)]
     print(f"{len(texts)} contexts x {len(labels)} labels, requests of {REQUEST_SIZE}; "
           f"{args.threads} thread(s); load average {os.getloadavg()[0]:.1f} at start")
     loaded = load_causal_lm(settings.model, cache_dir=settings.model_cache_dir)
