@@ -51,9 +51,11 @@ class ScorerSettings(ServiceSettings):
         "a CPU with the tree strategy, else torch.",
     )
     onnx_precision: Precision = Field(
-        Precision.FLOAT32,
-        description="Language model weights on the onnx runtime: float32 (the torch scores to ~1e-4), "
-        "or int8 (dynamic quantisation of the MatMul weights: smaller, faster, different scores).",
+        Precision.INT8_WEIGHTS,
+        description="Language model on the onnx runtime: int8-weights (MatMul weights in int8, computed "
+        "in float32: the ranking of float32 within 0.01 AUC, 283 MB instead of 542, about 2.5x the time "
+        "of a request), float32 (torch's scores to ~1e-5), or int8 (dynamic quantisation: fastest, but "
+        "AUC 0.05 lower).",
     )
     dtype: Literal["auto", "float32", "bfloat16"] = Field(
         "auto",

@@ -95,6 +95,19 @@ def test_tied_embedding_is_stored_once(tiny_gpt2_dir: Path, tiny_gpt2_onnx: Path
     np.testing.assert_allclose(unpacked.label_logprob, packed.label_logprob, atol=1e-5)
 
 
+def test_int8_weights_keep_the_scores(tiny_gpt2_dir: Path, tiny_gpt2_onnx: Path, onnx_cache: Path) -> None:
+    import onnx
+
+    path = export(tiny_gpt2_dir, ModelKind.CAUSAL_LM, Precision.INT8_WEIGHTS, onnx_cache)
+    assert any(n.op_type == "MatMulNBits" for n in onnx.load(str(path)).graph.node)
+    prefixes, labels = _ids(TokenizerFile(tiny_gpt2_dir))
+    full = OnnxCausalLM(tiny_gpt2_onnx).score_continuations(prefixes, labels)
+    quantised = OnnxCausalLM(path).score_continuations(prefixes, labels)
+    assert np.abs(full.label_logprob).max() > 10  # log-probabilities far from uniform
+    np.testing.assert_allclose(quantised.label_logprob, full.label_logprob, atol=0.2)
+    assert (quantised.label_logprob.argmax(1) == full.label_logprob.argmax(1)).all()
+
+
 def test_onnx_runs_the_tree_strategy_only(tiny_gpt2_onnx: Path) -> None:
     with pytest.raises(ValueError, match="tree"):
         OnnxCausalLM(tiny_gpt2_onnx).score_continuations([[1]], [[2]], strategy=Strategy.KV_CACHE)
@@ -191,12 +204,12 @@ def test_scoring_on_onnx_never_imports_torch_and_gives_torchs_scores(
         "model": str(tiny_gpt2_dir), "embedding_model": str(tiny_encoder_dir), "dtype": "float32",
         "model_cache_dir": str(tmp_path / "models"), "load_in_background": False,
     }
-    onnx = _score_in_fresh_process({**common, "runtime": "onnx"})
+    onnx = _score_in_fresh_process({**common, "runtime": "onnx", "onnx_precision": "float32"})
     assert onnx["state"] == "ready", onnx["reason"]
     assert onnx["torch"] is False and onnx["transformers"] is False
     info = onnx["info"]
     assert isinstance(info, dict) and info["runtime"] == "onnx" and info["source"].startswith("onnx float32")
-    again = _score_in_fresh_process({**common, "runtime": "onnx"})  # the cached export, made once
+    again = _score_in_fresh_process({**common, "runtime": "onnx", "onnx_precision": "float32"})  # cached
     assert "cached export" in again["info"]["source"]  # type: ignore[index]
     torch_run = _score_in_fresh_process({**common, "runtime": "torch"})
     assert torch_run["torch"] is True
