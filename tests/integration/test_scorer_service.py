@@ -23,7 +23,8 @@ from objnav.contracts.scorer import (
 from objnav.errors import ObjnavError
 from objnav.store import Store, connect
 from objnav.testing import RedisServer, ServiceProcess, free_port, wait_until
-from services.scorer.models import resolve_dtype
+from services.scorer.models import Models
+from services.scorer.settings import ScorerSettings
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 READY_TIMEOUT_S = 180.0
@@ -51,6 +52,10 @@ def stack(
             "OBJNAV_SCORER_DETECTOR_URL": detector.url,
             "OBJNAV_SCORER_DETECTOR_TIMEOUT_S": "5",
             "OBJNAV_SCORER_EMBEDDING_MODEL": "",
+            # float32 weights: the pair compared below (P(toilet) 0.28 for "toilet, sink" against 0.25
+            # for "couch, tv" in float32) flips on int8-weights (0.23 / 0.26), whose ranking holds only
+            # on average (benchmarks/README.md, "Second pass")
+            "OBJNAV_SCORER_ONNX_PRECISION": "float32",
         },
         free_port(),
         logs,
@@ -98,9 +103,10 @@ def test_frontiers_scored_by_smollm2(
     with httpx.Client(base_url=scorer.url, timeout=30) as http:
         client = ScorerClient(http)
         info = client.readiness()["info"]
-        # the default dtype is resolved on the machine: bfloat16 where the CPU has it, else float32
-        dtype = resolve_dtype("auto", "cpu")
-        assert info["model"] == f"smollm2-135m-instruct@{dtype}" and info["state"] == "ready"
+        # the defaults resolved on this machine: onnx on a CPU (then float32, set above), torch on a GPU
+        expected = Models(ScorerSettings(onnx_precision="float32"))
+        assert info["model"] == expected.model_id == f"smollm2-135m-instruct@{expected.dtype}"
+        assert info["state"] == "ready" and info["runtime"] == str(expected.runtime)
         request = ScoreFrontiersRequest(
             goal="toilet",
             mode="label",
