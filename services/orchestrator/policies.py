@@ -160,7 +160,9 @@ def choose_by_value(policy: Policy, ctx: PolicyContext, frontiers: Sequence[Fron
         return tuple(_words(ctx, [key]))
 
     frame_words: Callable[[str], tuple[str, ...]] = own_words
-    if policy == Policy.LLM_VALUE_RANDOM_RGB:  # every context's words from random observations
+    if policy == Policy.LLM_VALUE_RANDOM_RGB:
+        # Every context's words from random observations of the episode: each view's frame, each
+        # room's list and each placed object's category (the first word of a random frame).
         pick = _random_words(ctx)
         frame_words = lambda _key: pick()  # noqa: E731
         regions = {rid: RegionFacts(pick(), r.observations, r.goal_seen) for rid, r in regions.items()}
@@ -174,13 +176,13 @@ def choose_by_value(policy: Policy, ctx: PolicyContext, frontiers: Sequence[Fron
     values = frontier_values(facts, regions, placed, frame_words, ctx.score_cache, ctx.value_config)
     chosen = select_by_value(facts, values)
     offered = _offered(frontiers)
-    for row, value in zip(offered, values, strict=True):
+    for row, value, offer in zip(offered, values, frontiers, strict=True):
         row["score"] = round(value.value, 4)
         row["sources"] = {k: round(v, 4) for k, v in value.sources.items()}
-        row["region"] = next(f.region_id for f in frontiers if f.id == row["id"])
+        row["region"] = offer.region_id
         row["discount"] = value.discount
         row["priority"] = round(value.priority, 4)
-        row["views"] = len(next(f.views for f in frontiers if f.id == row["id"]))
+        row["views"] = len(offer.views)
     by_id = {f.id: f for f in frontiers}
     return Choice(frontier_goal(by_id[chosen]), {"frontiers": offered, "chosen": chosen, "rule": "value"})
 
