@@ -41,7 +41,7 @@ from objnav.contracts.common import AGENT_HEIGHT_M, AGENT_RADIUS_M  # noqa: E402
 from objnav.contracts.sim import ScenePose  # noqa: E402
 from objnav.geometry import MapGeometry  # noqa: E402
 from services.orchestrator.core.selection import ScoredFrontier, order_by_utility, select_frontier  # noqa: E402
-from services.orchestrator.core.value import UNIFORM, ValueConfig  # noqa: E402
+from services.orchestrator.core.value import ValueConfig, priority  # noqa: E402
 from services.sim.core import episode as ep  # noqa: E402
 from services.sim.core.geodesic import below_sight, goal_field  # noqa: E402
 from services.sim.core.navgrid import build_navgrid  # noqa: E402
@@ -171,13 +171,12 @@ def has_evidence(row: dict[str, Any]) -> bool:
 
 def value_rule(rows: list[dict[str, Any]], exponent: float) -> str:
     """llm-value's selection from the recorded value, discount and utility of each offer."""
-    config = ValueConfig()
+    config = ValueConfig(exponent=exponent)
 
-    def priority(row: dict[str, Any]) -> float:
-        ratio = min(max(float(row["score"]) / UNIFORM, config.min_ratio), 1.0 / UNIFORM)
-        return float(ratio**exponent * float(row.get("discount", 1.0)) * float(row["utility"]))
+    def of(row: dict[str, Any]) -> float:
+        return priority(float(row["score"]), float(row.get("discount", 1.0)), float(row["utility"]), config)
 
-    return min(rows, key=lambda r: (-priority(r), int(r["rank"])))["id"]
+    return min(rows, key=lambda r: (-of(r), int(r["rank"])))["id"]
 
 
 def truth_of(

@@ -171,9 +171,10 @@ def frontiers_response(
     geo = layout.geometry
     agent_cell = geo.cell_of(pose.x_m, pose.y_m)
     chains = find_frontiers(layout, agent_cell, config)
-    attached = associate(chains, [r.view() for r in records], config)
+    views = [r.view() for r in records]
+    attached = associate(chains, views, config)
     local = min(config.local_size_cells, geo.size_cells)
-    weighted = view_weights(chains, [r.view() for r in records], config) if context else None
+    weighted = view_weights(chains, views, config) if context else None
     regions = (
         segment_regions(layout.explored, layout.obstacle | layout.collision, geo.cell_size_m)
         if context

@@ -144,10 +144,18 @@ def frontier_values(
             and not ctx.region.goal_seen
         )
         discount = config.seen_discount if seen_without_goal else 1.0
-        ratio = min(max(value / UNIFORM, config.min_ratio), 1.0 / UNIFORM)
-        priority = ratio**config.exponent * discount * frontier.utility
-        out.append(FrontierValue(frontier.id, value, sources, discount, priority))
+        out.append(
+            FrontierValue(
+                frontier.id, value, sources, discount, priority(value, discount, frontier.utility, config)
+            )
+        )
     return out
+
+
+def priority(value: float, discount: float, utility: float, config: ValueConfig) -> float:
+    """What the selection maximises: ``ratio ** exponent x discount x utility``."""
+    ratio = min(max(value / UNIFORM, config.min_ratio), 1.0 / UNIFORM)
+    return float(ratio**config.exponent * discount * utility)
 
 
 @dataclass(frozen=True)
