@@ -44,7 +44,8 @@ FALLBACK_ACTION = Action.TURN_LEFT
 UNREACHABLE_COOLDOWN_STEPS = 2 * NUM_LOCAL_STEPS
 """A frontier the planner found unreachable is not offered again for this many steps. Without it
 the best frontier was chosen again at every replan: in Gibson's Cosmos an agent spent 336 of its
-500 steps turning in place, each step paying three whole-map plans to the same frontier."""
+500 steps turning in place, each step paying three whole-map plans to the same frontier. It
+doubles each time the same place is found unreachable again (``FrontierMemory.unreachable``)."""
 
 
 @dataclass
@@ -212,7 +213,7 @@ class StepLogic:
             if not state.goal_is_object and state.goal_frontier_id and state.goal.cells:
                 cell = state.goal.cells[0]
                 if plan.status == PlanStatus.UNREACHABLE:
-                    state.frontier_memory.unreachable(cell, state.step.step + UNREACHABLE_COOLDOWN_STEPS)
+                    state.frontier_memory.unreachable(cell, state.step.step, UNREACHABLE_COOLDOWN_STEPS)
                 elif plan.status == PlanStatus.REACHED:
                     state.frontier_memory.reached(cell)
             state.goal = None

@@ -11,7 +11,10 @@ name):
   turning in place choosing the same reached frontier three times a step, and later sessions of
   the loop came back to such places again and again. Never offered again in the episode.
 - **unreachable**: the planner found no way to it; it is left alone for a cool-down (the map may
-  open a way later).
+  open a way later). Each time the same place is found unreachable again the cool-down doubles:
+  on Gibson's Merom a frontier seen through a gap the planner cannot pass came back after every
+  20-step cool-down, was chosen (best cost-utility), found unreachable at once, and the agent
+  spent steps 56-300 cycling through the same four frontiers, 0.50 of the floor explored.
 
 A frontier is left out when its candidate cell lies within ``radius_cells`` of such a place.
 """
@@ -27,6 +30,8 @@ from objnav.contracts.mapper import Frontier
 AVOID_RADIUS_CELLS = 10
 """0.5 m at 5 cm cells: twice the planner's reach distance (0.25 m)."""
 FOREVER = math.inf
+MAX_DOUBLINGS = 8
+"""A place found unreachable 9 times waits 256 cool-downs: the rest of any episode."""
 
 
 @dataclass
@@ -38,8 +43,17 @@ class FrontierMemory:
     def reached(self, cell: tuple[int, int]) -> None:
         self.places.append((cell, FOREVER, "reached"))
 
-    def unreachable(self, cell: tuple[int, int], until_step: int) -> None:
-        self.places.append((cell, until_step, "unreachable"))
+    def unreachable(self, cell: tuple[int, int], step: int, cooldown_steps: int) -> int:
+        """Leave ``cell`` alone from ``step`` for ``cooldown_steps`` doubled once for every earlier
+        time a place within reach of it was found unreachable; returns the step it may come back."""
+        times = sum(
+            1
+            for (r, c), _, why in self.places
+            if why == "unreachable" and math.hypot(cell[0] - r, cell[1] - c) <= self.radius_cells
+        )
+        until = step + cooldown_steps * 2 ** min(times, MAX_DOUBLINGS)
+        self.places.append((cell, until, "unreachable"))
+        return until
 
     def avoided(self, frontier: Frontier, step: int) -> str | None:
         """Why ``frontier`` is left out at ``step`` ('reached', 'unreachable'), or None."""

@@ -36,7 +36,19 @@ def test_a_reached_frontier_is_never_offered_again_even_under_a_new_id() -> None
 
 def test_an_unreachable_frontier_comes_back_after_its_cool_down() -> None:
     memory = FrontierMemory()
-    memory.unreachable((50, 60), until_step=30)
+    assert memory.unreachable((50, 60), step=10, cooldown_steps=20) == 30
     frontier = _frontier(50, 62)
     assert memory.avoided(frontier, step=29) == "unreachable"
     assert memory.avoided(frontier, step=30) is None
+
+
+def test_a_place_found_unreachable_again_waits_twice_as_long_each_time() -> None:
+    memory = FrontierMemory()
+    assert memory.unreachable((50, 60), step=0, cooldown_steps=20) == 20
+    assert memory.unreachable((52, 61), step=20, cooldown_steps=20) == 60  # same place, new id
+    assert memory.unreachable((50, 60), step=60, cooldown_steps=20) == 140
+    frontier = _frontier(51, 60)
+    assert memory.avoided(frontier, step=139) == "unreachable"
+    assert memory.avoided(frontier, step=140) is None
+    # another place keeps the first cool-down
+    assert memory.unreachable((50, 100), step=60, cooldown_steps=20) == 80
