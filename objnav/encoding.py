@@ -141,16 +141,20 @@ def decode_array(
     spec: ArraySpec | None = None,
     name: str = "array",
     max_nbytes: int = DEFAULT_MAX_DECODED_BYTES,
+    writable: bool = False,
 ) -> npt.NDArray[np.generic]:
     """Decode bytes made by :func:`encode_array`; check them against ``spec`` if given.
 
     The header is checked against ``spec`` and ``max_nbytes`` (413 PAYLOAD_TOO_LARGE beyond)
-    before the payload is decompressed."""
+    before the payload is decompressed. ``writable``: the array owns a writable buffer (the
+    decompressor writes into it), so a caller that changes it needs no copy; else it is a
+    read-only view of an immutable buffer."""
     header = read_header(data, name)
     if spec is not None:
         spec.check_header(header.dtype, header.shape, name)
     _check_cap(header, max_nbytes, name)
-    raw = _decompress(memoryview(data)[header.payload_offset :], header.codec, header.nbytes, name)
+    payload = memoryview(data)[header.payload_offset :]
+    raw = _decompress(payload, header.codec, header.nbytes, name, writable)
     return np.frombuffer(raw, dtype=header.dtype).reshape(header.shape)
 
 
@@ -220,12 +224,15 @@ def _parse_header(blob: bytes, name: str) -> tuple[np.dtype[np.generic], tuple[i
     return dtype, shape, nbytes
 
 
-def _decompress(payload: memoryview, codec: Codec, nbytes: int, name: str) -> bytes:
+def _decompress(
+    payload: memoryview, codec: Codec, nbytes: int, name: str, writable: bool = False
+) -> bytes | bytearray:
+    raw: bytes | bytearray
     if codec == Codec.RAW:
-        raw = bytes(payload)
+        raw = bytearray(payload) if writable else bytes(payload)
     else:
         try:
-            decompressor = lz4.frame.LZ4FrameDecompressor()
+            decompressor = lz4.frame.LZ4FrameDecompressor(return_bytearray=writable)
             raw = decompressor.decompress(payload, max_length=nbytes + 1)
             complete = decompressor.eof
         except RuntimeError as exc:

@@ -74,7 +74,7 @@ class Mapper:
         camera = frame_camera(self.frames.get_frame_meta(frame_key), request.camera, frame_key)
         depth_m = read_depth(self.frames, frame_key)
         for attempt in range(self.attempts):
-            version, stored = self.episodes.load_map(episode_id)
+            version, stored = self.episodes.load_map(episode_id, for_update=True)
             layout = stored if stored is not None else LayoutMap.empty(self.config.geometry)
             result, record = add_observation(
                 layout,

@@ -33,7 +33,7 @@ from objnav import keys
 from objnav.encoding import encode_array
 from objnav.errors import ConflictError
 from objnav.layout_map import CHANNELS, MAP_PART, META_FIELD, LayoutMap
-from objnav.store import Store, Versioned, redis_errors
+from objnav.store import VERSION_FIELD, Store, Versioned, redis_errors
 from services.mapper.core.episode import ObservationRecord
 from services.mapper.core.objects import ObjectCells
 
@@ -59,7 +59,10 @@ return new
 
 
 class Episodes(Protocol):
-    def load_map(self, episode_id: str) -> tuple[int, LayoutMap | None]: ...
+    def load_map(self, episode_id: str, for_update: bool = False) -> tuple[int, LayoutMap | None]:
+        """(version, map). ``for_update``: the caller changes the map before it commits it, so it
+        gets its own copy; otherwise the map may be shared and must not be changed."""
+        ...
 
     def commit_observation(
         self,
@@ -103,6 +106,8 @@ def _objects_of(fields: dict[str, bytes]) -> tuple[dict[str, ObjectCells], list[
 
 RECORD_CACHE_EPISODES = 64
 """Episodes whose parsed observation records a replica keeps (about 200 KB each at 500 steps)."""
+MAP_CACHE_EPISODES = 8
+"""Episodes whose decoded map a replica keeps (2.8 MB each at 960 x 960 cells)."""
 
 
 @dataclass(frozen=True)
@@ -120,6 +125,7 @@ class RedisEpisodes:
         self.attempts = attempts
         self._commit = store.redis.register_script(_COMMIT_SCRIPT)
         self._records: OrderedDict[str, _Parsed] = OrderedDict()
+        self._maps: OrderedDict[str, tuple[int, LayoutMap]] = OrderedDict()
         self._cache_lock = threading.Lock()
 
     @staticmethod
@@ -130,11 +136,35 @@ class RedisEpisodes:
             keys.episode(episode_id, OBJECTS_PART),
         )
 
-    def load_map(self, episode_id: str) -> tuple[int, LayoutMap | None]:
-        current = self.store.get_versioned(keys.episode(episode_id, MAP_PART))
+    def load_map(self, episode_id: str, for_update: bool = False) -> tuple[int, LayoutMap | None]:
+        """The map this replica decoded last, if Redis still holds that version (one ``HGET``),
+        else the stored map decoded. Each step reads the map three or four times (integrate,
+        detections, objects, frontiers) and decoding its three 960 x 960 channels costs 2-5 ms
+        (fresh pages for 2.8 MB), so only a change made elsewhere is decoded again. A shared map's
+        arrays are read-only: a caller that changes one without ``for_update`` fails loudly."""
+        key = keys.episode(episode_id, MAP_PART)
+        with self._cache_lock:
+            cached = self._maps.get(key)
+        if cached is not None:
+            with redis_errors():
+                stored = self.store.redis.hget(key, VERSION_FIELD)
+            if stored is not None and int(stored) == cached[0]:
+                return cached[0], _copy(cached[1]) if for_update else cached[1]
+        current = self.store.get_versioned(key)
         if current.version == 0:
             return 0, None
-        return current.version, LayoutMap.from_fields(current.fields)
+        layout = LayoutMap.from_fields(current.fields)
+        self._remember_map(key, current.version, layout)
+        return current.version, _copy(layout) if for_update else layout
+
+    def _remember_map(self, key: str, version: int, layout: LayoutMap) -> None:
+        for name in CHANNELS:
+            getattr(layout, name).flags.writeable = False
+        with self._cache_lock:
+            self._maps[key] = (version, layout)
+            self._maps.move_to_end(key)
+            while len(self._maps) > MAP_CACHE_EPISODES:
+                self._maps.popitem(last=False)
 
     def commit_observation(
         self,
@@ -152,6 +182,7 @@ class RedisEpisodes:
             new_version = int(self._commit(keys=[map_key, obs_key], args=args))
         if new_version < 0:
             raise ConflictError(f"{map_key} changed concurrently", key=map_key, expected=expected_version)
+        self._remember_map(map_key, new_version, layout)
         return new_version
 
     def observations(self, episode_id: str) -> list[ObservationRecord]:
@@ -215,7 +246,19 @@ class RedisEpisodes:
     def delete(self, episode_id: str) -> bool:
         existed = self.store.exists(keys.episode(episode_id, MAP_PART))
         self.store.delete(*self.keys_of(episode_id))
+        with self._cache_lock:
+            self._maps.pop(keys.episode(episode_id, MAP_PART), None)
         return existed
+
+
+def _copy(layout: LayoutMap) -> LayoutMap:
+    return LayoutMap(
+        layout.obstacle.copy(),
+        layout.explored.copy(),
+        layout.collision.copy(),
+        layout.geometry,
+        meta=json.loads(json.dumps(layout.meta)),
+    )
 
 
 @dataclass
@@ -238,7 +281,7 @@ class MemoryEpisodes:
         self._episodes: dict[str, _MemoryEpisode] = {}
         self._lock = threading.RLock()
 
-    def load_map(self, episode_id: str) -> tuple[int, LayoutMap | None]:
+    def load_map(self, episode_id: str, for_update: bool = False) -> tuple[int, LayoutMap | None]:
         keys.check_id(episode_id, "episode id")
         with self._lock:
             episode = self._episodes.get(episode_id)

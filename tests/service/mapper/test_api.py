@@ -166,6 +166,28 @@ def test_two_replicas_writing_one_episode_lose_no_update(
         assert layout.explored[row, col]
 
 
+def test_a_replica_never_serves_its_decoded_map_after_another_replica_wrote(
+    settings: MapperSettings, put_frame: PutFrame
+) -> None:
+    # Each replica keeps the map it decoded last; a write elsewhere must make it read Redis again.
+    west = Pose(x_m=0.0, y_m=0.0, heading_rad=math.pi)
+    east_key = put_frame("e0", wall_depth(CAMERA, 2.0), EAST)
+    west_key = put_frame("w0", wall_depth(CAMERA, 2.0), west)
+    with TestClient(create_app(settings)) as a, TestClient(create_app(settings)) as b:
+        integrate(a, "two", east_key, EAST)
+        first = a.get("/v1/episodes/two/map")  # a now holds version 1 decoded
+        assert first.headers["x-map-version"] == "1"
+        integrate(b, "two", west_key, west)
+        second = a.get("/v1/episodes/two/map")
+        assert second.headers["x-map-version"] == "2"
+        obstacle = decode_array(second.content)[0]
+        assert obstacle[:, 520].any() and obstacle[:, 440].any()  # both walls, 2 m east and west
+        # a's next observation builds on b's map, not on its own older copy
+        body = ObservationResponse.model_validate(integrate(a, "two", east_key, EAST))
+        assert body.map_version == 3
+        assert decode_array(b.get("/v1/episodes/two/map").content)[0][:, 440].any()
+
+
 def test_http_client_and_in_process_client_agree(
     client: TestClient, put_frame: PutFrame, store: Store
 ) -> None:
