@@ -16,6 +16,7 @@ import itertools
 import json
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -77,7 +78,8 @@ def run_house(ports: Ports, episode: Any, policy: Policy, max_steps: int, every:
         start_scene=ScenePose(x_m=start.x_m, y_m=start.y_m, yaw_rad=start.yaw_rad),
     )
     tick = time.perf_counter()
-    result, _ = EpisodeRunner(hidden, on_step=on_step).run(spec)
+    result, trajectory = EpisodeRunner(hidden, on_step=on_step).run(spec)
+    rules = Counter(str(d.get("rule")) for d in trajectory.decisions)
     return {
         "scene": episode.scene,
         "goal": episode.goal,
@@ -86,6 +88,7 @@ def run_house(ports: Ports, episode: Any, policy: Policy, max_steps: int, every:
         "path_length_m": result.path_length_m,
         "failure": result.failure_reason,
         "seconds": round(time.perf_counter() - tick, 1),
+        "decision_rules": dict(rules),
     }
 
 
@@ -150,7 +153,12 @@ def main(argv: list[str] | None = None) -> int:
             houses.append(house)
             shares = " ".join(f"{at_step(house['curve'], s):.2f}" for s in report_steps)
             area = house["reachable_m2"]
-            print(f"{house['scene']:<24} {area:6.1f} m2  {shares}  ({house['seconds']} s)", flush=True)
+            fallbacks = sum(n for rule, n in house["decision_rules"].items() if "random" in rule)
+            print(
+                f"{house['scene']:<24} {area:6.1f} m2  {shares}  ({house['seconds']} s; "
+                f"{fallbacks} random-sample fallbacks)",
+                flush=True,
+            )
             record = {"args": vars(args) | {"policy": args.policy.value}, "houses": houses}
             (out / "coverage.json").write_text(json.dumps(record, indent=1))
     mean = {s: float(np.mean([at_step(h["curve"], s) for h in houses])) for s in report_steps}
