@@ -57,5 +57,8 @@ class LayoutMap:
         meta: dict[str, Any] = json.loads(fields[META_FIELD])
         geo = MapGeometry(int(meta["size_cells"]), float(meta["cell_size_m"]))
         spec = ArraySpec("bool", (geo.size_cells, geo.size_cells))
-        arrays = {name: decode_array(fields[name], spec, name=name, writable=True) for name in CHANNELS}
+        arrays: dict[str, BoolGrid] = {
+            name: decode_array(fields[name], spec, name=name, writable=True)  # type: ignore[misc]
+            for name in CHANNELS
+        }
         return cls(**arrays, geometry=geo, meta=meta)

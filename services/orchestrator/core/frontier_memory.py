@@ -51,7 +51,7 @@ class FrontierMemory:
             for (r, c), _, why in self.places
             if why == "unreachable" and math.hypot(cell[0] - r, cell[1] - c) <= self.radius_cells
         )
-        until = step + cooldown_steps * 2 ** min(times, MAX_DOUBLINGS)
+        until = step + cooldown_steps * int(2 ** min(times, MAX_DOUBLINGS))
         self.places.append((cell, until, "unreachable"))
         return until
 
