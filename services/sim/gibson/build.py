@@ -37,7 +37,7 @@ from services.sim.core.navgrid import GridFrame
 from services.sim.core.scene import OrientedBox, Scene, SceneObject, merge_parts
 from services.sim.gibson.housemap import HouseMap
 from services.sim.gibson.overlaps import BURIED_SHARE, SOLID_CATEGORIES, trim_around
-from services.sim.gibson.walls import wall_cells
+from services.sim.gibson.walls import WALL_SETBACK_M, wall_cells
 
 WALL_HEIGHT_M = 2.6
 WALL_BAND_M = 0.5
@@ -98,7 +98,9 @@ class GibsonGrids:
     partitions: BoolGrid  # thin walls between rooms a few cells apart (rendered; see walls.py)
 
 
-def padded_grids(house: HouseMap, close_partitions: bool = False) -> GibsonGrids:
+def padded_grids(
+    house: HouseMap, close_partitions: bool = False, wall_setback_m: float = WALL_SETBACK_M
+) -> GibsonGrids:
     base = house.grid_frame()
     cs, p = base.cell_size_m, PAD_CELLS
     frame = GridFrame(
@@ -108,7 +110,7 @@ def padded_grids(house: HouseMap, close_partitions: bool = False) -> GibsonGrids
     objects = np.pad(house.to_grid(house.objects_map), ((0, 0), (p, p), (p, p)))
     any_obj = objects.any(axis=0)
     dist_occ = ndimage.distance_transform_edt(~(nav | any_obj)) * cs
-    walls, partitions = wall_cells(nav, objects, cs, close_partitions)
+    walls, partitions = wall_cells(nav, objects, cs, close_partitions, wall_setback_m)
     floor = (dist_occ <= WALL_BAND_M + cs) | walls | partitions
     return GibsonGrids(frame, nav, objects, walls, floor, partitions)
 

@@ -66,7 +66,9 @@ class HouseTasks:
         if scene_id not in self._tasks:
             house, floor = parse_scene_id(scene_id)
             house_map = ensure_house(self.settings.data, self.settings.scene_dir, house, floor)
-            grids = padded_grids(house_map, self.settings.close_partitions)
+            grids = padded_grids(
+                house_map, self.settings.close_partitions, self.settings.wall_setback_m
+            )
             self._tasks[scene_id] = (house_map, GibsonTask(grids))
         return self._tasks[scene_id]
 

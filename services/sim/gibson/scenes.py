@@ -20,7 +20,7 @@ def load_gibson_scene(scene_id: str, settings: GibsonSettings | None = None) -> 
     except ValueError as exc:
         raise ObjnavError(SimError.UNKNOWN_SCENE, str(exc), scene=scene_id) from None
     house_map = ensure_house(settings.data, settings.scene_dir, house, floor)
-    grids = padded_grids(house_map, settings.close_partitions)
+    grids = padded_grids(house_map, settings.close_partitions, settings.wall_setback_m)
     scene = build_scene(house_map, grids)
     scene.task = GibsonTask(grids)
     return scene

@@ -26,6 +26,15 @@ class GibsonSettings(BaseSettings):
         description="Wall thin partitions (rule 3 of walls.py). Off by default: it closes leaks but "
         "cut exploration coverage on 5 of 5 houses measured (benchmarks/README.md, issue 17).",
     )
+    wall_setback_m: float = Field(
+        0.10,
+        ge=0.05,
+        le=0.30,
+        description="Walls stand on cells farther than this from the navigable floor (rule 2 of "
+        "walls.py). 0.18 (the agent's radius) widened corridors: nearest-frontier's explored share at "
+        "step 250 rose on the 25 training houses, but more frames see goals through wall-less gaps "
+        "(benchmarks/README.md, issue 17).",
+    )
     scene_dir: Path = Field(
         REPO_ROOT / ".objnav" / "gibson",
         description="objnav's own converted houses (<House>/house.json + floor_<k>.npz).",

@@ -42,6 +42,10 @@ from objnav.grids import BoolGrid, Float64Grid
 G = TypeVar("G", bound=np.generic)
 
 WALL_SETBACK_M = 0.10
+"""Default of ``OBJNAV_SIM_GIBSON_WALL_SETBACK_M``. SemExp's interior walls are 20-30 cm gaps in the
+channel (a thin wall plus about 0.1 m of navmesh erosion each side), so 0.10 m puts walls where they
+stood; 0.18 m (the agent's radius) widens corridors and doorways by 16 cm but leaves gaps under 0.36 m
+without a wall (benchmarks/README.md, issue 17: coverage up, leak frames up)."""
 WALL_BAND_M = 0.5
 OBJECT_CLEARANCE_M = 0.25
 OBJECT_RING_M = 0.25
@@ -128,7 +132,11 @@ def sight_lenses(
 
 
 def wall_cells(
-    navigable: BoolGrid, objects: BoolGrid, cell_size_m: float, close_partitions: bool = False
+    navigable: BoolGrid,
+    objects: BoolGrid,
+    cell_size_m: float,
+    close_partitions: bool = False,
+    setback_m: float = WALL_SETBACK_M,
 ) -> tuple[BoolGrid, BoolGrid]:
     """(H, W) wall cells of a house from its (H, W) navigable channel and (C, H, W) footprints: the
     band (rules 1, 2, 4) and the thin partitions (rule 3), apart: the agent never enters either, but
@@ -143,13 +151,13 @@ def wall_cells(
     else:
         dist_obj = np.full(navigable.shape, np.inf)
     free = ~floor & ~any_obj
-    band = free & (dist_floor > WALL_SETBACK_M) & (np.minimum(dist_floor, dist_obj) <= WALL_BAND_M)
+    band = free & (dist_floor > setback_m) & (np.minimum(dist_floor, dist_obj) <= WALL_BAND_M)
     ring = (dist_obj <= OBJECT_CLEARANCE_M) & (dist_floor <= OBJECT_RING_M)
     # the agent stands on the floor dilated by the protocol's 2 cells: lenses are measured from there
     reach_m = STAND_DILATION_CELLS * cell_size_m
     dist_stand = np.maximum(dist_floor - reach_m, 0.0)
     band &= ~ring & ~sight_lenses(objects, dist_floor, dist_stand, cell_size_m)
-    reach = round(WALL_SETBACK_M / cell_size_m) + 1
+    reach = round(setback_m / cell_size_m) + 1
     if not close_partitions:
         return np.asarray(band), np.zeros(band.shape, bool)
     partitions = thin_partitions(floor, any_obj, dist_floor, reach) & ~band

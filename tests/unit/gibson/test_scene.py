@@ -201,3 +201,31 @@ def test_a_thin_partition_is_walled_only_when_asked_and_never_blocks_a_start() -
     task_open, task_closed = GibsonTask(open_grids), GibsonTask(closed)
     assert not (task_closed.motion_grid & closed.partitions).any()
     assert (task_closed.start_cells == task_open.start_cells).all()  # every start stays valid
+
+
+@pytest.mark.parametrize(("setback_m", "free_cells"), [(0.10, 9), (0.18, 11)])
+def test_the_wall_setback_sets_how_wide_a_corridor_stands_between_its_walls(
+    setback_m: float, free_cells: int
+) -> None:
+    nav = np.zeros((H, W), bool)
+    nav[18:23, 5:75] = True  # a corridor 5 cells (0.25 m) wide: SemExp's eroded navigable strip
+    house = HouseMap("Corridor", 0, 0.0, (100, -200), nav, np.zeros((15, H, W), bool))
+    grids = padded_grids(house, wall_setback_m=setback_m)
+    pad = (grids.walls.shape[1] - W) // 2
+    across = grids.walls[:, 40 + pad]  # one column across the corridor
+    rows = np.flatnonzero(across)
+    inside = rows[(rows > 20 + pad - 12) & (rows < 20 + pad + 12)]
+    above, below = inside[inside < 20 + pad], inside[inside > 20 + pad]
+    assert below.min() - above.max() - 1 == free_cells  # wall-free cells between the two walls
+    task = GibsonTask(grids)
+    assert task.motion_grid[20 + pad, 40 + pad]  # the agent still walks the corridor's middle
+
+
+def test_the_wall_setback_setting_is_bounded() -> None:
+    from pydantic import ValidationError
+
+    from services.sim.gibson.settings import GibsonSettings
+
+    assert GibsonSettings(wall_setback_m=0.18).wall_setback_m == 0.18
+    with pytest.raises(ValidationError):
+        GibsonSettings(wall_setback_m=0.01)
