@@ -17,6 +17,7 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from objnav.contracts.masks import MaskRLE
 from objnav.keys import ID_PATTERN
 
 GOAL_CATEGORIES: tuple[str, ...] = ("chair", "couch", "potted plant", "bed", "toilet", "tv")
@@ -104,6 +105,11 @@ class Detection(BaseModel):
     )
     instance_id: int | None = Field(
         None, ge=-(2**31), lt=2**31, description="Semantic instance id (ground-truth only)."
+    )
+    mask: MaskRLE | None = Field(
+        None,
+        description="The instance's visible pixels (objnav.contracts.masks: row-major RLE over the "
+        "frame); None from a box-only model. When present, the mapper localises from it, not the box.",
     )
 
 

@@ -44,6 +44,12 @@ class MapperError(StrEnum):
     """Detections for a frame whose pose is unknown (not integrated, no pose in the request or meta)."""
     BAD_DETECTION = "BAD_DETECTION"
     """A detection box outside the image or empty."""
+    MASK_SIZE_MISMATCH = "MASK_SIZE_MISMATCH"
+    """A detection's mask is not the size of the frame (objnav.contracts.masks)."""
+    MASK_COUNTS_MISMATCH = "MASK_COUNTS_MISMATCH"
+    """A detection mask's run lengths do not sum to its height x width."""
+    MASK_EMPTY = "MASK_EMPTY"
+    """A detection's mask covers no pixel."""
 
 
 register_codes(
@@ -55,6 +61,9 @@ register_codes(
         MapperError.POSE_OFF_MAP: 422,
         MapperError.FRAME_NOT_INTEGRATED: 409,
         MapperError.BAD_DETECTION: 422,
+        MapperError.MASK_SIZE_MISMATCH: 422,
+        MapperError.MASK_COUNTS_MISMATCH: 422,
+        MapperError.MASK_EMPTY: 422,
     }
 )
 

@@ -29,6 +29,7 @@ from objnav.contracts.mapper import (
 from objnav.errors import ConflictError, ObjnavError
 from objnav.layout_map import CHANNELS, LayoutMap
 from objnav.map_picture import encode_png
+from objnav.masks import MaskProblem, mask_problem
 from services.mapper.core.config import MapperConfig
 from services.mapper.core.episode import (
     ContextQuery,
@@ -132,7 +133,7 @@ class Mapper:
             )
         camera = record.camera if record else frame_camera(meta, None, frame_key)
         depth_m = read_depth(self.frames, frame_key)
-        _check_boxes(request.detections, depth_m.shape)
+        _check_detections(request.detections, depth_m.shape)
 
         def update(objects: dict[str, ObjectCells], frames: list[str]) -> tuple[DetectionsResponse, set[str]]:
             if frame_key not in frames:
@@ -193,9 +194,23 @@ class Mapper:
         return self.episodes.delete(episode_id)
 
 
-def _check_boxes(detections: list[Detection], shape: tuple[int, ...]) -> None:
+MASK_ERRORS = {
+    MaskProblem.SIZE_MISMATCH: MapperError.MASK_SIZE_MISMATCH,
+    MaskProblem.COUNTS_MISMATCH: MapperError.MASK_COUNTS_MISMATCH,
+    MaskProblem.EMPTY: MapperError.MASK_EMPTY,
+}
+
+
+def _check_detections(detections: list[Detection], shape: tuple[int, ...]) -> None:
+    """Every box inside the image and every mask the frame's size: a typed 422 otherwise."""
     height, width = shape[:2]
     for i, det in enumerate(detections):
+        if det.mask is not None:
+            problem = mask_problem(det.mask, height, width)
+            if problem is not None:
+                raise ObjnavError(
+                    MASK_ERRORS[problem[0]], f"detection {i} ({det.category}): {problem[1]}", index=i
+                )
         x1, y1, x2, y2 = det.box_xyxy_px
         finite = all(math.isfinite(v) for v in (x1, y1, x2, y2))
         if not finite or x2 <= x1 or y2 <= y1 or x2 <= 0 or y2 <= 0 or x1 >= width or y1 >= height:

@@ -11,6 +11,7 @@ from fastapi.testclient import TestClient
 from objnav import keys
 from objnav.contracts.common import Camera, Pose
 from objnav.layout_map import MAP_PART
+from objnav.masks import rle_from_bool
 from objnav.store import Store
 from objnav.testing import RedisServer
 from tests.service.mapper.conftest import PutFrame
@@ -165,6 +166,64 @@ def test_detections_with_a_bad_box(client: TestClient, started: object) -> None:
     det = {"category": "bed", "confidence": 0.9, "box_xyxy_px": [700, 10, 800, 50], "source": "test"}
     response = client.post("/v1/episodes/ep1/detections", json={"frame_key": "f0", "detections": [det]})
     assert response.status_code == 422 and response.json()["error"]["code"] == "BAD_DETECTION"
+
+
+GOOD_BOX = [300, 100, 340, 200]
+FRAME_PX = CAMERA.height_px * CAMERA.width_px
+
+
+@pytest.mark.parametrize(
+    ("mask", "code"),
+    [
+        ({"size_hw_px": [240, 320], "counts": [1000, 10, 240 * 320 - 1010]}, "MASK_SIZE_MISMATCH"),
+        ({"size_hw_px": [480, 640], "counts": [1000, 10, 5]}, "MASK_COUNTS_MISMATCH"),
+        ({"size_hw_px": [480, 640], "counts": [FRAME_PX - 5, 10]}, "MASK_COUNTS_MISMATCH"),
+        ({"size_hw_px": [480, 640], "counts": [FRAME_PX]}, "MASK_EMPTY"),
+        ({"size_hw_px": [480, 640], "counts": [1000, 0, FRAME_PX - 1000]}, "MASK_EMPTY"),
+    ],
+    ids=["other-size", "short-counts", "long-counts", "no-foreground", "zero-runs"],
+)
+def test_detections_with_a_bad_mask(client: TestClient, started: object, mask: dict, code: str) -> None:
+    good = {"category": "bed", "confidence": 0.9, "box_xyxy_px": GOOD_BOX, "source": "test"}
+    bad = {**good, "mask": mask}
+    body = {"frame_key": "f0", "detections": [good, bad]}
+    response = client.post("/v1/episodes/ep1/detections", json=body)
+    error = response.json()["error"]
+    assert response.status_code == 422 and error["code"] == code
+    assert error["details"]["index"] == 1 and "detection 1 (bed)" in error["message"]
+
+
+@pytest.mark.parametrize(
+    "mask",
+    [
+        {"size_hw_px": [480, 640], "counts": [-1, 10]},
+        {"size_hw_px": [0, 640], "counts": [0]},
+        {"size_hw_px": [480, 640], "counts": []},
+        {"size_hw_px": [480, 640], "counts": "AAAA"},
+    ],
+    ids=["negative-run", "zero-height", "no-counts", "compressed-string"],
+)
+def test_detections_with_a_malformed_mask(client: TestClient, started: object, mask: dict) -> None:
+    det = {"category": "bed", "confidence": 0.9, "box_xyxy_px": GOOD_BOX, "source": "test", "mask": mask}
+    response = client.post("/v1/episodes/ep1/detections", json={"frame_key": "f0", "detections": [det]})
+    assert response.status_code == 422 and response.json()["error"]["code"] == "VALIDATION_ERROR"
+
+
+def test_detections_with_a_good_mask_and_without_one(client: TestClient, put_frame: PutFrame) -> None:
+    """Old clients (boxes only) and new ones (a mask) both localise the wall 2 m east."""
+    key = put_frame("fm", wall_depth(CAMERA, 2.0), EAST)
+    assert post_obs(client, frame_key=key, pose=EAST.model_dump())[0] == 200
+    rows, cols = np.mgrid[0:480, 0:640]
+    inside = (rows >= 100) & (rows < 200) & (cols >= 300) & (cols < 340)
+    box_only = {"category": "bed", "confidence": 0.9, "box_xyxy_px": GOOD_BOX, "source": "test"}
+    masked = {**box_only, "category": "tv", "mask": rle_from_bool(inside).model_dump(mode="json")}
+    body = {"frame_key": key, "detections": [box_only, masked]}
+    response = client.post("/v1/episodes/ep1/detections", json=body)
+    assert response.status_code == 200, response.text
+    assert response.json()["cells_added"]["bed"] > 0 and response.json()["cells_added"]["tv"] > 0
+    objects = client.get("/v1/episodes/ep1/objects").json()["instances"]
+    for category in ("bed", "tv"):
+        assert abs(objects[category][0]["x_m"] - 2.0) < 0.15
 
 
 def test_detections_for_an_unknown_episode(client: TestClient, put_frame: PutFrame) -> None:
