@@ -77,6 +77,7 @@ class ModelInfo(BaseModel):
     classes: dict[str, str | None] = Field(
         default_factory=dict, description="Model class name -> objnav category (None: dropped)."
     )
+    masks: bool = Field(False, description="Detections carry instance masks (Detection.mask).")
     confidence_threshold: float | None = None
     image_size_px: int | None = None
     device: str | None = None

@@ -13,7 +13,9 @@ def make_backend(settings: DetectorSettings) -> Backend:
     """An unloaded backend; call ``load()`` (it may raise WeightsError)."""
     aliases = build_aliases(settings.category_aliases)
     if settings.backend == BackendKind.GROUND_TRUTH:
-        return GroundTruthBackend(aliases, min_pixels=settings.ground_truth_min_pixels)
+        return GroundTruthBackend(
+            aliases, min_pixels=settings.ground_truth_min_pixels, masks=settings.masks
+        )
     return YoloBackend(
         settings.weights,
         aliases,

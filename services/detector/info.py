@@ -15,6 +15,7 @@ def model_info(backend: Backend, settings: DetectorSettings) -> ModelInfo:
         loaded=backend.load_error is None,
         reason=backend.load_error,
         classes=backend.class_map(),
+        masks=bool(getattr(backend, "masks", False)),
     )
     if not isinstance(backend, YoloBackend):
         return info

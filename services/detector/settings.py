@@ -67,6 +67,11 @@ class DetectorSettings(ServiceSettings):
         description="Class name -> objnav category, over the built-in table ('' drops a class); "
         'JSON in the env, e.g. {"sofa": "couch", "person": ""}.',
     )
+    masks: bool = Field(
+        True,
+        description="Detections carry instance masks when the backend has them (ground truth: the "
+        "semantic image's visible pixels; the yolo box model has none). False: boxes only.",
+    )
     ground_truth_min_pixels: int = Field(
         1, ge=1, description="The ground-truth backend reports instances covering at least this many pixels."
     )

@@ -175,7 +175,10 @@ class StepLogic:
                 step.frame_key,
                 detected.detections,
             )
-            trajectory.detections[step.frame_key] = [d.model_dump() for d in detected.detections]
+            # masks stay out of the record (kilobytes per frame): the boxes are what people look at
+            trajectory.detections[step.frame_key] = [
+                d.model_dump(exclude={"mask"}) for d in detected.detections
+            ]
         if any(d.category == state.spec.goal for d in detected.detections) or state.goal_is_object:
             state.objects = self.caller("mapper", self.ports.mapper.objects, state.episode_id)
         self.record_pose(state, trajectory)

@@ -8,6 +8,7 @@ and ``meta["instance_categories"]`` (``{"<instance id>": "<category>"}``).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -15,6 +16,7 @@ import numpy.typing as npt
 from objnav.contracts.common import Detection
 from objnav.contracts.detector import DetectorError
 from objnav.errors import ObjnavError
+from objnav.masks import rle_from_indices
 from services.detector.core.backend import FrameData
 from services.detector.core.vocabulary import to_category
 
@@ -22,10 +24,21 @@ GROUND_TRUTH = "ground-truth"
 INSTANCE_CATEGORIES = "instance_categories"
 
 
-def instance_boxes(
+BoxXYXY = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class VisibleInstance:
+    """One instance's visible pixels: its tight box and its sorted flat (row-major) pixel indices."""
+
+    box_xyxy_px: BoxXYXY
+    flat_px: npt.NDArray[np.int64]
+
+
+def visible_instances(
     semantic: npt.NDArray[np.integer], ids: Sequence[int], min_pixels: int = 1
-) -> dict[int, tuple[float, float, float, float]]:
-    """Tight boxes of the given instance ids in a mask.
+) -> dict[int, VisibleInstance]:
+    """The visible pixels of the given instance ids in a mask (one pass over the image).
 
     Parameters
     ----------
@@ -35,29 +48,36 @@ def instance_boxes(
 
     Returns
     -------
-    dict mapping id -> (x1, y1, x2, y2) in pixels, x = column; x2 and y2 are one
-    past the last covered column and row (so a single pixel at (r, c) is
-    (c, r, c + 1, r + 1)). Ids absent from the mask are left out.
+    dict mapping id -> :class:`VisibleInstance`; the box is (x1, y1, x2, y2) in pixels, x =
+    column, x2 and y2 one past the last covered column and row (so a single pixel at (r, c) is
+    (c, r, c + 1, r + 1)). Ids absent from the mask are left out. Occluded parts are absent by
+    construction: the semantic image holds the nearest surface of each pixel.
     """
     wanted = np.asarray(sorted(set(ids)), dtype=np.int64)
     flat = semantic.reshape(-1).astype(np.int64, copy=False)
-    present = np.isin(flat, wanted)
-    idx = np.flatnonzero(present)
+    idx = np.flatnonzero(np.isin(flat, wanted))
     if idx.size == 0:
         return {}
     labels = flat[idx]
-    rows, cols = np.divmod(idx, semantic.shape[1])
-    order = np.argsort(labels, kind="stable")
-    labels, rows, cols = labels[order], rows[order], cols[order]
+    order = np.argsort(labels, kind="stable")  # stable: each label's indices stay sorted
+    labels, idx = labels[order], idx[order]
     uniq, starts, counts = np.unique(labels, return_index=True, return_counts=True)
-    boxes: dict[int, tuple[float, float, float, float]] = {}
+    found: dict[int, VisibleInstance] = {}
     for label, start, count in zip(uniq, starts, counts, strict=True):
         if count < min_pixels:
             continue
-        r = rows[start : start + count]
-        c = cols[start : start + count]
-        boxes[int(label)] = (float(c.min()), float(r.min()), float(c.max() + 1), float(r.max() + 1))
-    return boxes
+        pixels = idx[start : start + count]
+        r, c = np.divmod(pixels, semantic.shape[1])
+        box = (float(c.min()), float(r.min()), float(c.max() + 1), float(r.max() + 1))
+        found[int(label)] = VisibleInstance(box, pixels.astype(np.int64))
+    return found
+
+
+def instance_boxes(
+    semantic: npt.NDArray[np.integer], ids: Sequence[int], min_pixels: int = 1
+) -> dict[int, BoxXYXY]:
+    """Tight boxes of the given instance ids in a mask (see :func:`visible_instances`)."""
+    return {i: v.box_xyxy_px for i, v in visible_instances(semantic, ids, min_pixels).items()}
 
 
 def parse_instance_categories(meta: Mapping[str, object], aliases: Mapping[str, str]) -> dict[int, str]:
@@ -85,16 +105,21 @@ def parse_instance_categories(meta: Mapping[str, object], aliases: Mapping[str, 
 
 
 class GroundTruthBackend:
-    """Detections read from the simulator's semantic mask (confidence 1.0, source ``ground-truth``)."""
+    """Detections read from the simulator's semantic mask (confidence 1.0, source ``ground-truth``).
+
+    ``masks``: each detection carries its instance's visible pixels (``Detection.mask``); off,
+    boxes only, as before masks existed (same cache entries as then).
+    """
 
     kind = GROUND_TRUTH
     model = GROUND_TRUTH
     channels: tuple[str, ...] = ("semantic",)
 
-    def __init__(self, aliases: Mapping[str, str], min_pixels: int = 1) -> None:
+    def __init__(self, aliases: Mapping[str, str], min_pixels: int = 1, masks: bool = True) -> None:
         self.aliases = dict(aliases)
         self.min_pixels = min_pixels
-        self.cache_id = f"{GROUND_TRUTH}:min_px={min_pixels}"
+        self.masks = masks
+        self.cache_id = f"{GROUND_TRUTH}:min_px={min_pixels}" + (":masks" if masks else "")
 
     def load(self) -> None:
         return None
@@ -116,11 +141,16 @@ class GroundTruthBackend:
                 "the ground-truth backend reads a frame's semantic mask: send a frame key, not an image",
             )
         categories = parse_instance_categories(frame.meta, self.aliases)
-        boxes = instance_boxes(frame.semantic, list(categories), self.min_pixels)
+        height, width = frame.semantic.shape
+        visible = visible_instances(frame.semantic, list(categories), self.min_pixels)
         return [
             Detection(
-                category=categories[instance_id], confidence=1.0, box_xyxy_px=box,
-                source=GROUND_TRUTH, instance_id=instance_id,
+                category=categories[instance_id],
+                confidence=1.0,
+                box_xyxy_px=seen.box_xyxy_px,
+                source=GROUND_TRUTH,
+                instance_id=instance_id,
+                mask=rle_from_indices(seen.flat_px, height, width) if self.masks else None,
             )
-            for instance_id, box in sorted(boxes.items())
+            for instance_id, seen in sorted(visible.items())
         ]

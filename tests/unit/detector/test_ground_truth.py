@@ -5,6 +5,7 @@ import pytest
 
 from objnav.contracts.detector import DetectorError
 from objnav.errors import ObjnavError
+from objnav.masks import bool_of
 from services.detector.core.backend import FrameData
 from services.detector.core.ground_truth import GroundTruthBackend, instance_boxes
 from services.detector.core.vocabulary import build_aliases
@@ -58,3 +59,28 @@ def test_frames_without_ground_truth_give_a_typed_error(frame: FrameData, why: s
         GroundTruthBackend(build_aliases()).detect(frame)
     assert info.value.code == DetectorError.GROUND_TRUTH_UNAVAILABLE
     assert why in info.value.message
+
+
+def test_masks_are_the_visible_pixels_of_each_instance() -> None:
+    """Instance 7 partly hidden by 5 (a table in front): its mask holds only what is seen."""
+    semantic = SEMANTIC.copy()
+    semantic[2, 1:3] = 5  # the front object covers 7's lower row
+    meta = {"instance_categories": {"7": "couch", "5": "table", "3": "chair"}}
+    detections = GroundTruthBackend(build_aliases()).detect(FrameData(semantic=semantic, meta=meta))
+    by_id = {d.instance_id: d for d in detections}
+    assert by_id[7].mask is not None and by_id[7].mask.size_hw_px == (5, 6)
+    assert np.array_equal(bool_of(by_id[7].mask), semantic == 7)
+    assert by_id[7].mask.counts == [7, 2, 21]  # row 1, columns 1-2 only
+    assert np.array_equal(bool_of(by_id[5].mask), semantic == 5)  # type: ignore[arg-type]
+    assert by_id[7].box_xyxy_px == (1.0, 1.0, 3.0, 2.0)
+
+
+def test_masks_switched_off_give_boxes_only_and_their_own_cache_entries() -> None:
+    meta = {"instance_categories": {"7": "couch", "3": "chair"}}
+    with_masks = GroundTruthBackend(build_aliases())
+    boxes_only = GroundTruthBackend(build_aliases(), masks=False)
+    a = with_masks.detect(FrameData(semantic=SEMANTIC, meta=meta))
+    b = boxes_only.detect(FrameData(semantic=SEMANTIC, meta=meta))
+    assert all(d.mask is None for d in b) and all(d.mask is not None for d in a)
+    assert [d.model_copy(update={"mask": None}) for d in a] == b
+    assert boxes_only.cache_id == "ground-truth:min_px=1" != with_masks.cache_id
