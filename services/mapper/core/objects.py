@@ -1,4 +1,4 @@
-"""Goal localisation: detection boxes + depth -> object cells per category -> instances."""
+"""Goal localisation: detection masks (or boxes) + depth -> object cells per category -> instances."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ import numpy as np
 import numpy.typing as npt
 
 from objnav.contracts.common import Camera, Detection, Pose
+from objnav.contracts.masks import MaskRLE
 from objnav.geometry import MapGeometry
+from objnav.masks import mask_indices
 from services.mapper.core.config import MapperConfig
 from services.mapper.core.context import cells_xy_m
 from services.mapper.core.projection import FloatArray, project_pixels
@@ -61,18 +63,48 @@ def _core_of_box(
     return x1 + margin_x, y1 + margin_y, x2 - margin_x, y2 - margin_y
 
 
+def mask_cells(
+    depth_m: FloatArray, mask: MaskRLE, pose: Pose, camera: Camera, config: MapperConfig
+) -> npt.NDArray[np.int64]:
+    """Flat map indices of the cells under a mask's pixels that have a depth reading.
+
+    The mask holds the object's own visible pixels, so no floor or occluder test is needed: every
+    pixel with a reading in ``[min_depth_m, max_depth_m)`` is projected (subsampled evenly to at
+    most ``object_max_pixels``). The mask must fit ``depth_m`` (the edge checks it).
+    """
+    geo = config.geometry
+    flat_px = mask_indices(mask)
+    stride = max(1, math.ceil(flat_px.size / config.object_max_pixels))
+    flat_px = flat_px[::stride]
+    d = depth_m.reshape(-1)[flat_px]
+    valid = (d >= max(camera.min_depth_m, 1e-6)) & (d < camera.max_depth_m)
+    if not valid.any():
+        return np.zeros(0, np.int64)
+    rows_px, cols_px = np.divmod(flat_px[valid], depth_m.shape[1])
+    x_m, y_m, _ = project_pixels(
+        d[valid], rows_px.astype(np.float32), cols_px.astype(np.float32), pose, camera
+    )
+    rows, cols = geo.cells_of(x_m, y_m)
+    inside = (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
+    flat: npt.NDArray[np.int64] = rows[inside] * geo.size_cells + cols[inside]
+    return flat
+
+
 def detection_cells(
     depth_m: FloatArray, detection: Detection, pose: Pose, camera: Camera, config: MapperConfig
 ) -> npt.NDArray[np.int64]:
-    """Flat map indices of the cells the box's object occupies (empty if no usable depth).
+    """Flat map indices of the cells the detected object occupies (empty if no usable depth).
 
-    Only the box's central part (``object_box_core``) is used. Its pixels with a reading
+    With a mask, only its pixels (:func:`mask_cells`). Without one, the box rule: only the
+    box's central part (``object_box_core``) is used. Its pixels with a reading
     are subsampled to at most ``object_max_pixels``; those lower than
     ``object_min_height_m`` are floor inside the box; of the rest, those more than
     ``object_depth_band_m`` behind their median depth are background seen past the object's
     outline, and those more than ``object_depth_near_m`` in front of it are an occluder
     (furniture between the camera and the object): all are dropped.
     """
+    if detection.mask is not None:
+        return mask_cells(depth_m, detection.mask, pose, camera, config)
     geo = config.geometry
     height, width = depth_m.shape
     x1, y1, x2, y2 = _core_of_box(detection.box_xyxy_px, config.object_box_core)
@@ -175,7 +207,8 @@ def integrate_detections(
     for i, det in enumerate(detections):
         flat = detection_cells(depth_m, det, pose, camera, config)
         if len(flat) == 0:
-            skipped.append(f"detection {i} ({det.category}): no depth reading inside its box")
+            where = "under its mask" if det.mask is not None else "inside its box"
+            skipped.append(f"detection {i} ({det.category}): no depth reading {where}")
             continue
         added[det.category] = added.get(det.category, 0) + objects.setdefault(
             det.category, ObjectCells()

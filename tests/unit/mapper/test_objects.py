@@ -8,6 +8,7 @@ import numpy as np
 
 from objnav.contracts.common import Camera, Detection, Pose
 from objnav.geometry import MapGeometry
+from objnav.masks import rle_from_bool
 from services.mapper.core.config import MapperConfig
 from services.mapper.core.objects import ObjectCells, detection_cells, instances, integrate_detections
 from tests.unit.mapper.scenes import wall_depth
@@ -119,3 +120,58 @@ def test_what_stands_in_the_margin_of_a_box_is_not_the_object() -> None:
     )
     _, cols = np.divmod(flat, GEO.size_cells)
     assert set(cols.tolist()) == {480 + 60}
+
+
+def couch_behind_a_table() -> tuple[np.ndarray, np.ndarray, Detection]:
+    """A couch 3 m ahead whose lower half a coffee table 2.2 m ahead hides, but for its two arms.
+
+    Returns the depth, the couch's visible pixels (what its instance mask holds) and its box
+    (the visible pixels' tight box, as the ground-truth detector gives it)."""
+    depth = wall_depth(CAMERA, 4.0)
+    couch = np.zeros(depth.shape, bool)
+    couch[150:215, 250:390] = True  # the back and seat, above the table
+    couch[215:300, 250:270] = couch[215:300, 370:390] = True  # the arms, either side of the table
+    depth[couch] = 3.0
+    depth[215:330, 270:370] = 2.2  # the table: over the couch's lower half, down to the floor
+    return depth, couch, box("couch", 250, 150, 390, 300)
+
+
+TABLE_COL = 480 + 44  # 2.2 m ahead
+COUCH_COL = 480 + 60  # 3.0 m ahead
+
+
+def test_boxes_put_a_couch_behind_a_coffee_table_on_the_table() -> None:
+    """Today's failure, with boxes only: the table fills most of the box's core."""
+    depth, _, detection = couch_behind_a_table()
+    flat = detection_cells(depth, detection, Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG)
+    _, cols = np.divmod(flat, GEO.size_cells)
+    assert TABLE_COL in set(cols.tolist())
+    objects: dict[str, ObjectCells] = {}
+    integrate_detections(objects, depth, [detection], Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, 0, CONFIG)
+    nearest = instances("couch", objects["couch"], (0.0, 0.0), GEO)[0]
+    assert nearest.nearest_cell[1] == TABLE_COL  # the agent would be sent to the table
+
+
+def test_a_mask_puts_the_couch_behind_the_coffee_table_on_the_couch() -> None:
+    depth, couch, detection = couch_behind_a_table()
+    masked = detection.model_copy(update={"mask": rle_from_bool(couch)})
+    flat = detection_cells(depth, masked, Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG)
+    rows, cols = np.divmod(flat, GEO.size_cells)
+    assert len(flat) and set(cols.tolist()) == {COUCH_COL}  # on the couch, none on the table
+    objects: dict[str, ObjectCells] = {}
+    integrate_detections(objects, depth, [masked], Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, 0, CONFIG)
+    found = instances("couch", objects["couch"], (0.0, 0.0), GEO)
+    assert len(found) == 1 and found[0].nearest_cell[1] == COUCH_COL
+    # the couch is 140 px wide at 3 m: about 1.1 m, i.e. 21-22 cells across
+    assert 20 <= rows.max() - rows.min() + 1 <= 23
+
+
+def test_mask_pixels_without_depth_add_nothing_and_say_so() -> None:
+    depth, couch, detection = couch_behind_a_table()
+    depth[couch] = 0.0  # too near for the sensor
+    masked = detection.model_copy(update={"mask": rle_from_bool(couch)})
+    objects: dict[str, ObjectCells] = {}
+    added, skipped = integrate_detections(
+        objects, depth, [masked], Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, 0, CONFIG
+    )
+    assert added == {} and skipped == ["detection 0 (couch): no depth reading under its mask"]
