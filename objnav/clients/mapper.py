@@ -13,6 +13,8 @@ from objnav.contracts.mapper import (
     MAP_CHANNELS_ORDER,
     DetectionsRequest,
     DetectionsResponse,
+    ForgetObjectRequest,
+    ForgetObjectResponse,
     FrontiersResponse,
     ObjectInstance,
     ObjectsResponse,
@@ -74,6 +76,10 @@ class MapperClient(ServiceClient):
     def objects(self, episode_id: str, category: str | None = None) -> ObjectsResponse:
         params = {"category": category} if category is not None else None
         return self.get_model(f"{self._base(episode_id)}/objects", ObjectsResponse, params=params)
+
+    def forget_object(self, episode_id: str, category: str, cell: tuple[int, int]) -> ForgetObjectResponse:
+        body = ForgetObjectRequest(category=category, cell=cell)
+        return self.post_model(f"{self._base(episode_id)}/objects/forget", body, ForgetObjectResponse)
 
     def nearest_object(self, episode_id: str, category: str) -> ObjectInstance | None:
         return self.objects(episode_id, category).nearest(category)

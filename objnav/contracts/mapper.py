@@ -6,6 +6,7 @@ Routes (all under ``/v1/episodes/{episode_id}``):
 - ``GET frontiers`` -> :class:`FrontiersResponse`
 - ``POST detections`` :class:`DetectionsRequest` -> :class:`DetectionsResponse`
 - ``GET objects[?category=]`` -> :class:`ObjectsResponse`
+- ``POST objects/forget`` :class:`ForgetObjectRequest` -> :class:`ForgetObjectResponse`
 - ``GET map`` -> encoded array (3, H, W) uint8 (obstacle, explored, collision), media type
   :data:`objnav.encoding.ARRAY_MEDIA_TYPE`; the map version is in the ``x-map-version`` header
 - ``GET map.png`` -> a picture for people
@@ -18,6 +19,7 @@ frame (metres).
 from __future__ import annotations
 
 from enum import StrEnum
+from typing import Annotated
 
 from pydantic import BaseModel, Field
 
@@ -50,6 +52,8 @@ class MapperError(StrEnum):
     """A detection mask's run lengths do not sum to its height x width."""
     MASK_EMPTY = "MASK_EMPTY"
     """A detection's mask covers no pixel."""
+    INSTANCE_NOT_FOUND = "INSTANCE_NOT_FOUND"
+    """No localised instance of the category holds the cell named (``POST objects/forget``)."""
 
 
 register_codes(
@@ -64,6 +68,7 @@ register_codes(
         MapperError.MASK_SIZE_MISMATCH: 422,
         MapperError.MASK_COUNTS_MISMATCH: 422,
         MapperError.MASK_EMPTY: 422,
+        MapperError.INSTANCE_NOT_FOUND: 404,
     }
 )
 
@@ -160,11 +165,43 @@ class DetectionsRequest(BaseModel):
     pose: Pose | None = Field(None, description="Default: the pose this frame was integrated with.")
 
 
+class LocalisedDetection(BaseModel):
+    """Where one detection of the request landed on the map (only detections with cells)."""
+
+    index: int = Field(description="Position of the detection in the request.")
+    category: str
+    cells: int = Field(description="Distinct map cells it covers (new or not).")
+    nearest_range_m: float = Field(
+        description="Horizontal distance from the frame's pose to its nearest cell: the object's range "
+        "by depth."
+    )
+    nearest_xy_m: tuple[float, float] = Field(description="Episode-frame centre of that nearest cell.")
+    centroid_xy_m: tuple[float, float] = Field(description="Mean of its cells' centres, episode frame.")
+
+
 class DetectionsResponse(BaseModel):
     episode_id: str
     frame_key: str
     cells_added: dict[str, int] = Field(description="New object cells per category.")
     skipped: list[str] = Field(default_factory=list, description="Why some detections added nothing.")
+    localised: list[LocalisedDetection] = Field(
+        default_factory=list, description="Each detection that landed on the map, in request order."
+    )
+
+
+class ForgetObjectRequest(BaseModel):
+    """Forget one localised instance: the connected group of ``category`` cells holding ``cell``."""
+
+    category: str = Field(min_length=1, max_length=64)
+    cell: tuple[Annotated[int, Field(ge=0, lt=1 << 20)], Annotated[int, Field(ge=0, lt=1 << 20)]] = Field(
+        description="A (row, col) of the instance, e.g. its ObjectInstance.nearest_cell."
+    )
+
+
+class ForgetObjectResponse(BaseModel):
+    episode_id: str
+    category: str
+    cells_removed: int
 
 
 class ObjectInstance(BaseModel):

@@ -18,6 +18,8 @@ from objnav.contracts.mapper import (
     MAP_VERSION_HEADER,
     DetectionsRequest,
     DetectionsResponse,
+    ForgetObjectRequest,
+    ForgetObjectResponse,
     FrontiersResponse,
     ObjectsResponse,
     ObservationRequest,
@@ -76,6 +78,14 @@ def get_objects(
 ) -> ObjectsResponse:
     """Seen object instances per category, nearest to the agent first."""
     return mapper.objects(episode_id, category)
+
+
+@router.post("/objects/forget", response_model=ForgetObjectResponse, dependencies=[JsonBody])
+def post_forget_object(
+    episode_id: EpisodeIdPath, body: ForgetObjectRequest, mapper: MapperDep
+) -> ForgetObjectResponse:
+    """Forget one localised instance (the group of ``category`` cells holding ``cell``)."""
+    return mapper.forget_object(episode_id, body)
 
 
 @router.get("/map", response_class=Response, responses={200: {"content": {ARRAY_MEDIA_TYPE: {}}}})

@@ -18,6 +18,8 @@ from objnav.contracts.common import Camera, Detection, Pose
 from objnav.contracts.mapper import (
     DetectionsRequest,
     DetectionsResponse,
+    ForgetObjectRequest,
+    ForgetObjectResponse,
     FrontiersResponse,
     ObjectInstance,
     ObjectsResponse,
@@ -69,6 +71,10 @@ class LocalMapper:
     def objects(self, episode_id: str, category: str | None = None) -> ObjectsResponse:
         with self._lock:
             return self.mapper.objects(episode_id, category)
+
+    def forget_object(self, episode_id: str, category: str, cell: tuple[int, int]) -> ForgetObjectResponse:
+        with self._lock:
+            return self.mapper.forget_object(episode_id, ForgetObjectRequest(category=category, cell=cell))
 
     def nearest_object(self, episode_id: str, category: str) -> ObjectInstance | None:
         return self.objects(episode_id, category).nearest(category)

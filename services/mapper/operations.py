@@ -20,7 +20,10 @@ from objnav.contracts.common import Detection
 from objnav.contracts.mapper import (
     DetectionsRequest,
     DetectionsResponse,
+    ForgetObjectRequest,
+    ForgetObjectResponse,
     FrontiersResponse,
+    LocalisedDetection,
     MapperError,
     ObjectsResponse,
     ObservationRequest,
@@ -41,7 +44,7 @@ from services.mapper.core.episode import (
     observation_response,
 )
 from services.mapper.core.frontiers import find_frontiers, local_window
-from services.mapper.core.objects import ObjectCells, integrate_detections
+from services.mapper.core.objects import LocalisedCells, ObjectCells, forget_instance, integrate_detections
 from services.mapper.core.render import render_map
 from services.mapper.inputs import FrameStore, frame_camera, frame_pose, read_depth
 from services.mapper.state import Episodes
@@ -138,11 +141,17 @@ class Mapper:
         def update(objects: dict[str, ObjectCells], frames: list[str]) -> tuple[DetectionsResponse, set[str]]:
             if frame_key not in frames:
                 frames.append(frame_key)
+            landed: list[LocalisedCells] = []
+            frame = frames.index(frame_key)
             added, skipped = integrate_detections(
-                objects, depth_m, request.detections, pose, camera, frames.index(frame_key), self.config
+                objects, depth_m, request.detections, pose, camera, frame, self.config, landed
             )
             response = DetectionsResponse(
-                episode_id=episode_id, frame_key=frame_key, cells_added=added, skipped=skipped
+                episode_id=episode_id,
+                frame_key=frame_key,
+                cells_added=added,
+                skipped=skipped,
+                localised=[LocalisedDetection(**vars(item)) for item in landed],
             )
             return response, set(added)
 
@@ -153,6 +162,26 @@ class Mapper:
             if record.frame_key == frame_key:
                 return record
         return None
+
+    def forget_object(self, episode_id: str, request: ForgetObjectRequest) -> ForgetObjectResponse:
+        """Drop one localised instance (a goal that vanished on approach): all its cells."""
+        self._map(episode_id)
+        geo = self.config.geometry
+
+        def update(objects: dict[str, ObjectCells], frames: list[str]) -> tuple[int, set[str]]:
+            seen = objects.get(request.category)
+            removed = forget_instance(seen, request.cell, geo) if seen is not None else 0
+            if removed == 0:
+                raise ObjnavError(
+                    MapperError.INSTANCE_NOT_FOUND,
+                    f"no localised {request.category!r} instance holds cell {list(request.cell)}",
+                    category=request.category,
+                    cell=list(request.cell),
+                )
+            return removed, {request.category}
+
+        removed = self.episodes.update_objects(episode_id, update)
+        return ForgetObjectResponse(episode_id=episode_id, category=request.category, cells_removed=removed)
 
     def objects(self, episode_id: str, category: str | None = None) -> ObjectsResponse:
         _, layout = self._map(episode_id)

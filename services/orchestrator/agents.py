@@ -28,6 +28,7 @@ from objnav.contracts.agents import AgentError, AgentInfo, AgentRequest, AgentSt
 from objnav.contracts.common import GOAL_CATEGORIES, Action, Detection, Pose
 from objnav.contracts.mapper import (
     DetectionsResponse,
+    ForgetObjectResponse,
     FrontiersResponse,
     ObjectsResponse,
     ObservationResponse,
@@ -82,6 +83,9 @@ class _IntegrateGuard:
 
     def objects(self, episode_id: str) -> ObjectsResponse:
         return self.mapper.objects(episode_id)
+
+    def forget_object(self, episode_id: str, category: str, cell: tuple[int, int]) -> ForgetObjectResponse:
+        return self.mapper.forget_object(episode_id, category, cell)
 
     def layout_map(self, episode_id: str) -> LayoutMap:
         return self.mapper.layout_map(episode_id)

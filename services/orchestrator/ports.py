@@ -15,6 +15,7 @@ from objnav.contracts.common import Action, Detection, Pose
 from objnav.contracts.detector import DetectResponse
 from objnav.contracts.mapper import (
     DetectionsResponse,
+    ForgetObjectResponse,
     FrontiersResponse,
     ObjectsResponse,
     ObservationResponse,
@@ -52,6 +53,10 @@ class MapperPort(Protocol):
         self, episode_id: str, frame_key: str, detections: Sequence[Detection]
     ) -> DetectionsResponse: ...
     def objects(self, episode_id: str) -> ObjectsResponse: ...
+    def forget_object(self, episode_id: str, category: str, cell: tuple[int, int]) -> ForgetObjectResponse:
+        """Drop one localised instance (a goal that vanished on approach)."""
+        ...
+
     def layout_map(self, episode_id: str) -> LayoutMap: ...
 
 

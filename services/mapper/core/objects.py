@@ -144,6 +144,22 @@ class Instance:
     frames: list[int]
 
 
+def _labels(
+    seen: ObjectCells, geo: MapGeometry, link_cells: int
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int32]]:
+    """Flat cells, rows, cols and the instance label of each (8-connected, gaps bridged)."""
+    flat = np.fromiter(seen.confidence, np.int64)
+    rows, cols = np.divmod(flat, geo.size_cells)
+    top, left = int(rows.min()) - link_cells, int(cols.min()) - link_cells
+    grid = np.zeros(
+        (int(rows.max()) - top + link_cells + 1, int(cols.max()) - left + link_cells + 1), np.uint8
+    )
+    grid[rows - top, cols - left] = 1
+    kernel = np.ones((2 * link_cells + 1, 2 * link_cells + 1), np.uint8)
+    _, labels = cv2.connectedComponents(cv2.dilate(grid, kernel), connectivity=8)
+    return flat, rows, cols, labels[rows - top, cols - left]
+
+
 def instances(
     category: str,
     seen: ObjectCells,
@@ -157,16 +173,7 @@ def instances(
     """
     if not seen.confidence:
         return []
-    flat = np.fromiter(seen.confidence, np.int64)
-    rows, cols = np.divmod(flat, geo.size_cells)
-    top, left = int(rows.min()) - link_cells, int(cols.min()) - link_cells
-    grid = np.zeros(
-        (int(rows.max()) - top + link_cells + 1, int(cols.max()) - left + link_cells + 1), np.uint8
-    )
-    grid[rows - top, cols - left] = 1
-    kernel = np.ones((2 * link_cells + 1, 2 * link_cells + 1), np.uint8)
-    _, labels = cv2.connectedComponents(cv2.dilate(grid, kernel), connectivity=8)
-    cell_label = labels[rows - top, cols - left]
+    flat, rows, cols, cell_label = _labels(seen, geo, link_cells)
     conf = np.fromiter(seen.confidence.values(), float, len(flat))
     frame = np.fromiter(seen.frame.values(), np.int64, len(flat))
     ax, ay = agent_xy_m
@@ -192,6 +199,48 @@ def instances(
     return out
 
 
+def forget_instance(seen: ObjectCells, cell: tuple[int, int], geo: MapGeometry, link_cells: int = 1) -> int:
+    """Remove the instance (as :func:`instances` groups them) holding ``cell``; cells removed (0: none)."""
+    flat_cell = cell[0] * geo.size_cells + cell[1]
+    if flat_cell not in seen.confidence:
+        return 0
+    flat, _, _, labels = _labels(seen, geo, link_cells)
+    doomed = flat[labels == labels[int(np.flatnonzero(flat == flat_cell)[0])]].tolist()
+    for c in doomed:
+        del seen.confidence[c]
+        del seen.frame[c]
+    return len(doomed)
+
+
+@dataclass(frozen=True)
+class LocalisedCells:
+    """Where one detection landed: see :class:`objnav.contracts.mapper.LocalisedDetection`."""
+
+    index: int
+    category: str
+    cells: int
+    nearest_range_m: float
+    nearest_xy_m: tuple[float, float]
+    centroid_xy_m: tuple[float, float]
+
+
+def localise(
+    index: int, category: str, flat: npt.NDArray[np.int64], pose: Pose, geo: MapGeometry
+) -> LocalisedCells:
+    cells = np.unique(flat)
+    x_m, y_m = cells_xy_m(geo, *np.divmod(cells, geo.size_cells))
+    dist = np.hypot(x_m - pose.x_m, y_m - pose.y_m)
+    k = int(np.argmin(dist))
+    return LocalisedCells(
+        index=index,
+        category=category,
+        cells=int(cells.size),
+        nearest_range_m=round(float(dist[k]), 3),
+        nearest_xy_m=(round(float(x_m[k]), 3), round(float(y_m[k]), 3)),
+        centroid_xy_m=(round(float(x_m.mean()), 3), round(float(y_m.mean()), 3)),
+    )
+
+
 def integrate_detections(
     objects: dict[str, ObjectCells],
     depth_m: FloatArray,
@@ -200,8 +249,11 @@ def integrate_detections(
     camera: Camera,
     frame: int,
     config: MapperConfig,
+    localised: list[LocalisedCells] | None = None,
 ) -> tuple[dict[str, int], list[str]]:
-    """Add each detection's cells to ``objects``; returns new cells per category and skip reasons."""
+    """Add each detection's cells to ``objects``; returns new cells per category and skip reasons.
+
+    ``localised``: when given, receives where each detection with cells landed, in order."""
     added: dict[str, int] = {}
     skipped: list[str] = []
     for i, det in enumerate(detections):
@@ -210,6 +262,8 @@ def integrate_detections(
             where = "under its mask" if det.mask is not None else "inside its box"
             skipped.append(f"detection {i} ({det.category}): no depth reading {where}")
             continue
+        if localised is not None:
+            localised.append(localise(i, det.category, flat, pose, config.geometry))
         added[det.category] = added.get(det.category, 0) + objects.setdefault(
             det.category, ObjectCells()
         ).add(flat, det.confidence, frame)

@@ -125,6 +125,30 @@ def test_detections_localise_objects_nearest_first(client: TestClient, put_frame
     assert abs(nearest.distance_m - 2.0) < 0.1
     only_tv = client.get("/v1/episodes/ep1/objects", params={"category": "tv"}).json()
     assert only_tv["instances"] == {"tv": []}
+    [landed] = response.json()["localised"]
+    assert landed["category"] == "bed" and abs(landed["nearest_range_m"] - 2.0) < 0.1
+
+
+def test_a_forgotten_instance_is_gone_and_a_missing_one_is_a_404(
+    client: TestClient, put_frame: PutFrame
+) -> None:
+    key = put_frame("f0", wall_depth(CAMERA, 2.0), EAST)
+    integrate(client, "ep1", key, EAST)
+    bed = Detection(category="bed", confidence=0.95, box_xyxy_px=(300, 100, 340, 200), source="test")
+    client.post("/v1/episodes/ep1/detections", json={"frame_key": key, "detections": [bed.model_dump()]})
+    cell = ObjectsResponse.model_validate(client.get("/v1/episodes/ep1/objects").json()).instances["bed"][0]
+    missing = client.post("/v1/episodes/ep1/objects/forget", json={"category": "bed", "cell": [10, 10]})
+    assert missing.status_code == 404 and missing.json()["error"]["code"] == "INSTANCE_NOT_FOUND"
+    other = client.post("/v1/episodes/ep1/objects/forget", json={"category": "tv", "cell": cell.nearest_cell})
+    assert other.status_code == 404 and other.json()["error"]["code"] == "INSTANCE_NOT_FOUND"
+    assert client.get("/v1/episodes/ep1/objects").json()["instances"]["bed"]  # nothing removed
+    gone = client.post("/v1/episodes/ep1/objects/forget", json={"category": "bed", "cell": cell.nearest_cell})
+    assert gone.status_code == 200 and gone.json()["cells_removed"] == cell.cells
+    assert client.get("/v1/episodes/ep1/objects").json()["instances"]["bed"] == []
+    bad = client.post("/v1/episodes/ep1/objects/forget", json={"category": "bed", "cell": [-1, 3]})
+    assert bad.status_code == 422
+    unknown = client.post("/v1/episodes/nope/objects/forget", json={"category": "bed", "cell": [1, 3]})
+    assert unknown.status_code == 404 and unknown.json()["error"]["code"] == "EPISODE_NOT_FOUND"
 
 
 def test_two_replicas_writing_one_episode_lose_no_update(
@@ -183,6 +207,9 @@ def test_http_client_and_in_process_client_agree(
     assert http.add_detections("ep1", "g0", [tv]) == local.add_detections("ep1", "g0", [tv])
     assert http.objects("ep1") == local.objects("ep1")
     assert http.nearest_object("ep1", "tv") == local.nearest_object("ep1", "tv") is not None
+    cell = local.objects("ep1").instances["tv"][0].nearest_cell
+    assert http.forget_object("ep1", "tv", cell) == local.forget_object("ep1", "tv", cell)
+    assert http.objects("ep1") == local.objects("ep1") and http.objects("ep1").instances["tv"] == []
     assert http.layout_map("ep1").obstacle.sum() == local.layout_map("ep1").obstacle.sum()
     http.delete_episode("ep1")
     assert client.get("/v1/episodes/ep1/frontiers").status_code == 404

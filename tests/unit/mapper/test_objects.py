@@ -10,7 +10,14 @@ from objnav.contracts.common import Camera, Detection, Pose
 from objnav.geometry import MapGeometry
 from objnav.masks import rle_from_bool
 from services.mapper.core.config import MapperConfig
-from services.mapper.core.objects import ObjectCells, detection_cells, instances, integrate_detections
+from services.mapper.core.objects import (
+    LocalisedCells,
+    ObjectCells,
+    detection_cells,
+    forget_instance,
+    instances,
+    integrate_detections,
+)
 from tests.unit.mapper.scenes import wall_depth
 
 CAMERA = Camera()
@@ -175,3 +182,35 @@ def test_mask_pixels_without_depth_add_nothing_and_say_so() -> None:
         objects, depth, [masked], Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, 0, CONFIG
     )
     assert added == {} and skipped == ["detection 0 (couch): no depth reading under its mask"]
+
+
+def test_localised_detections_say_where_and_how_far_by_depth() -> None:
+    depth, couch, detection = couch_behind_a_table()
+    masked = detection.model_copy(update={"mask": rle_from_bool(couch)})
+    depth[0:40, 0:40] = 0.0  # no reading under the bed's box
+    landed: list[LocalisedCells] = []
+    integrate_detections(
+        {},
+        depth,
+        [box("bed", 0, 0, 40, 40), masked],
+        Pose(x_m=0, y_m=0, heading_rad=0),
+        CAMERA,
+        0,
+        CONFIG,
+        landed,
+    )
+    assert [(item.index, item.category) for item in landed] == [(1, "couch")]  # the bed box has no pixel
+    assert abs(landed[0].nearest_range_m - 3.0) <= 0.05 and abs(landed[0].centroid_xy_m[0] - 3.0) <= 0.05
+
+
+def test_forgetting_an_instance_removes_its_cells_only() -> None:
+    seen = ObjectCells()
+    size = GEO.size_cells
+    near = [480 * size + 500, 480 * size + 501, 481 * size + 501]  # one group
+    far = [480 * size + 560]  # another, 3 m further
+    seen.add(np.array(near + far, np.int64), 0.9, 0)
+    assert forget_instance(seen, (480, 700), GEO) == 0  # no instance there: nothing removed
+    assert forget_instance(seen, (481, 501), GEO) == 3
+    assert set(seen.confidence) == set(far) == set(seen.frame)
+    left = instances("chair", seen, (0.0, 0.0), GEO)
+    assert [i.nearest_cell for i in left] == [(480, 560)]
