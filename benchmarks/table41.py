@@ -23,7 +23,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from objnav.contracts.orchestrator import RunRequest
 from services.orchestrator.core.paired import compare, format_paired
-from services.orchestrator.core.summary import format_outcomes, format_table, outcomes, summarise
+from services.orchestrator.core.summary import (
+    format_outcomes,
+    format_stop_reasons,
+    format_table,
+    outcomes,
+    stop_reasons,
+    summarise,
+)
 from services.orchestrator.run_tables import common_episodes, load_runs, side_by_side
 
 
@@ -57,6 +64,8 @@ def main() -> int:
     print(format_table(summary))
     print("How the episodes ended:\n")
     print(format_outcomes(outcomes(counted, args.max_steps)))
+    print("Why they stopped (stop_reason; goals dropped on approach):\n")
+    print(format_stop_reasons(stop_reasons(counted)))
     try:
         paired = compare(counted, args.reference)
     except ValueError as exc:

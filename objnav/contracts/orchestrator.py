@@ -85,6 +85,27 @@ Gibson run of record (which went at first sight), 42 of the 70 stops far from th
 5 policies, yolo) had come from a goal category seen in a single frame, and none of its 59 successes."""
 
 
+class StopRule(StrEnum):
+    VERIFIED = "verified"
+    """Stop only at a goal instance re-detected in view within the success distance by depth; a goal
+    that vanishes on approach is dropped (services/orchestrator/core/stop_check.py)."""
+    PLANNER = "planner"
+    """Stop as soon as the planner reaches the goal's map cells (the rule before issue 19)."""
+
+
+class StopReason(StrEnum):
+    """Why an episode ended (``EpisodeResult.stop_reason``)."""
+
+    VERIFIED_GOAL = "verified-goal"
+    """``stop`` at a goal re-detected in view within the success distance."""
+    PLANNER_STOP = "planner-stop"
+    """``stop`` where the planner reached the goal's map cells (stop rule ``planner``)."""
+    MAX_STEPS = "max-steps"
+    """The step limit."""
+    SYSTEM_FAILURE = "system-failure"
+    """A service failed after its retries (``failure_reason``)."""
+
+
 class EpisodeSpec(BaseModel):
     scene: str
     goal: str
@@ -105,6 +126,10 @@ class EpisodeSpec(BaseModel):
         ge=1,
         le=100,
         description="Go to a goal instance only once it was detected in this many frames (1: first sight).",
+    )
+    stop_rule: StopRule = Field(
+        StopRule.VERIFIED,
+        description="'verified' (re-detected in view, in range) or 'planner' (the rule before issue 19).",
     )
 
     @property
@@ -159,6 +184,13 @@ class EpisodeResult(BaseModel):
     max_steps: int | None = Field(
         None, description="The spec's step budget; None in records written before it was recorded."
     )
+    stop_rule: StopRule | None = Field(
+        None, description="The spec's stop rule; None in records written before it existed ('planner')."
+    )
+    stop_reason: StopReason | None = Field(
+        None, description="Why the episode ended; None in records written before it was recorded."
+    )
+    goals_dropped: int = Field(0, description="Goal instances dropped because they vanished on approach.")
 
     @field_validator("dtg_m", "geodesic_start_m", mode="before")
     @classmethod
@@ -228,6 +260,7 @@ class RunRequest(BaseModel):
     goal_min_frames: int = Field(
         GOAL_MIN_FRAMES, ge=1, le=100, description="Frames a goal instance needs before the agent goes to it."
     )
+    stop_rule: StopRule = Field(StopRule.VERIFIED, description="EpisodeSpec.stop_rule of every episode.")
     run_id: Identifier | None = Field(
         None, description="Default: derived from the request (re-running resumes)."
     )

@@ -16,14 +16,16 @@ from typing import Any, Protocol
 import numpy as np
 
 from objnav.contracts.common import Action, Detection, Pose
-from objnav.contracts.mapper import ObjectsResponse
-from objnav.contracts.orchestrator import EpisodeSpec, Policy
+from objnav.contracts.mapper import LocalisedDetection, MapperError, ObjectInstance, ObjectsResponse
+from objnav.contracts.orchestrator import EpisodeSpec, Policy, StopReason, StopRule
 from objnav.contracts.planner import Goal, GoalKind, PlanRequest, PlanResponse, PlanStatus
 from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
 from objnav.contracts.sim import EpisodeStep
+from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
 from services.orchestrator.core.frontier_memory import FrontierMemory
 from services.orchestrator.core.goals import confirmed_goal
+from services.orchestrator.core.stop_check import GoalCheck, Verdict, check_stop
 from services.orchestrator.core.value import ScoreCache
 from services.orchestrator.policies import (
     VALUE_POLICIES,
@@ -56,9 +58,12 @@ class Trajectory:
     goals: list[dict[str, Any] | None] = field(default_factory=list)
     decisions: list[dict[str, Any]] = field(default_factory=list)
     detections: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    goal_checks: list[dict[str, Any]] = field(default_factory=list)
+    """Each step of a stop's verification: verdict, action and why (services/.../stop_check.py)."""
 
     def to_json(self) -> dict[str, Any]:
         return {
+            "goal_checks": self.goal_checks,
             "poses": self.poses,
             "actions": self.actions,
             "collided": self.collided,
@@ -89,6 +94,13 @@ class LoopState:
     """Frontiers reached (never offered again) or found unreachable (left alone for a while)."""
     score_cache: ScoreCache | None = None
     """llm-value: goal probabilities of the object lists already scored this episode."""
+    localised: list[LocalisedDetection] = field(default_factory=list)
+    """Where the current frame's detections landed on the map (the mapper's answer)."""
+    goal_check: GoalCheck = field(default_factory=GoalCheck)
+    dropped_xy_m: list[tuple[float, float]] = field(default_factory=list)
+    """Centres of the goal instances dropped this episode (never gone to again)."""
+    goals_dropped: int = 0
+    stop_reason: StopReason | None = None
 
 
 class AgentPorts(Protocol):
@@ -167,14 +179,16 @@ class StepLogic:
             detected = self.caller("detector", self.ports.detector.detect, step.frame_key)
         state.detections[step.frame_key] = list(detected.detections)
         state.frames.append(step.frame_key)
+        state.localised = []
         if detected.detections:
-            self.caller(
+            landed = self.caller(
                 "mapper",
                 self.ports.mapper.add_detections,
                 state.episode_id,
                 step.frame_key,
                 detected.detections,
             )
+            state.localised = list(landed.localised)
             # masks stay out of the record (kilobytes per frame): the boxes are what people look at
             trajectory.detections[step.frame_key] = [
                 d.model_dump(exclude={"mask"}) for d in detected.detections
@@ -191,7 +205,11 @@ class StepLogic:
 
     def decide(self, state: LoopState, trajectory: Trajectory) -> Action:
         spec = state.spec
-        instance = confirmed_goal(state.objects, spec.goal, spec.goal_min_frames) if state.objects else None
+        instance = (
+            confirmed_goal(state.objects, spec.goal, spec.goal_min_frames, state.dropped_xy_m)
+            if state.objects
+            else None
+        )
         if instance is not None:
             if state.goal_seen_at is None:
                 state.goal_seen_at = state.step.step
@@ -208,7 +226,15 @@ class StepLogic:
             assert state.goal is not None
             plan = self._plan(state, collided=state.step.collided and attempt == 0)
             state.steps_on_goal += 1
-            if plan.action is not None and (plan.status == PlanStatus.MOVING or plan.action == Action.STOP):
+            if plan.action == Action.STOP:
+                action = self._verify_stop(state, trajectory, instance)
+                if action is not None:
+                    goal = state.goal.model_dump(mode="json") if state.goal is not None else None
+                    trajectory.goals.append(goal)
+                    return action
+                instance = None  # the goal was dropped: choose a frontier now
+                continue
+            if plan.action is not None and plan.status == PlanStatus.MOVING:
                 trajectory.goals.append(state.goal.model_dump(mode="json"))
                 return plan.action
             # Reached a frontier or point, or the goal is unreachable: choose again.
@@ -223,6 +249,56 @@ class StepLogic:
             state.objects = None if plan.status == PlanStatus.UNREACHABLE else state.objects
         trajectory.goals.append(None)
         return FALLBACK_ACTION
+
+    def _verify_stop(
+        self, state: LoopState, trajectory: Trajectory, instance: ObjectInstance | None
+    ) -> Action | None:
+        """The action where the planner would stop: ``stop`` once verified, a step towards
+        verifying, or None when the goal was dropped and exploration goes on this step."""
+        if state.spec.stop_rule == StopRule.PLANNER or instance is None:
+            state.stop_reason = StopReason.PLANNER_STOP
+            return Action.STOP
+        geo = self.geometry
+        decision = check_stop(
+            state.goal_check,
+            instance,
+            state.localised,
+            state.spec.goal,
+            state.step.pose,
+            geo.cell_size_m,
+            geo.origin_cell,
+        )
+        action = decision.action.value if decision.action else None
+        trajectory.goal_checks.append(
+            {
+                "step": state.step.step,
+                "verdict": decision.verdict.value,
+                "action": action,
+                "why": decision.why,
+                "instance_cell": list(instance.nearest_cell),
+            }
+        )
+        if decision.verdict == Verdict.STOP:
+            state.stop_reason = StopReason.VERIFIED_GOAL
+        if decision.verdict != Verdict.DROP:
+            return decision.action
+        self._drop_goal(state, instance)
+        return decision.action
+
+    def _drop_goal(self, state: LoopState, instance: ObjectInstance) -> None:
+        """Forget a goal instance that vanished on approach, and go back to exploring."""
+        mapper = self.ports.mapper
+        try:
+            self.caller(
+                "mapper", mapper.forget_object, state.episode_id, state.spec.goal, instance.nearest_cell
+            )
+        except ObjnavError as exc:
+            if exc.code != MapperError.INSTANCE_NOT_FOUND:  # already gone: nothing to forget
+                raise
+        state.dropped_xy_m.append((instance.x_m, instance.y_m))
+        state.goals_dropped += 1
+        state.goal, state.goal_is_object, state.goal_check = None, False, GoalCheck()
+        state.objects = self.caller("mapper", mapper.objects, state.episode_id)
 
     def _plan(self, state: LoopState, collided: bool) -> PlanResponse:
         # The collision is reported once per step, not once per replan within the step.

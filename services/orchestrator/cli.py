@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from objnav.cli_errors import refused
-from objnav.contracts.orchestrator import GOAL_MIN_FRAMES, DetectorKind, Policy
+from objnav.contracts.orchestrator import GOAL_MIN_FRAMES, DetectorKind, Policy, StopRule
 
 if TYPE_CHECKING:
     from objnav.errors import ObjnavError
@@ -32,6 +32,13 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=GOAL_MIN_FRAMES,
         help=f"go to a goal once it was seen in this many frames (default {GOAL_MIN_FRAMES}; 1: first sight)",
+    )
+    parser.add_argument(
+        "--stop-rule",
+        choices=[r.value for r in StopRule],
+        default=StopRule.VERIFIED.value,
+        help="verified: stop at a goal re-detected in view within 1 m by depth, drop one that vanishes "
+        "(default); planner: stop where the planner reaches the goal's cells (before issue 19)",
     )
     parser.add_argument(
         "--in-process", action="store_true", help="run every core in this process instead of the services"
@@ -112,6 +119,7 @@ def _run(args: argparse.Namespace) -> int:
             seed=args.seed,
             max_steps=args.max_steps,
             goal_min_frames=args.goal_min_frames,
+            stop_rule=StopRule(args.stop_rule),
         )
     except ValidationError as exc:
         return _refused(InvalidValueError(exc))

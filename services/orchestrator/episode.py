@@ -17,7 +17,7 @@ from statistics import median
 import numpy as np
 
 from objnav.contracts.common import Action
-from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec
+from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec, StopReason
 from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
 from services.orchestrator.agent import (
@@ -95,6 +95,12 @@ class EpisodeRunner:
         return self._result(state, trajectory, failure, started, step_times_ms), trajectory
 
     # -- the record ------------------------------------------------------------------
+    @staticmethod
+    def _stop_reason(state: LoopState, trajectory: Trajectory) -> StopReason:
+        if trajectory.actions and trajectory.actions[-1] == Action.STOP.value:
+            return state.stop_reason or StopReason.PLANNER_STOP
+        return StopReason.MAX_STEPS  # the loop's limit, or the sim's own (done without a stop)
+
     def _result(
         self,
         state: LoopState,
@@ -118,5 +124,7 @@ class EpisodeRunner:
             wall_time_s=round(time.perf_counter() - started, 3),
             step_time_ms_median=round(median(step_ms), 3) if step_ms else 0.0,
             timings_ms=self.caller.medians_ms(),
+            stop_reason=self._stop_reason(state, trajectory),
+            goals_dropped=state.goals_dropped,
         )
         return episode_result(spec, metrics, progress, failure)

@@ -27,7 +27,15 @@ from objnav.contracts.orchestrator import (
 )
 from objnav.contracts.sim import SCENE_ID_PATTERN, ScenePose
 from objnav.errors import ObjnavError
-from services.orchestrator.core.summary import Cell, format_outcomes, format_table, outcomes, summarise
+from services.orchestrator.core.summary import (
+    Cell,
+    format_outcomes,
+    format_stop_reasons,
+    format_table,
+    outcomes,
+    stop_reasons,
+    summarise,
+)
 
 MAX_SCENES = MAX_RUN_SCENES
 MAX_FILE_EPISODE_ID = 200
@@ -150,6 +158,7 @@ def run_spec(
         seed=seed,
         max_steps=request.max_steps,
         goal_min_frames=request.goal_min_frames,
+        stop_rule=request.stop_rule,
         start_scene=start_scene,
         file_episode_id=file_episode_id,
     )
@@ -234,7 +243,10 @@ def write_run_outputs(
     as_json = summary_json(summary)
     (out_dir / "summary.json").write_text(json.dumps(as_json, indent=2))
     ended = format_outcomes(outcomes(records, max_steps))
-    (out_dir / "table.md").write_text(f"{format_table(summary, title)}\nHow the episodes ended:\n\n{ended}")
+    why = format_stop_reasons(stop_reasons(records))
+    (out_dir / "table.md").write_text(
+        f"{format_table(summary, title)}\nHow the episodes ended:\n\n{ended}\nWhy they stopped:\n\n{why}"
+    )
     plot_summary(summary, out_dir / "sr_spl.png")
     return as_json
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec, OrchestratorError
+from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec, OrchestratorError, StopRule
 from objnav.contracts.sim import ScenePose
 from objnav.errors import ObjnavError, first_validation_problem
 
@@ -73,6 +73,13 @@ def check_restored(results: Iterable[EpisodeResult], specs: Iterable[EpisodeSpec
                 OrchestratorError.RESTORE_MISMATCH,
                 f"{result.episode_key!r} ran with max_steps {result.max_steps}, "
                 f"this run with {spec.max_steps} (--max-steps)",
+            )
+        stopped_by = result.stop_rule or StopRule.PLANNER  # older records stopped where the planner did
+        if stopped_by != spec.stop_rule:
+            raise ObjnavError(
+                OrchestratorError.RESTORE_MISMATCH,
+                f"{result.episode_key!r} ran with stop rule {stopped_by.value}, "
+                f"this run with {spec.stop_rule.value} (--stop-rule)",
             )
         checked.append(result)
     return checked

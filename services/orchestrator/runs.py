@@ -22,7 +22,14 @@ from pydantic import ValidationError
 
 from objnav.cli_errors import refused
 from objnav.contracts.gibson import GibsonError
-from objnav.contracts.orchestrator import DetectorKind, EpisodeResult, EpisodeSpec, Policy, RunRequest
+from objnav.contracts.orchestrator import (
+    DetectorKind,
+    EpisodeResult,
+    EpisodeSpec,
+    Policy,
+    RunRequest,
+    StopRule,
+)
 from objnav.errors import InvalidValueError, ObjnavError
 from objnav.habitat_file import parse_habitat_json, read_habitat_bytes
 from objnav.store import Store, connect
@@ -64,6 +71,7 @@ def _request(args: argparse.Namespace) -> RunRequest:
             detector=DetectorKind(args.detector),
             max_steps=args.max_steps,
             goal_min_frames=args.goal_min_frames,
+            stop_rule=StopRule(args.stop_rule),
             run_id=args.run_id,
         )
     except ValidationError as exc:

@@ -9,12 +9,31 @@ frames (1: at first sight, as in the thesis).
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
 from objnav.contracts.mapper import ObjectInstance, ObjectsResponse
 
+DROPPED_RADIUS_M = 0.75
+"""An instance whose centre lies this close to a dropped goal's is not gone to again."""
 
-def confirmed_goal(objects: ObjectsResponse, category: str, min_frames: int) -> ObjectInstance | None:
-    """The nearest instance of ``category`` seen in at least ``min_frames`` frames, if any."""
+
+def confirmed_goal(
+    objects: ObjectsResponse,
+    category: str,
+    min_frames: int,
+    dropped_xy_m: Sequence[tuple[float, float]] = (),
+) -> ObjectInstance | None:
+    """The nearest instance of ``category`` seen in at least ``min_frames`` frames, if any.
+
+    ``dropped_xy_m``: centres of goals dropped this episode (they vanished on approach,
+    services/orchestrator/core/stop_check.py); an instance seen again there is not gone to again,
+    so a detection that reappears from afar cannot draw the agent back for the rest of the episode.
+    """
     for instance in objects.instances.get(category) or []:  # nearest first
-        if len(instance.frame_keys) >= min_frames:
-            return instance
+        if len(instance.frame_keys) < min_frames:
+            continue
+        if any(math.dist((instance.x_m, instance.y_m), xy) <= DROPPED_RADIUS_M for xy in dropped_xy_m):
+            continue
+        return instance
     return None

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec
+from objnav.contracts.orchestrator import EpisodeResult, EpisodeSpec, StopReason
 from objnav.contracts.sim import EpisodeMetrics
 
 NOT_STARTED_EPISODE_ID = "-"
@@ -29,6 +29,8 @@ class EpisodeProgress:
     wall_time_s: float = 0.0
     step_time_ms_median: float = 0.0
     timings_ms: Mapping[str, float] = field(default_factory=dict)
+    stop_reason: StopReason | None = None
+    goals_dropped: int = 0
 
 
 def episode_result(
@@ -65,6 +67,9 @@ def episode_result(
         file_episode_id=spec.file_episode_id,
         goal_min_frames=spec.goal_min_frames,
         max_steps=spec.max_steps,
+        stop_rule=spec.stop_rule,
+        stop_reason=StopReason.SYSTEM_FAILURE if failure else progress.stop_reason,
+        goals_dropped=progress.goals_dropped,
     )
 
 

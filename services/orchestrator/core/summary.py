@@ -140,3 +140,28 @@ def format_outcomes(counts: Mapping[str, Mapping[str, int]]) -> str:
     for label, row in counts.items():
         lines.append(f"| {label} | " + " | ".join(str(row[o]) for o in OUTCOMES) + " |")
     return "\n".join(lines) + "\n"
+
+
+UNRECORDED = "unrecorded"
+"""Stop reason of records written before it was recorded."""
+
+
+def stop_reasons(records: Iterable[Mapping[str, Any]]) -> dict[str, dict[str, int]]:
+    """``{policy_label: {stop_reason: episodes, 'goals dropped': n}}`` (``EpisodeResult.stop_reason``)."""
+    counts: dict[str, dict[str, int]] = defaultdict(dict)
+    for record in records:
+        row = counts[policy_label(record)]
+        reason = str(record.get("stop_reason") or UNRECORDED)
+        row[reason] = row.get(reason, 0) + 1
+        row["goals dropped"] = row.get("goals dropped", 0) + int(record.get("goals_dropped") or 0)
+    return dict(counts)
+
+
+def format_stop_reasons(counts: Mapping[str, Mapping[str, int]]) -> str:
+    """A markdown table of why each setting's episodes ended, and the goals it dropped."""
+    reasons = sorted({r for row in counts.values() for r in row if r != "goals dropped"})
+    columns = [*reasons, "goals dropped"]
+    lines = ["| method | " + " | ".join(columns) + " |", "|---|" + "---|" * len(columns)]
+    for label, row in counts.items():
+        lines.append(f"| {label} | " + " | ".join(str(row.get(c, 0)) for c in columns) + " |")
+    return "\n".join(lines) + "\n"

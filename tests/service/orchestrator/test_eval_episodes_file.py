@@ -177,7 +177,7 @@ def _finished(episode: GibsonEpisode, start: ScenePose) -> EpisodeResult:
         scene=HOUSE, goal=episode.goal, episode_index=0, policy="nearest-frontier", detector="ground-truth",
         success=True, spl=0.5, dtg_m=0.0, steps=4, path_length_m=1.0, geodesic_start_m=0.5,
         wall_time_s=1.0, step_time_ms_median=100.0, protocol="gibson-semexp", start_scene=start,
-        file_episode_id="0", goal_min_frames=2, max_steps=5,
+        file_episode_id="0", goal_min_frames=2, max_steps=5, stop_rule="verified",
     )  # fmt: skip
 
 
@@ -200,6 +200,8 @@ def test_a_run_whose_redis_was_lost_is_restored_from_its_results_file(
     older.write_text(_finished(episode, start).model_copy(update={"goal_min_frames": None}).model_dump_json())
     longer = tmp_path / "longer.jsonl"  # ran with another step budget
     longer.write_text(_finished(episode, start).model_copy(update={"max_steps": 500}).model_dump_json())
+    unverified = tmp_path / "unverified.jsonl"  # written before the verified stop: the planner's
+    unverified.write_text(_finished(episode, start).model_copy(update={"stop_rule": None}).model_dump_json())
     broken = tmp_path / "broken.jsonl"
     broken.write_text(_finished(episode, start).model_dump_json() + '\n{"episode_key": "a"}\n')
     cases = {
@@ -207,6 +209,7 @@ def test_a_run_whose_redis_was_lost_is_restored_from_its_results_file(
         foreign: ["RESTORE_MISMATCH", "gibson:Cosmos/bed/file-0/x/y", "not an episode of this run"],
         older: ["RESTORE_MISMATCH", "ran with goal_min_frames 1, this run with 2"],
         longer: ["RESTORE_MISMATCH", "ran with max_steps 500, this run with 5 (--max-steps)"],
+        unverified: ["RESTORE_MISMATCH", "ran with stop rule planner, this run with verified (--stop-rule)"],
         broken: ["RESTORE_INVALID", "broken.jsonl line 2: not an episode result"],
         tmp_path / "none.jsonl": ["RESTORE_INVALID", "none.jsonl: no such file"],
     }

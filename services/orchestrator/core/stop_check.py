@@ -1,0 +1,140 @@
+"""A verified stop: the goal instance in view, within the success distance by depth, re-detected.
+
+The planner answers ``stop`` once the agent is within reach of the goal instance's cells on the
+map. Those cells can be wrong: a detection seen once and never again (a ghost), or a box that put
+the goal on the furniture in front of it. Before the agent stops, the current frame must show a
+detection of the goal category that lands on that instance (its cells within
+:data:`MATCH_RADIUS_M` of the instance's) at a range, measured by depth, within the success
+distance. Otherwise the agent turns towards the instance; facing it and still not re-detecting it,
+it looks down once (a low object close by can lie below a level camera's view); not re-detected
+then either, the instance has vanished on approach and is dropped (the agent looks up again if it
+looked down). Misses are counted only on arrival, where the planner has brought the agent within
+reach, so no wall stands between it and the instance: during the approach the loop cannot tell a
+ghost from an object a door jamb hides.
+
+Pure: takes the instance, the current frame's localised detections and the pose; returns what to
+do. The loop (services/orchestrator/agent.py) carries it out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+from objnav.contracts.common import TILT_ANGLE_DEG, Action, Pose
+from objnav.contracts.mapper import LocalisedDetection, ObjectInstance
+
+SUCCESS_DISTANCE_M = 1.0
+"""ObjectNav's success distance (PROTOCOL.md; services/sim/gibson/protocol.py)."""
+MATCH_RADIUS_M = 0.75
+"""A detection re-detects an instance when its cells come this close to the instance's."""
+FACING_HALF_ANGLE_DEG = 25.0
+"""The instance counts as in front of the camera within this bearing (a 30 degree turn from the
+79 degree view's edge, so one more turn never overshoots it)."""
+MAX_VERIFY_TURNS = 12
+"""A full turn: an instance still not faced by then (the pose jumps) is dropped."""
+MAX_APPROACH_MOVES = 3
+"""Forward moves towards an instance re-detected beyond the success distance before it is dropped."""
+
+
+class Verdict(StrEnum):
+    STOP = "stop"
+    ACT = "act"
+    """Not yet: take ``action`` (turn towards it, look down, move closer) and check again."""
+    DROP = "drop"
+    """The instance vanished on approach: forget it, then ``action`` if any (look up), or explore."""
+
+
+@dataclass
+class GoalCheck:
+    """Verification of one goal instance (reset when the agent heads for another)."""
+
+    target_xy_m: tuple[float, float] | None = None
+    turns: int = 0
+    looked_down: bool = False
+    approach_moves: int = 0
+    log: list[dict[str, object]] = field(default_factory=list)
+
+    def follow(self, instance: ObjectInstance) -> None:
+        """Start over when the goal instance is another one than the one being checked."""
+        xy = (instance.x_m, instance.y_m)
+        if self.target_xy_m is None or math.dist(self.target_xy_m, xy) > MATCH_RADIUS_M:
+            self.target_xy_m, self.turns, self.looked_down, self.approach_moves = xy, 0, False, 0
+
+
+@dataclass(frozen=True)
+class Decision:
+    verdict: Verdict
+    action: Action | None
+    why: str
+
+
+def _instance_points(
+    instance: ObjectInstance, cell_size_m: float, origin_cell: tuple[int, int]
+) -> list[tuple[float, float]]:
+    """The instance's nearest cell (episode frame) and its centroid."""
+    row, col = instance.nearest_cell
+    nearest = ((col - origin_cell[1]) * cell_size_m, (origin_cell[0] - row) * cell_size_m)
+    return [nearest, (instance.x_m, instance.y_m)]
+
+
+def matches(detection: LocalisedDetection, instance_points: Sequence[tuple[float, float]], goal: str) -> bool:
+    if detection.category != goal:
+        return False
+    seen = (detection.nearest_xy_m, detection.centroid_xy_m)
+    return min(math.dist(a, b) for a in seen for b in instance_points) <= MATCH_RADIUS_M
+
+
+def bearing_rad(pose: Pose, xy_m: tuple[float, float]) -> float:
+    """Counter-clockwise angle from the heading to ``xy_m``, in (-pi, pi]."""
+    angle = math.atan2(xy_m[1] - pose.y_m, xy_m[0] - pose.x_m) - pose.heading_rad
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def check_stop(
+    check: GoalCheck,
+    instance: ObjectInstance,
+    localised: Sequence[LocalisedDetection],
+    goal: str,
+    pose: Pose,
+    cell_size_m: float,
+    origin_cell: tuple[int, int],
+) -> Decision:
+    """What to do where the planner would stop at ``instance`` (see the module's docstring)."""
+    check.follow(instance)
+    points = _instance_points(instance, cell_size_m, origin_cell)
+    seen = [d for d in localised if matches(d, points, goal)]
+    if seen:
+        nearest = min(d.nearest_range_m for d in seen)
+        if nearest <= SUCCESS_DISTANCE_M:
+            return Decision(Verdict.STOP, Action.STOP, f"re-detected at {nearest:.2f} m by depth")
+        if check.approach_moves < MAX_APPROACH_MOVES:
+            check.approach_moves += 1
+            return _towards(pose, points[0], f"re-detected at {nearest:.2f} m: closer", Action.MOVE_FORWARD)
+        return _drop(pose, f"re-detected at {nearest:.2f} m after {MAX_APPROACH_MOVES} moves closer")
+    bearing = bearing_rad(pose, points[0])
+    if abs(bearing) > math.radians(FACING_HALF_ANGLE_DEG):
+        if check.turns >= MAX_VERIFY_TURNS:
+            return _drop(pose, f"not faced after {MAX_VERIFY_TURNS} turns")
+        check.turns += 1
+        turn = Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT
+        return Decision(Verdict.ACT, turn, f"not in view (bearing {math.degrees(bearing):.0f} deg): turn")
+    if not check.looked_down:
+        check.looked_down = True
+        return Decision(Verdict.ACT, Action.LOOK_DOWN, "faced, not re-detected: look down")
+    return _drop(pose, "faced and looked down, not re-detected")
+
+
+def _towards(pose: Pose, xy_m: tuple[float, float], why: str, move: Action) -> Decision:
+    bearing = bearing_rad(pose, xy_m)
+    if abs(bearing) > math.radians(FACING_HALF_ANGLE_DEG):
+        return Decision(Verdict.ACT, Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT, why + " (turn)")
+    return Decision(Verdict.ACT, move, why)
+
+
+def _drop(pose: Pose, why: str) -> Decision:
+    """Drop; look up again first if the camera looks down (exploration maps best level)."""
+    level = abs(pose.tilt_rad) < math.radians(TILT_ANGLE_DEG) / 2
+    return Decision(Verdict.DROP, None if level or pose.tilt_rad > 0 else Action.LOOK_UP, why)
