@@ -16,16 +16,15 @@ from typing import Any, Protocol
 import numpy as np
 
 from objnav.contracts.common import Action, Detection, Pose
-from objnav.contracts.mapper import LocalisedDetection, MapperError, ObjectInstance, ObjectsResponse
-from objnav.contracts.orchestrator import EpisodeSpec, Policy, StopReason, StopRule
+from objnav.contracts.mapper import LocalisedDetection, ObjectsResponse
+from objnav.contracts.orchestrator import EpisodeSpec, Policy, StopReason
 from objnav.contracts.planner import Goal, GoalKind, PlanRequest, PlanResponse, PlanStatus
 from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
 from objnav.contracts.sim import EpisodeStep
-from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
 from services.orchestrator.core.frontier_memory import FrontierMemory
 from services.orchestrator.core.goals import confirmed_goal
-from services.orchestrator.core.stop_check import GoalCheck, Verdict, check_stop
+from services.orchestrator.core.stop_check import GoalCheck
 from services.orchestrator.core.value import ScoreCache
 from services.orchestrator.policies import (
     VALUE_POLICIES,
@@ -37,6 +36,7 @@ from services.orchestrator.policies import (
 )
 from services.orchestrator.ports import DetectorPort, MapperPort, PlannerPort, ScorerPort
 from services.orchestrator.retry import Caller
+from services.orchestrator.stopping import at_goal
 
 NUM_LOCAL_STEPS = 10
 """Thesis: choose a new long-term goal every 10 steps (or when reached or unreachable)."""
@@ -227,7 +227,7 @@ class StepLogic:
             plan = self._plan(state, collided=state.step.collided and attempt == 0)
             state.steps_on_goal += 1
             if plan.action == Action.STOP:
-                action = self._verify_stop(state, trajectory, instance)
+                action = at_goal(self.ports.mapper, self.caller, self.geometry, state, trajectory, instance)
                 if action is not None:
                     goal = state.goal.model_dump(mode="json") if state.goal is not None else None
                     trajectory.goals.append(goal)
@@ -249,56 +249,6 @@ class StepLogic:
             state.objects = None if plan.status == PlanStatus.UNREACHABLE else state.objects
         trajectory.goals.append(None)
         return FALLBACK_ACTION
-
-    def _verify_stop(
-        self, state: LoopState, trajectory: Trajectory, instance: ObjectInstance | None
-    ) -> Action | None:
-        """The action where the planner would stop: ``stop`` once verified, a step towards
-        verifying, or None when the goal was dropped and exploration goes on this step."""
-        if state.spec.stop_rule == StopRule.PLANNER or instance is None:
-            state.stop_reason = StopReason.PLANNER_STOP
-            return Action.STOP
-        geo = self.geometry
-        decision = check_stop(
-            state.goal_check,
-            instance,
-            state.localised,
-            state.spec.goal,
-            state.step.pose,
-            geo.cell_size_m,
-            geo.origin_cell,
-        )
-        action = decision.action.value if decision.action else None
-        trajectory.goal_checks.append(
-            {
-                "step": state.step.step,
-                "verdict": decision.verdict.value,
-                "action": action,
-                "why": decision.why,
-                "instance_cell": list(instance.nearest_cell),
-            }
-        )
-        if decision.verdict == Verdict.STOP:
-            state.stop_reason = StopReason.VERIFIED_GOAL
-        if decision.verdict != Verdict.DROP:
-            return decision.action
-        self._drop_goal(state, instance)
-        return decision.action
-
-    def _drop_goal(self, state: LoopState, instance: ObjectInstance) -> None:
-        """Forget a goal instance that vanished on approach, and go back to exploring."""
-        mapper = self.ports.mapper
-        try:
-            self.caller(
-                "mapper", mapper.forget_object, state.episode_id, state.spec.goal, instance.nearest_cell
-            )
-        except ObjnavError as exc:
-            if exc.code != MapperError.INSTANCE_NOT_FOUND:  # already gone: nothing to forget
-                raise
-        state.dropped_xy_m.append((instance.x_m, instance.y_m))
-        state.goals_dropped += 1
-        state.goal, state.goal_is_object, state.goal_check = None, False, GoalCheck()
-        state.objects = self.caller("mapper", mapper.objects, state.episode_id)
 
     def _plan(self, state: LoopState, collided: bool) -> PlanResponse:
         # The collision is reported once per step, not once per replan within the step.
