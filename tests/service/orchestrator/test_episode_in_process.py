@@ -242,3 +242,19 @@ def test_a_frontier_reached_is_never_chosen_again(wired: Wired) -> None:
     reached_id = trajectory.decisions[0]["chosen"]
     assert planner.asked_reached == 1  # the loop moved on at once and never came back
     assert all(d.get("chosen") != reached_id for d in trajectory.decisions[1:])
+
+
+def test_a_ground_truth_episode_stops_at_a_verified_goal_and_says_so(wired: Wired) -> None:
+    """procgen:100000's couch (issue 19's runs: found in 41 steps): the ground-truth detections carry
+    masks, the stop is verified by depth, the record says why the episode ended."""
+    spec = EpisodeSpec(
+        scene="procgen:100000", goal="couch", policy=Policy.NEAREST_FRONTIER,
+        detector=DetectorKind.GROUND_TRUTH, max_steps=80,
+    )  # fmt: skip
+    result, trajectory = EpisodeRunner(wired.ports).run(spec)
+    assert result.failure_reason is None and result.success and trajectory.actions[-1] == "stop"
+    assert result.stop_rule == "verified" and result.stop_reason == "verified-goal"
+    assert result.goals_dropped == 0
+    assert trajectory.goal_checks and trajectory.goal_checks[-1]["verdict"] == "stop"
+    recorded = [d for dets in trajectory.detections.values() for d in dets]
+    assert recorded and all("mask" not in d for d in recorded)  # masks stay out of the record
