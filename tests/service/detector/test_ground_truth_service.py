@@ -34,6 +34,7 @@ def test_ready_and_reports_its_backend(client: TestClient) -> None:
     assert ready.json()["info"]["backend"] == "ground-truth"
     model = client.get("/v1/model").json()
     assert model["backend"] == "ground-truth" and model["loaded"] is True
+    assert model["masks"] is True  # OBJNAV_DETECTOR_MASKS' default
 
 
 def test_detect_a_stored_frame_returns_the_visible_instances(client: TestClient, store: Store) -> None:

@@ -60,6 +60,7 @@ def test_ready_with_weights_and_class_mapping(client: TestClient, tiny_weights: 
     assert model["loaded"] and model["weights_path"] == str(tiny_weights)
     assert model["classes"] == {"chair": "chair", "sofa": "couch"}
     assert model["device"] == "cpu" and model["image_size_px"] == SIDE_PX
+    assert model["masks"] is False  # a box model: no masks, whatever OBJNAV_DETECTOR_MASKS says
 
 
 def test_stored_frame_is_detected_once_and_then_served_from_redis(
