@@ -20,7 +20,7 @@ from typing import Any
 from pydantic import BaseModel, Field
 
 from objnav.contracts.common import GOAL_CATEGORIES, Action, Camera, Pose
-from objnav.contracts.orchestrator import GOAL_MIN_FRAMES, DetectorKind, Policy
+from objnav.contracts.orchestrator import GOAL_MIN_FRAMES, DetectorKind, Policy, StopRule
 from objnav.contracts.planner import Goal
 from objnav.errors import register_codes
 
@@ -74,6 +74,10 @@ class AgentRequest(BaseModel):
     seed: int = Field(0, description="Seed of the policy's own randomness.")
     max_steps: int = Field(500, ge=1, le=5000, description="Actions the session may answer.")
     goal_min_frames: int = Field(GOAL_MIN_FRAMES, ge=1, le=100)
+    stop_rule: StopRule = Field(
+        StopRule.VERIFIED,
+        description="'verified': stop at a goal re-detected within 1 m; 'planner': the rule before issue 19.",
+    )
 
 
 class AgentInfo(BaseModel):

@@ -128,6 +128,7 @@ class AgentSession:
             seed=r.seed,
             max_steps=r.max_steps,
             goal_min_frames=r.goal_min_frames,
+            stop_rule=r.stop_rule,
         )
 
 
