@@ -20,7 +20,10 @@ from objnav.contracts.common import Detection
 from objnav.contracts.mapper import (
     DetectionsRequest,
     DetectionsResponse,
+    ForgetObjectRequest,
+    ForgetObjectResponse,
     FrontiersResponse,
+    LocalisedDetection,
     MapperError,
     ObjectsResponse,
     ObservationRequest,
@@ -29,6 +32,7 @@ from objnav.contracts.mapper import (
 from objnav.errors import ConflictError, ObjnavError
 from objnav.layout_map import CHANNELS, LayoutMap
 from objnav.map_picture import encode_png
+from objnav.masks import MaskProblem, mask_problem
 from services.mapper.core.config import MapperConfig
 from services.mapper.core.episode import (
     ContextQuery,
@@ -40,7 +44,7 @@ from services.mapper.core.episode import (
     observation_response,
 )
 from services.mapper.core.frontiers import find_frontiers, local_window
-from services.mapper.core.objects import ObjectCells, integrate_detections
+from services.mapper.core.objects import LocalisedCells, ObjectCells, forget_instance, integrate_detections
 from services.mapper.core.render import render_map
 from services.mapper.inputs import FrameStore, frame_camera, frame_pose, read_depth
 from services.mapper.state import Episodes
@@ -132,16 +136,22 @@ class Mapper:
             )
         camera = record.camera if record else frame_camera(meta, None, frame_key)
         depth_m = read_depth(self.frames, frame_key)
-        _check_boxes(request.detections, depth_m.shape)
+        _check_detections(request.detections, depth_m.shape)
 
         def update(objects: dict[str, ObjectCells], frames: list[str]) -> tuple[DetectionsResponse, set[str]]:
             if frame_key not in frames:
                 frames.append(frame_key)
+            landed: list[LocalisedCells] = []
+            frame = frames.index(frame_key)
             added, skipped = integrate_detections(
-                objects, depth_m, request.detections, pose, camera, frames.index(frame_key), self.config
+                objects, depth_m, request.detections, pose, camera, frame, self.config, landed
             )
             response = DetectionsResponse(
-                episode_id=episode_id, frame_key=frame_key, cells_added=added, skipped=skipped
+                episode_id=episode_id,
+                frame_key=frame_key,
+                cells_added=added,
+                skipped=skipped,
+                localised=[LocalisedDetection(**vars(item)) for item in landed],
             )
             return response, set(added)
 
@@ -152,6 +162,26 @@ class Mapper:
             if record.frame_key == frame_key:
                 return record
         return None
+
+    def forget_object(self, episode_id: str, request: ForgetObjectRequest) -> ForgetObjectResponse:
+        """Drop one localised instance (a goal that vanished on approach): all its cells."""
+        self._map(episode_id)
+        geo = self.config.geometry
+
+        def update(objects: dict[str, ObjectCells], frames: list[str]) -> tuple[int, set[str]]:
+            seen = objects.get(request.category)
+            removed = forget_instance(seen, request.cell, geo) if seen is not None else 0
+            if removed == 0:
+                raise ObjnavError(
+                    MapperError.INSTANCE_NOT_FOUND,
+                    f"no localised {request.category!r} instance holds cell {list(request.cell)}",
+                    category=request.category,
+                    cell=list(request.cell),
+                )
+            return removed, {request.category}
+
+        removed = self.episodes.update_objects(episode_id, update)
+        return ForgetObjectResponse(episode_id=episode_id, category=request.category, cells_removed=removed)
 
     def objects(self, episode_id: str, category: str | None = None) -> ObjectsResponse:
         _, layout = self._map(episode_id)
@@ -193,9 +223,23 @@ class Mapper:
         return self.episodes.delete(episode_id)
 
 
-def _check_boxes(detections: list[Detection], shape: tuple[int, ...]) -> None:
+MASK_ERRORS = {
+    MaskProblem.SIZE_MISMATCH: MapperError.MASK_SIZE_MISMATCH,
+    MaskProblem.COUNTS_MISMATCH: MapperError.MASK_COUNTS_MISMATCH,
+    MaskProblem.EMPTY: MapperError.MASK_EMPTY,
+}
+
+
+def _check_detections(detections: list[Detection], shape: tuple[int, ...]) -> None:
+    """Every box inside the image and every mask the frame's size: a typed 422 otherwise."""
     height, width = shape[:2]
     for i, det in enumerate(detections):
+        if det.mask is not None:
+            problem = mask_problem(det.mask, height, width)
+            if problem is not None:
+                raise ObjnavError(
+                    MASK_ERRORS[problem[0]], f"detection {i} ({det.category}): {problem[1]}", index=i
+                )
         x1, y1, x2, y2 = det.box_xyxy_px
         finite = all(math.isfinite(v) for v in (x1, y1, x2, y2))
         if not finite or x2 <= x1 or y2 <= y1 or x2 <= 0 or y2 <= 0 or x1 >= width or y1 >= height:

@@ -16,14 +16,15 @@ from typing import Any, Protocol
 import numpy as np
 
 from objnav.contracts.common import Action, Detection, Pose
-from objnav.contracts.mapper import ObjectsResponse
-from objnav.contracts.orchestrator import EpisodeSpec, Policy
+from objnav.contracts.mapper import LocalisedDetection, ObjectsResponse
+from objnav.contracts.orchestrator import EpisodeSpec, Policy, StopReason
 from objnav.contracts.planner import Goal, GoalKind, PlanRequest, PlanResponse, PlanStatus
 from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
 from objnav.contracts.sim import EpisodeStep
 from objnav.geometry import MapGeometry
 from services.orchestrator.core.frontier_memory import FrontierMemory
 from services.orchestrator.core.goals import confirmed_goal
+from services.orchestrator.core.stop_check import GoalCheck
 from services.orchestrator.core.value import ScoreCache
 from services.orchestrator.policies import (
     VALUE_POLICIES,
@@ -35,6 +36,7 @@ from services.orchestrator.policies import (
 )
 from services.orchestrator.ports import DetectorPort, MapperPort, PlannerPort, ScorerPort
 from services.orchestrator.retry import Caller
+from services.orchestrator.stopping import at_goal
 
 NUM_LOCAL_STEPS = 10
 """Thesis: choose a new long-term goal every 10 steps (or when reached or unreachable)."""
@@ -57,9 +59,12 @@ class Trajectory:
     goals: list[dict[str, Any] | None] = field(default_factory=list)
     decisions: list[dict[str, Any]] = field(default_factory=list)
     detections: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    goal_checks: list[dict[str, Any]] = field(default_factory=list)
+    """Each step of a stop's verification: verdict, action and why (services/.../stop_check.py)."""
 
     def to_json(self) -> dict[str, Any]:
         return {
+            "goal_checks": self.goal_checks,
             "poses": self.poses,
             "actions": self.actions,
             "collided": self.collided,
@@ -90,6 +95,13 @@ class LoopState:
     """Frontiers reached (never offered again) or found unreachable (left alone for a while)."""
     score_cache: ScoreCache | None = None
     """llm-value: goal probabilities of the object lists already scored this episode."""
+    localised: list[LocalisedDetection] = field(default_factory=list)
+    """Where the current frame's detections landed on the map (the mapper's answer)."""
+    goal_check: GoalCheck = field(default_factory=GoalCheck)
+    dropped_xy_m: list[tuple[float, float]] = field(default_factory=list)
+    """Centres of the goal instances dropped this episode (never gone to again)."""
+    goals_dropped: int = 0
+    stop_reason: StopReason | None = None
 
 
 class AgentPorts(Protocol):
@@ -168,15 +180,20 @@ class StepLogic:
             detected = self.caller("detector", self.ports.detector.detect, step.frame_key)
         state.detections[step.frame_key] = list(detected.detections)
         state.frames.append(step.frame_key)
+        state.localised = []
         if detected.detections:
-            self.caller(
+            landed = self.caller(
                 "mapper",
                 self.ports.mapper.add_detections,
                 state.episode_id,
                 step.frame_key,
                 detected.detections,
             )
-            trajectory.detections[step.frame_key] = [d.model_dump() for d in detected.detections]
+            state.localised = list(landed.localised)
+            # masks stay out of the record (kilobytes per frame): the boxes are what people look at
+            trajectory.detections[step.frame_key] = [
+                d.model_dump(exclude={"mask"}) for d in detected.detections
+            ]
         if any(d.category == state.spec.goal for d in detected.detections) or state.goal_is_object:
             state.objects = self.caller("mapper", self.ports.mapper.objects, state.episode_id)
         self.record_pose(state, trajectory)
@@ -189,7 +206,11 @@ class StepLogic:
 
     def decide(self, state: LoopState, trajectory: Trajectory) -> Action:
         spec = state.spec
-        instance = confirmed_goal(state.objects, spec.goal, spec.goal_min_frames) if state.objects else None
+        instance = (
+            confirmed_goal(state.objects, spec.goal, spec.goal_min_frames, state.dropped_xy_m)
+            if state.objects
+            else None
+        )
         if instance is not None:
             if state.goal_seen_at is None:
                 state.goal_seen_at = state.step.step
@@ -206,7 +227,15 @@ class StepLogic:
             assert state.goal is not None
             plan = self._plan(state, collided=state.step.collided and attempt == 0)
             state.steps_on_goal += 1
-            if plan.action is not None and (plan.status == PlanStatus.MOVING or plan.action == Action.STOP):
+            if plan.action == Action.STOP:
+                action = at_goal(self.ports.mapper, self.caller, self.geometry, state, trajectory, instance)
+                if action is not None:
+                    goal = state.goal.model_dump(mode="json") if state.goal is not None else None
+                    trajectory.goals.append(goal)
+                    return action
+                instance = None  # the goal was dropped: choose a frontier now
+                continue
+            if plan.action is not None and plan.status == PlanStatus.MOVING:
                 trajectory.goals.append(state.goal.model_dump(mode="json"))
                 return plan.action
             # Reached a frontier or point, or the goal is unreachable: choose again.

@@ -28,6 +28,7 @@ from objnav.contracts.agents import AgentError, AgentInfo, AgentRequest, AgentSt
 from objnav.contracts.common import GOAL_CATEGORIES, Action, Detection, Pose
 from objnav.contracts.mapper import (
     DetectionsResponse,
+    ForgetObjectResponse,
     FrontiersResponse,
     ObjectsResponse,
     ObservationResponse,
@@ -83,6 +84,9 @@ class _IntegrateGuard:
     def objects(self, episode_id: str) -> ObjectsResponse:
         return self.mapper.objects(episode_id)
 
+    def forget_object(self, episode_id: str, category: str, cell: tuple[int, int]) -> ForgetObjectResponse:
+        return self.mapper.forget_object(episode_id, category, cell)
+
     def layout_map(self, episode_id: str) -> LayoutMap:
         return self.mapper.layout_map(episode_id)
 
@@ -124,6 +128,7 @@ class AgentSession:
             seed=r.seed,
             max_steps=r.max_steps,
             goal_min_frames=r.goal_min_frames,
+            stop_rule=r.stop_rule,
         )
 
 

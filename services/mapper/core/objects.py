@@ -1,4 +1,4 @@
-"""Goal localisation: detection boxes + depth -> object cells per category -> instances."""
+"""Goal localisation: detection masks (or boxes) + depth -> object cells per category -> instances."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ import numpy as np
 import numpy.typing as npt
 
 from objnav.contracts.common import Camera, Detection, Pose
+from objnav.contracts.masks import MaskRLE
 from objnav.geometry import MapGeometry
+from objnav.masks import mask_indices
 from services.mapper.core.config import MapperConfig
 from services.mapper.core.context import cells_xy_m
 from services.mapper.core.projection import FloatArray, project_pixels
@@ -61,18 +63,48 @@ def _core_of_box(
     return x1 + margin_x, y1 + margin_y, x2 - margin_x, y2 - margin_y
 
 
+def mask_cells(
+    depth_m: FloatArray, mask: MaskRLE, pose: Pose, camera: Camera, config: MapperConfig
+) -> npt.NDArray[np.int64]:
+    """Flat map indices of the cells under a mask's pixels that have a depth reading.
+
+    The mask holds the object's own visible pixels, so no floor or occluder test is needed: every
+    pixel with a reading in ``[min_depth_m, max_depth_m)`` is projected (subsampled evenly to at
+    most ``object_max_pixels``). The mask must fit ``depth_m`` (the edge checks it).
+    """
+    geo = config.geometry
+    flat_px = mask_indices(mask)
+    stride = max(1, math.ceil(flat_px.size / config.object_max_pixels))
+    flat_px = flat_px[::stride]
+    d = depth_m.reshape(-1)[flat_px]
+    valid = (d >= max(camera.min_depth_m, 1e-6)) & (d < camera.max_depth_m)
+    if not valid.any():
+        return np.zeros(0, np.int64)
+    rows_px, cols_px = np.divmod(flat_px[valid], depth_m.shape[1])
+    x_m, y_m, _ = project_pixels(
+        d[valid], rows_px.astype(np.float32), cols_px.astype(np.float32), pose, camera
+    )
+    rows, cols = geo.cells_of(x_m, y_m)
+    inside = (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
+    flat: npt.NDArray[np.int64] = rows[inside] * geo.size_cells + cols[inside]
+    return flat
+
+
 def detection_cells(
     depth_m: FloatArray, detection: Detection, pose: Pose, camera: Camera, config: MapperConfig
 ) -> npt.NDArray[np.int64]:
-    """Flat map indices of the cells the box's object occupies (empty if no usable depth).
+    """Flat map indices of the cells the detected object occupies (empty if no usable depth).
 
-    Only the box's central part (``object_box_core``) is used. Its pixels with a reading
+    With a mask, only its pixels (:func:`mask_cells`). Without one, the box rule: only the
+    box's central part (``object_box_core``) is used. Its pixels with a reading
     are subsampled to at most ``object_max_pixels``; those lower than
     ``object_min_height_m`` are floor inside the box; of the rest, those more than
     ``object_depth_band_m`` behind their median depth are background seen past the object's
     outline, and those more than ``object_depth_near_m`` in front of it are an occluder
     (furniture between the camera and the object): all are dropped.
     """
+    if detection.mask is not None:
+        return mask_cells(depth_m, detection.mask, pose, camera, config)
     geo = config.geometry
     height, width = depth_m.shape
     x1, y1, x2, y2 = _core_of_box(detection.box_xyxy_px, config.object_box_core)
@@ -112,6 +144,22 @@ class Instance:
     frames: list[int]
 
 
+def _labels(
+    seen: ObjectCells, geo: MapGeometry, link_cells: int
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int32]]:
+    """Flat cells, rows, cols and the instance label of each (8-connected, gaps bridged)."""
+    flat = np.fromiter(seen.confidence, np.int64)
+    rows, cols = np.divmod(flat, geo.size_cells)
+    top, left = int(rows.min()) - link_cells, int(cols.min()) - link_cells
+    grid = np.zeros(
+        (int(rows.max()) - top + link_cells + 1, int(cols.max()) - left + link_cells + 1), np.uint8
+    )
+    grid[rows - top, cols - left] = 1
+    kernel = np.ones((2 * link_cells + 1, 2 * link_cells + 1), np.uint8)
+    _, labels = cv2.connectedComponents(cv2.dilate(grid, kernel), connectivity=8)
+    return flat, rows, cols, labels[rows - top, cols - left]
+
+
 def instances(
     category: str,
     seen: ObjectCells,
@@ -125,16 +173,7 @@ def instances(
     """
     if not seen.confidence:
         return []
-    flat = np.fromiter(seen.confidence, np.int64)
-    rows, cols = np.divmod(flat, geo.size_cells)
-    top, left = int(rows.min()) - link_cells, int(cols.min()) - link_cells
-    grid = np.zeros(
-        (int(rows.max()) - top + link_cells + 1, int(cols.max()) - left + link_cells + 1), np.uint8
-    )
-    grid[rows - top, cols - left] = 1
-    kernel = np.ones((2 * link_cells + 1, 2 * link_cells + 1), np.uint8)
-    _, labels = cv2.connectedComponents(cv2.dilate(grid, kernel), connectivity=8)
-    cell_label = labels[rows - top, cols - left]
+    flat, rows, cols, cell_label = _labels(seen, geo, link_cells)
     conf = np.fromiter(seen.confidence.values(), float, len(flat))
     frame = np.fromiter(seen.frame.values(), np.int64, len(flat))
     ax, ay = agent_xy_m
@@ -160,6 +199,48 @@ def instances(
     return out
 
 
+def forget_instance(seen: ObjectCells, cell: tuple[int, int], geo: MapGeometry, link_cells: int = 1) -> int:
+    """Remove the instance (as :func:`instances` groups them) holding ``cell``; cells removed (0: none)."""
+    flat_cell = cell[0] * geo.size_cells + cell[1]
+    if flat_cell not in seen.confidence:
+        return 0
+    flat, _, _, labels = _labels(seen, geo, link_cells)
+    doomed = flat[labels == labels[int(np.flatnonzero(flat == flat_cell)[0])]].tolist()
+    for c in doomed:
+        del seen.confidence[c]
+        del seen.frame[c]
+    return len(doomed)
+
+
+@dataclass(frozen=True)
+class LocalisedCells:
+    """Where one detection landed: see :class:`objnav.contracts.mapper.LocalisedDetection`."""
+
+    index: int
+    category: str
+    cells: int
+    nearest_range_m: float
+    nearest_xy_m: tuple[float, float]
+    centroid_xy_m: tuple[float, float]
+
+
+def localise(
+    index: int, category: str, flat: npt.NDArray[np.int64], pose: Pose, geo: MapGeometry
+) -> LocalisedCells:
+    cells = np.unique(flat)
+    x_m, y_m = cells_xy_m(geo, *np.divmod(cells, geo.size_cells))
+    dist = np.hypot(x_m - pose.x_m, y_m - pose.y_m)
+    k = int(np.argmin(dist))
+    return LocalisedCells(
+        index=index,
+        category=category,
+        cells=int(cells.size),
+        nearest_range_m=round(float(dist[k]), 3),
+        nearest_xy_m=(round(float(x_m[k]), 3), round(float(y_m[k]), 3)),
+        centroid_xy_m=(round(float(x_m.mean()), 3), round(float(y_m.mean()), 3)),
+    )
+
+
 def integrate_detections(
     objects: dict[str, ObjectCells],
     depth_m: FloatArray,
@@ -168,15 +249,21 @@ def integrate_detections(
     camera: Camera,
     frame: int,
     config: MapperConfig,
+    localised: list[LocalisedCells] | None = None,
 ) -> tuple[dict[str, int], list[str]]:
-    """Add each detection's cells to ``objects``; returns new cells per category and skip reasons."""
+    """Add each detection's cells to ``objects``; returns new cells per category and skip reasons.
+
+    ``localised``: when given, receives where each detection with cells landed, in order."""
     added: dict[str, int] = {}
     skipped: list[str] = []
     for i, det in enumerate(detections):
         flat = detection_cells(depth_m, det, pose, camera, config)
         if len(flat) == 0:
-            skipped.append(f"detection {i} ({det.category}): no depth reading inside its box")
+            where = "under its mask" if det.mask is not None else "inside its box"
+            skipped.append(f"detection {i} ({det.category}): no depth reading {where}")
             continue
+        if localised is not None:
+            localised.append(localise(i, det.category, flat, pose, config.geometry))
         added[det.category] = added.get(det.category, 0) + objects.setdefault(
             det.category, ObjectCells()
         ).add(flat, det.confidence, frame)
