@@ -112,18 +112,30 @@ def label_path(image: Path) -> Path:
 
 
 def read_labels(image: Path, width_px: int, height_px: int) -> tuple[np.ndarray, np.ndarray]:
-    """Ground truth of one image: classes (N,) int and boxes (N, 4) x1 y1 x2 y2 in pixels."""
+    """Ground truth of one image: classes (N,) int and boxes (N, 4) x1 y1 x2 y2 in pixels. A
+    segmentation label (``objnav sim dataset --task segment``) gives its outline's extent, as
+    ultralytics does."""
     path = label_path(image)
     if not path.is_file():
         return np.zeros(0, int), np.zeros((0, 4))
     rows = [line.split() for line in path.read_text().splitlines() if line.strip()]
     if not rows:
         return np.zeros(0, int), np.zeros((0, 4))
-    table = np.array([[float(v) for v in row[:5]] for row in rows])
-    cx, cy = table[:, 1] * width_px, table[:, 2] * height_px
-    w, h = table[:, 3] * width_px, table[:, 4] * height_px
-    boxes = np.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], axis=1)
-    return table[:, 0].astype(int), boxes
+    classes, boxes = [], []
+    for row in rows:
+        values = [float(v) for v in row[1:]]
+        if len(values) == 4:  # a box: cx cy w h
+            cx, cy = values[0] * width_px, values[1] * height_px
+            w, h = values[2] * width_px, values[3] * height_px
+            boxes.append([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2])
+        elif len(values) >= 6 and len(values) % 2 == 0:  # a segment: x y pairs; its box is its extent
+            xy = np.array(values).reshape(-1, 2) * [width_px, height_px]
+            boxes.append([*xy.min(axis=0), *xy.max(axis=0)])
+        else:
+            line = " ".join(row)[:80]
+            raise ValueError(f"{path}: a label line is neither a box (5 values) nor a polygon: {line}")
+        classes.append(int(float(row[0])))
+    return np.array(classes, int), np.array(boxes, float).reshape(-1, 4)
 
 
 GIBSON_HELD_OUT_EVERY = 5

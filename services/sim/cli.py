@@ -182,7 +182,12 @@ def dataset(args: argparse.Namespace) -> int:
                     obs.rgb[:, :, ::-1],
                     [cv2.IMWRITE_JPEG_QUALITY, 95],
                 )
-                lines = [b.yolo_line(world.camera.width_px, world.camera.height_px) for b in boxes]
+                if args.task == "segment":
+                    outlines = [b.yolo_segment_line(obs.semantic) for b in boxes]
+                    lines = [line for line in outlines if line is not None]
+                    boxes = [b for b, line in zip(boxes, outlines, strict=True) if line is not None]
+                else:
+                    lines = [b.yolo_line(world.camera.width_px, world.camera.height_px) for b in boxes]
                 (out / "labels" / split / f"{stem}.txt").write_text("".join(f"{x}\n" for x in lines))
                 for b in boxes:
                     counts[b.class_id] += 1
@@ -198,11 +203,12 @@ def dataset(args: argparse.Namespace) -> int:
         f"scenes {','.join(scenes)}" if scenes else ""
     )
     (out / "data.yaml").write_text(
-        f"# objnav sim dataset: {houses.strip()}, {args.frames} frames per house\n"
+        f"# objnav sim dataset ({args.task}): {houses.strip()}, {args.frames} frames per house\n"
         f"path: {out.resolve()}\ntrain: images/train\nval: {val}\nnc: {len(CLASS_NAMES)}\nnames:\n{names}\n"
     )
     summary = {
         "frames": frames,
+        "task": args.task,
         "val_seeds": sorted(val_seeds),
         "val_scenes": sorted(val_scenes),
         "frames_by_kind": frames_by_kind,
@@ -234,6 +240,13 @@ def register(subparsers: Any) -> None:
     d.add_argument(
         "--val-fraction", type=float, default=0.1,
         help="share of houses (the last seeds) for val; 0: none (val = train)",
+    )
+    d.add_argument(
+        "--task",
+        choices=("detect", "segment"),
+        default="detect",
+        help="labels: boxes (detect) or the outline of each instance's visible pixels (segment, "
+        "YOLO's polygon format); the same frames and instances either way",
     )
     d.add_argument("--out", required=True)
     d.set_defaults(handler=dataset)

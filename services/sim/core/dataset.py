@@ -1,4 +1,5 @@
-"""Labelled frames for detector training: varied poses, per-instance boxes from the semantic mask.
+"""Labelled frames for detector training: varied poses, per-instance boxes from the semantic mask
+(or, for segmentation, the outline of each instance's visible pixels).
 
 Boxes are the extent of each instance's visible pixels. A box is dropped when it is tiny
 (fewer than ``min_side_px`` on a side or ``min_pixels`` visible pixels) or heavily truncated
@@ -40,6 +41,27 @@ class Box:
         cx, cy = (x1 + x2) / 2 / width_px, (y1 + y2) / 2 / height_px
         w, h = (x2 - x1) / width_px, (y2 - y1) / height_px
         return f"{self.class_id} {cx:.6f} {cy:.6f} {w:.6f} {h:.6f}"
+
+    def yolo_segment_line(self, semantic: npt.NDArray[np.int32]) -> str | None:
+        """The YOLO segmentation label of this instance: its class and the outline of its visible
+        pixels (occluded parts are absent from ``semantic``), normalised x y pairs. Only the largest
+        connected part is outlined (a part cut off by an occluder is left out); None when no outline
+        of 3 points or more exists."""
+        import cv2  # the sim imports OpenCV only where it writes images
+
+        height_px, width_px = semantic.shape
+        x1, y1, x2, y2 = self.xyxy_px
+        mask = (semantic[y1:y2, x1:x2] == self.instance_id).astype(np.uint8)
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        if not contours:
+            return None
+        outline = max(contours, key=cv2.contourArea).reshape(-1, 2)
+        if len(outline) < 3:
+            return None
+        xs = (outline[:, 0] + x1 + 0.5) / width_px
+        ys = (outline[:, 1] + y1 + 0.5) / height_px
+        points = " ".join(f"{x:.6f} {y:.6f}" for x, y in zip(xs, ys, strict=True))
+        return f"{self.class_id} {points}"
 
 
 def projected_box(

@@ -71,3 +71,20 @@ def test_gibson_split_holds_out_every_fifth_house_by_name() -> None:
     assert held == ["Cosmos", "Lakeville", "Mifflinburg", "Ranchester", "Woodbine"]
     assert len(train) == 20 and not set(train) & set(held) and set(train) | set(held) == set(houses)
     assert gibson_detector_split(["B", "A"]) == (["A", "B"], [])
+
+
+def test_segmentation_labels_come_back_as_the_boxes_of_their_outlines(tmp_path: Path) -> None:
+    image = tmp_path / "images" / "train" / "a.jpg"
+    image.parent.mkdir(parents=True)
+    image.write_bytes(b"")
+    label = label_path(image)
+    label.parent.mkdir(parents=True)
+    # an L-shaped chair outline (class 1) and a plain box (class 3) in one file
+    label.write_text("1 0.1 0.2 0.5 0.2 0.5 0.4 0.3 0.4 0.3 0.8 0.1 0.8\n3 0.5 0.5 0.2 0.1\n")
+    classes, boxes = read_labels(image, 100, 200)
+    assert classes.tolist() == [1, 3]
+    assert boxes[0] == pytest.approx([10, 40, 50, 160])
+    assert boxes[1] == pytest.approx([40, 90, 60, 110])
+    label.write_text("2 0.1 0.2 0.3\n")  # neither 4 box values nor x y pairs
+    with pytest.raises(ValueError, match="neither a box"):
+        read_labels(image, 100, 200)

@@ -43,6 +43,30 @@ def test_boxes_from_mask() -> None:
     assert (cx, cy, w, h) == pytest.approx((330 / 640, 150 / 480, 60 / 640, 100 / 480), abs=1e-6)
 
 
+def test_a_segmentation_label_outlines_only_the_visible_pixels_of_the_instance() -> None:
+    camera = Camera()
+    semantic = np.zeros((480, 640), np.int32)
+    semantic[100:200, 300:360] = 1  # the chair
+    semantic[150:200, 330:360] = 2  # a bed in front hides its lower right quarter: an L is left
+    semantic[190:200, 300:305] = 0
+    state = AgentState(0.0, 0.0, 0.0)
+    chair = next(b for b in boxes_from_mask(semantic, _scene(), state, camera) if b.instance_id == 1)
+    line = chair.yolo_segment_line(semantic)
+    assert line is not None
+    class_id, *coords = line.split()
+    assert int(class_id) == CLASS_NAMES.index("chair")
+    xy = np.array(coords, float).reshape(-1, 2) * [640, 480]
+    assert len(xy) >= 6  # an L has six corners, a box four
+    assert xy[:, 0].min() == pytest.approx(300.5) and xy[:, 0].max() == pytest.approx(359.5)
+    assert xy[:, 1].min() == pytest.approx(100.5) and xy[:, 1].max() == pytest.approx(199.5)
+    # the occluded quarter lies outside the outline: its centre is not inside the polygon
+    import cv2
+
+    polygon = xy.astype(np.float32).reshape(-1, 1, 2)
+    assert cv2.pointPolygonTest(polygon, (345.0, 175.0), False) < 0
+    assert cv2.pointPolygonTest(polygon, (315.0, 125.0), False) > 0
+
+
 def test_truncated_but_mostly_inside_box_is_kept() -> None:
     camera = Camera()
     semantic = np.zeros((480, 640), np.int32)
