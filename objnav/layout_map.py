@@ -42,8 +42,10 @@ class LayoutMap:
         shape = (geo.size_cells, geo.size_cells)
         return cls(np.zeros(shape, bool), np.zeros(shape, bool), np.zeros(shape, bool), geo)
 
-    def to_fields(self) -> dict[str, bytes]:
-        fields = {name: encode_array(np.ascontiguousarray(getattr(self, name))) for name in CHANNELS}
+    def to_fields(self, channels: tuple[str, ...] = CHANNELS) -> dict[str, bytes]:
+        """The stored form of ``channels`` and the meta (a commit may write only the channels it
+        changed)."""
+        fields = {name: encode_array(getattr(self, name)) for name in channels}
         meta = {
             **self.meta,
             "size_cells": self.geometry.size_cells,
@@ -51,6 +53,16 @@ class LayoutMap:
         }
         fields[META_FIELD] = json.dumps(meta).encode()
         return fields
+
+    def copy(self) -> LayoutMap:
+        """A map with its own writable channels and meta."""
+        return LayoutMap(
+            self.obstacle.copy(),
+            self.explored.copy(),
+            self.collision.copy(),
+            self.geometry,
+            meta=json.loads(json.dumps(self.meta)),
+        )
 
     @classmethod
     def from_fields(cls, fields: dict[str, bytes]) -> LayoutMap:

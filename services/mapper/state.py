@@ -30,9 +30,8 @@ from dataclasses import dataclass, field
 from typing import Protocol, TypeVar
 
 from objnav import keys
-from objnav.encoding import encode_array
 from objnav.errors import ConflictError
-from objnav.layout_map import CHANNELS, MAP_PART, META_FIELD, LayoutMap
+from objnav.layout_map import CHANNELS, MAP_PART, LayoutMap
 from objnav.store import VERSION_FIELD, Store, Versioned, redis_errors
 from services.mapper.core.episode import ObservationRecord
 from services.mapper.core.objects import ObjectCells
@@ -41,6 +40,7 @@ OBSERVATIONS_PART = "observations"
 OBJECTS_PART = "objects"
 OBJECT_FRAMES_FIELD = "frames"
 T = TypeVar("T")
+V = TypeVar("V")
 
 ObjectsUpdate = Callable[[dict[str, ObjectCells], list[str]], tuple[T, set[str]]]
 """Mutates (objects, frame_keys) in place; returns its result and the categories it changed."""
@@ -82,18 +82,6 @@ class Episodes(Protocol):
     def delete(self, episode_id: str) -> bool: ...
 
 
-def map_fields(layout: LayoutMap, channels: tuple[str, ...]) -> dict[str, bytes]:
-    """The stored form of ``channels`` and the meta (see :meth:`LayoutMap.to_fields`)."""
-    fields = {name: encode_array(getattr(layout, name)) for name in channels}
-    meta = {
-        **layout.meta,
-        "size_cells": layout.geometry.size_cells,
-        "cell_size_m": layout.geometry.cell_size_m,
-    }
-    fields[META_FIELD] = json.dumps(meta).encode()
-    return fields
-
-
 def _objects_of(fields: dict[str, bytes]) -> tuple[dict[str, ObjectCells], list[str]]:
     frames = [str(k) for k in json.loads(fields.get(OBJECT_FRAMES_FIELD, b"[]"))]
     objects = {
@@ -108,6 +96,14 @@ RECORD_CACHE_EPISODES = 64
 """Episodes whose parsed observation records a replica keeps (about 200 KB each at 500 steps)."""
 MAP_CACHE_EPISODES = 8
 """Episodes whose decoded map a replica keeps (2.8 MB each at 960 x 960 cells)."""
+
+
+def _put_bounded(cache: OrderedDict[str, V], key: str, value: V, limit: int) -> None:
+    """Store ``value`` as the newest entry; drop the oldest beyond ``limit``."""
+    cache[key] = value
+    cache.move_to_end(key)
+    while len(cache) > limit:
+        cache.popitem(last=False)
 
 
 @dataclass(frozen=True)
@@ -149,22 +145,19 @@ class RedisEpisodes:
             with redis_errors():
                 stored = self.store.redis.hget(key, VERSION_FIELD)
             if stored is not None and int(stored) == cached[0]:
-                return cached[0], _copy(cached[1]) if for_update else cached[1]
+                return cached[0], cached[1].copy() if for_update else cached[1]
         current = self.store.get_versioned(key)
         if current.version == 0:
             return 0, None
         layout = LayoutMap.from_fields(current.fields)
         self._remember_map(key, current.version, layout)
-        return current.version, _copy(layout) if for_update else layout
+        return current.version, layout.copy() if for_update else layout
 
     def _remember_map(self, key: str, version: int, layout: LayoutMap) -> None:
         for name in CHANNELS:
             getattr(layout, name).flags.writeable = False
         with self._cache_lock:
-            self._maps[key] = (version, layout)
-            self._maps.move_to_end(key)
-            while len(self._maps) > MAP_CACHE_EPISODES:
-                self._maps.popitem(last=False)
+            _put_bounded(self._maps, key, (version, layout), MAP_CACHE_EPISODES)
 
     def commit_observation(
         self,
@@ -176,7 +169,7 @@ class RedisEpisodes:
     ) -> int:
         map_key, obs_key, _ = self.keys_of(episode_id)
         args: list[bytes | str] = [str(expected_version), str(self.store.ttl_s), json.dumps(record.to_json())]
-        for name, value in map_fields(layout, channels).items():
+        for name, value in layout.to_fields(channels).items():
             args += [name, value]
         with redis_errors():
             new_version = int(self._commit(keys=[map_key, obs_key], args=args))
@@ -221,10 +214,7 @@ class RedisEpisodes:
 
     def _remember(self, key: str, parsed: _Parsed) -> None:
         with self._cache_lock:
-            self._records[key] = parsed
-            self._records.move_to_end(key)
-            while len(self._records) > RECORD_CACHE_EPISODES:
-                self._records.popitem(last=False)
+            _put_bounded(self._records, key, parsed, RECORD_CACHE_EPISODES)
 
     def update_objects(self, episode_id: str, update: ObjectsUpdate[T]) -> T:
         results: list[T] = []
@@ -250,15 +240,6 @@ class RedisEpisodes:
             self._maps.pop(keys.episode(episode_id, MAP_PART), None)
         return existed
 
-
-def _copy(layout: LayoutMap) -> LayoutMap:
-    return LayoutMap(
-        layout.obstacle.copy(),
-        layout.explored.copy(),
-        layout.collision.copy(),
-        layout.geometry,
-        meta=json.loads(json.dumps(layout.meta)),
-    )
 
 
 @dataclass
