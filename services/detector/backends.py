@@ -25,4 +25,5 @@ def make_backend(settings: DetectorSettings) -> Backend:
         iou_threshold=settings.iou_threshold,
         runtime=settings.runtime,
         onnx_cache_dir=settings.onnx_cache_dir,
+        onnx_spinning=settings.onnx_spinning,
     )

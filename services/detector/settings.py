@@ -53,6 +53,12 @@ class DetectorSettings(ServiceSettings):
         description="'auto' (onnxruntime on CPU, PyTorch on GPU), 'pytorch' or 'onnx'; .onnx weights "
         "always run on onnxruntime.",
     )
+    onnx_spinning: bool = Field(
+        False,
+        description="Let onnxruntime's threads busy-wait for work after each frame (its own default): "
+        "a little less latency on a machine with idle cores; off, they leave the CPU to the sim's "
+        "renderer and the mapper.",
+    )
     onnx_cache_dir: Path = Field(
         ONNX_CACHE_DIR, description="Where ONNX exports of .pt weights are kept (one per weights and size)."
     )

@@ -9,14 +9,14 @@ the mapper, detector, scorer and planner only through their ports, never to the 
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
 from objnav.contracts.common import Action, Detection, Pose
-from objnav.contracts.mapper import LocalisedDetection, ObjectsResponse
+from objnav.contracts.mapper import DetectionsResponse, LocalisedDetection, ObjectsResponse
 from objnav.contracts.orchestrator import EpisodeSpec, Policy, StopReason
 from objnav.contracts.planner import Goal, GoalKind, PlanRequest, PlanResponse, PlanStatus
 from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
@@ -127,23 +127,44 @@ class StepLogic:
         num_local_steps: int = NUM_LOCAL_STEPS,
         geometry: MapGeometry | None = None,
         pipeline: bool = True,
+        defer_detections: bool = False,
     ) -> None:
         """``pipeline``: overlap each step's detection with the mapper's integration (False: one
-        call after another, the reference the test of unchanged actions compares against)."""
+        call after another, the reference the test of unchanged actions compares against).
+
+        ``defer_detections`` (with ``pipeline``): a frame's detections that cannot change this
+        step's decision (no goal-category detection, no goal instance being approached) go to the
+        mapper in the background, while the planner plans and the sim renders the next frame; any
+        call that reads the mapper's objects waits for them first (:meth:`settle`). The sim loop
+        defers; the robot API does not, so a failed call fails the step that made it."""
         self.ports = ports
         self.caller = caller
         self.num_local_steps = num_local_steps
         self.geometry = geometry or MapGeometry()
         self.pipeline = pipeline
+        self.defer_detections = defer_detections and pipeline
         self._executor: ThreadPoolExecutor | None = None
+        self._pending: tuple[LoopState, Future[DetectionsResponse]] | None = None
 
     def _pool(self) -> ThreadPoolExecutor:
         if self._executor is None:
             self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="episode-detect")
         return self._executor
 
+    def settle(self) -> None:
+        """Wait for the detections sent in the background; re-raise the mapper's error, if any."""
+        if self._pending is None:
+            return
+        state, landed = self._pending
+        self._pending = None
+        state.localised = list(landed.result().localised)
+
     def close(self) -> None:
-        """Stop the pipeline's thread (an idle logic keeps none; the next step starts it again)."""
+        """Wait for a background call (its error is dropped: the episode is over), then stop the
+        pipeline's thread (an idle logic keeps none; the next step starts it again)."""
+        if self._pending is not None:
+            self._pending[1].exception()
+            self._pending = None
         if self._executor is not None:
             self._executor.shutdown(wait=True)
             self._executor = None
@@ -154,6 +175,7 @@ class StepLogic:
         return self.decide(state, trajectory)
 
     def observe(self, state: LoopState, trajectory: Trajectory, teleport: bool) -> None:
+        self.settle()  # the last frame's detections land before this frame's
         step = state.step
         integrate = self.ports.mapper.integrate
 
@@ -181,20 +203,24 @@ class StepLogic:
         state.detections[step.frame_key] = list(detected.detections)
         state.frames.append(step.frame_key)
         state.localised = []
+        goal_relevant = (
+            any(d.category == state.spec.goal for d in detected.detections) or state.goal_is_object
+        )
         if detected.detections:
-            landed = self.caller(
-                "mapper",
-                self.ports.mapper.add_detections,
-                state.episode_id,
-                step.frame_key,
-                detected.detections,
-            )
-            state.localised = list(landed.localised)
+            mapper, detections = self.ports.mapper, detected.detections
+
+            def add() -> DetectionsResponse:
+                return mapper.add_detections(state.episode_id, step.frame_key, detections)
+
+            if self.defer_detections and not goal_relevant:
+                self._pending = (state, self._pool().submit(self.caller, "mapper", add))
+            else:
+                state.localised = list(self.caller("mapper", add).localised)
             # masks stay out of the record (kilobytes per frame): the boxes are what people look at
             trajectory.detections[step.frame_key] = [
                 d.model_dump(exclude={"mask"}) for d in detected.detections
             ]
-        if any(d.category == state.spec.goal for d in detected.detections) or state.goal_is_object:
+        if goal_relevant:
             state.objects = self.caller("mapper", self.ports.mapper.objects, state.episode_id)
         self.record_pose(state, trajectory)
 
@@ -228,6 +254,7 @@ class StepLogic:
             plan = self._plan(state, collided=state.step.collided and attempt == 0)
             state.steps_on_goal += 1
             if plan.action == Action.STOP:
+                self.settle()
                 action = at_goal(self.ports.mapper, self.caller, self.geometry, state, trajectory, instance)
                 if action is not None:
                     goal = state.goal.model_dump(mode="json") if state.goal is not None else None
@@ -265,6 +292,7 @@ class StepLogic:
         return plan
 
     def _choose(self, state: LoopState, trajectory: Trajectory) -> None:
+        self.settle()  # frontiers and their context read the objects the mapper holds
         state.steps_on_goal = 0
         state.goal_frontier_id = None
         policy = state.spec.policy

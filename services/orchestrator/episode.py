@@ -53,7 +53,9 @@ class EpisodeRunner:
         self.num_local_steps = num_local_steps
         self.on_step = on_step
         self.geometry = geometry or MapGeometry()
-        self.logic = StepLogic(ports, self.caller, num_local_steps, self.geometry, pipeline)
+        self.logic = StepLogic(
+            ports, self.caller, num_local_steps, self.geometry, pipeline, defer_detections=pipeline
+        )
 
     def run(self, spec: EpisodeSpec) -> tuple[EpisodeResult, Trajectory]:
         """Run one episode. Bad specs raise ``ObjnavError`` before any step is taken."""
@@ -86,6 +88,7 @@ class EpisodeRunner:
                 step_times_ms.append((time.perf_counter() - tick) * 1000.0)
                 if self.on_step:
                     self.on_step(state, trajectory)
+            self.logic.settle()  # the last frame's detections are in the map before it is read
         except ServiceFailureError as exc:
             failure = str(exc)
         except ObjnavError as exc:  # a service refused a request mid-episode: a bug, reported as such

@@ -146,6 +146,10 @@ class RunQueue:
     def results(self) -> list[dict[str, Any]]:
         return [json.loads(v) for v in self.redis.hvals(self.results_key)]
 
+    def finished_count(self) -> int:
+        """How many episodes have a result (one ``HLEN``: cheap to poll)."""
+        return int(self.redis.hlen(self.results_key))
+
     def remaining(self) -> int:
         return int(self.redis.xlen(self.jobs_key))
 

@@ -51,6 +51,9 @@ from services.orchestrator.wiring import Wired, http_ports, local_ports, sim_onl
 log = logging.getLogger("objnav.orchestrator")
 HEARTBEAT_STEPS = 10
 POLL_S = 1.0
+PROGRESS_POLL_S = 0.2
+"""How often ``objnav eval`` looks for new results (one HLEN): the run ends within this of its
+last episode (it waited up to a second before, a few percent of a short benchmark's time)."""
 
 
 def _store(settings: OrchestratorSettings) -> Store:
@@ -196,16 +199,19 @@ def run_evaluation(args: argparse.Namespace) -> int:
     ]
     bar = tqdm(total=total, initial=min(done_before, total), unit="episode", file=sys.stderr)
     try:
+        shown = -1
         while True:
-            results = [EpisodeResult.model_validate(r) for r in queue.results()]
-            bar.n = len(results)
-            bar.set_postfix_str(_running_sr(results), refresh=True)
-            if len(results) >= total:
+            finished = queue.finished_count()
+            if finished != shown:  # read the results only when one was added
+                results = [EpisodeResult.model_validate(r) for r in queue.results()]
+                bar.n = shown = len(results)
+                bar.set_postfix_str(_running_sr(results), refresh=True)
+            if finished >= total:
                 break
             if workers and all(w.poll() is not None for w in workers):
                 print("objnav eval: every worker exited before the run finished", file=sys.stderr)
                 break
-            time.sleep(POLL_S)
+            time.sleep(PROGRESS_POLL_S)
     finally:
         bar.close()
         for worker in workers:

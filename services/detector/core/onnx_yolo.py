@@ -108,11 +108,16 @@ def read_metadata(session: Any) -> tuple[dict[int, str], int]:
 class OnnxYolo:
     """An exported YOLOv8 detection model on onnxruntime's CPU provider."""
 
-    def __init__(self, path: Path, threads: int = 0) -> None:
+    def __init__(self, path: Path, threads: int = 0, spinning: bool = False) -> None:
+        """``spinning``: onnxruntime's intra-op threads busy-wait for more work after each run
+        (its default). On a machine whose cores the sim's renderer and the mapper share, that
+        wait takes the CPU they need; off, a step through the services was 2-10 ms shorter here
+        (benchmarks/README.md, issue 23)."""
         import onnxruntime
 
         options = onnxruntime.SessionOptions()
         options.intra_op_num_threads = threads
+        options.add_session_config_entry("session.intra_op.allow_spinning", "1" if spinning else "0")
         self.session = onnxruntime.InferenceSession(
             str(path), sess_options=options, providers=["CPUExecutionProvider"]
         )

@@ -119,8 +119,10 @@ class YoloBackend:
         iou_threshold: float = 0.7,
         runtime: Runtime = Runtime.PYTORCH,
         onnx_cache_dir: Path | None = None,
+        onnx_spinning: bool = False,
     ) -> None:
         self.weights_path = Path(weights_path)
+        self.onnx_spinning = onnx_spinning
         self.aliases = dict(aliases)
         self.confidence_threshold = confidence_threshold
         self.image_size_px = image_size_px
@@ -191,7 +193,7 @@ class YoloBackend:
             if runtime == Runtime.ONNX:
                 from services.detector.core.onnx_yolo import OnnxYolo
 
-                return OnnxYolo(path)
+                return OnnxYolo(path, spinning=self.onnx_spinning)
             return import_ultralytics().YOLO(str(path), task="detect")
         except Exception as exc:  # onnxruntime and ultralytics raise many types for a bad file
             raise WeightsError(

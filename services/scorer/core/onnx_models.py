@@ -37,6 +37,8 @@ def session(path: Path, threads: int = 0, prepack: bool = True) -> Any:
         options.add_session_config_entry("session.disable_prepacking", "1")
     # Request shapes vary (contexts, labels): an arena sized for the largest would stay for life.
     options.enable_cpu_mem_arena = False
+    # No busy-waiting threads after a request: the scorer shares the CPU with every other service.
+    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
     return onnxruntime.InferenceSession(str(path), sess_options=options, providers=["CPUExecutionProvider"])
 
 

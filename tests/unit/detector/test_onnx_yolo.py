@@ -137,3 +137,13 @@ def test_the_onnx_path_never_imports_torch(frames: list[np.ndarray], tmp_path: P
         assert report["detections"] >= 5, attempt
         assert not report["torch"] and not report["ultralytics"], (attempt, report)
         assert len(list(cache.glob("*.onnx"))) == 1
+
+
+def test_the_sessions_threads_do_not_busy_wait_unless_asked(shipped_onnx: Path) -> None:
+    """By default the detector's threads sleep between frames (the sim's renderer and the mapper
+    need the cores); OBJNAV_DETECTOR_ONNX_SPINNING=true restores onnxruntime's busy-waiting."""
+    quiet = OnnxYolo(shipped_onnx).session.get_session_options()
+    assert quiet.get_session_config_entry("session.intra_op.allow_spinning") == "0"
+    spinning = OnnxYolo(shipped_onnx, spinning=True).session.get_session_options()
+    assert spinning.get_session_config_entry("session.intra_op.allow_spinning") == "1"
+    assert DetectorSettings().onnx_spinning is False
