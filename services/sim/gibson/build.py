@@ -134,14 +134,20 @@ def mask_polygons(mask: BoolGrid, frame: GridFrame, simplify_m: float = SIMPLIFY
 
 
 def _extrude(polys: list[Polygon], z0: float, height: float) -> trimesh.Trimesh:
-    parts = []
+    """One prism mesh of every polygon: their triangulations side by side, extruded in one call
+    (one mesh per polygon took most of a large house's build: Lindenwood has 1,235 wall pieces).
+    The triangles are those of extruding each polygon alone; no vertex is shared between pieces."""
+    vertices, faces, offset = [], [], 0
     for poly in polys:
-        mesh = trimesh.creation.extrude_polygon(poly, height)
-        mesh.apply_translation((0, 0, z0))
-        parts.append(mesh)
-    merged = trimesh.util.concatenate(parts)
-    assert isinstance(merged, trimesh.Trimesh)
-    return merged
+        v, f = trimesh.creation.triangulate_polygon(poly)
+        vertices.append(v)
+        faces.append(f + offset)
+        offset += len(v)
+    mesh = trimesh.creation.extrude_triangulation(
+        np.concatenate(vertices), np.concatenate(faces), height, process=False
+    )
+    mesh.apply_translation((0, 0, z0))
+    return mesh
 
 
 def _fit_box(
@@ -187,10 +193,9 @@ def _instance_parts(category: str, box: OrientedBox, rng: np.random.Generator) -
         meshes.tv(box.size_m, rng, pedestal=True) if name == "tv" else meshes.BUILDERS[name](box.size_m, rng)
     )
     out = []
-    for part in merge_parts(local):
-        mesh = part.mesh.copy()
-        mesh.apply_transform(box.transform())
-        out.append(Part(mesh, part.rgb))
+    for part in merge_parts(local):  # fresh meshes of this object alone: moved in place
+        part.mesh.apply_transform(box.transform())
+        out.append(part)
     return tuple(out)
 
 
