@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 from scipy import ndimage
 
@@ -229,3 +230,33 @@ def test_the_wall_setback_setting_is_bounded() -> None:
     assert GibsonSettings(wall_setback_m=0.18).wall_setback_m == 0.18
     with pytest.raises(ValidationError):
         GibsonSettings(wall_setback_m=0.01)
+
+
+def test_walls_of_many_pieces_are_one_mesh_of_exactly_their_prisms() -> None:
+    """Extruding every wall piece in one call gives each piece's own prism: the same volume and
+    triangles as one mesh per piece, nothing joined across pieces (a house has hundreds)."""
+    import trimesh
+    from shapely.geometry import Polygon
+    from shapely.geometry import box as shapely_box
+
+    from services.sim.gibson.build import _extrude
+
+    pieces = [
+        shapely_box(0.0, 0.0, 1.0, 0.1),
+        shapely_box(1.0, 0.0, 1.1, 2.0),  # touches the first: still its own prism
+        Polygon([(3, 0), (4, 0), (4, 1), (3.5, 0.4), (3, 1)]),  # concave
+        shapely_box(5.0, 0.0, 7.0, 2.0).difference(shapely_box(5.5, 0.5, 6.5, 1.5)),  # a hole
+    ]
+    merged = _extrude(pieces, 0.2, 2.5)
+    alone = [trimesh.creation.extrude_polygon(p, 2.5) for p in pieces]
+    assert len(merged.faces) == sum(len(m.faces) for m in alone)
+    assert merged.volume == pytest.approx(sum(m.volume for m in alone)) == pytest.approx(
+        2.5 * sum(p.area for p in pieces)
+    )
+    assert merged.bounds[:, 2].tolist() == pytest.approx([0.2, 2.7])
+    lift = np.array([0.0, 0.0, 0.2])
+
+    def triangles(mesh: trimesh.Trimesh, dz: npt.NDArray[np.float64] = lift * 0) -> list[tuple[float, ...]]:
+        return sorted(tuple(np.round(np.asarray(t) + dz, 6).ravel()) for t in mesh.triangles)
+
+    assert triangles(merged) == sorted(t for m in alone for t in triangles(m, lift))
