@@ -27,7 +27,7 @@ class GibsonSettings(BaseSettings):
         "cut exploration coverage on 5 of 5 houses measured (benchmarks/README.md, issue 17).",
     )
     wall_setback_m: float = Field(
-        0.10,
+        0.10,  # walls.WALL_SETBACK_M (not imported: walls.py loads scipy; a test keeps them equal)
         ge=0.05,
         le=0.30,
         description="Walls stand on cells farther than this from the navigable floor (rule 2 of "

@@ -226,7 +226,10 @@ def test_the_wall_setback_setting_is_bounded() -> None:
     from pydantic import ValidationError
 
     from services.sim.gibson.settings import GibsonSettings
+    from services.sim.gibson.walls import WALL_SETBACK_M
 
+    # the setting's default is a literal (settings must not import walls.py's scipy): the same value
+    assert GibsonSettings().wall_setback_m == WALL_SETBACK_M
     assert GibsonSettings(wall_setback_m=0.18).wall_setback_m == 0.18
     with pytest.raises(ValidationError):
         GibsonSettings(wall_setback_m=0.01)
