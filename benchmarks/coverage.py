@@ -154,9 +154,10 @@ def main(argv: list[str] | None = None) -> int:
             shares = " ".join(f"{at_step(house['curve'], s):.2f}" for s in report_steps)
             area = house["reachable_m2"]
             fallbacks = sum(n for rule, n in house["decision_rules"].items() if "random" in rule)
+            far = sum(n for rule, n in house["decision_rules"].items() if "beyond range" in rule)
             print(
                 f"{house['scene']:<24} {area:6.1f} m2  {shares}  ({house['seconds']} s; "
-                f"{fallbacks} random-sample fallbacks)",
+                f"{fallbacks} random-sample fallbacks, {far} beyond range)",
                 flush=True,
             )
             record = {"args": vars(args) | {"policy": args.policy.value}, "houses": houses}

@@ -59,12 +59,15 @@ class MapperClient(ServiceClient):
         return self.post_model(f"{self._base(episode_id)}/observations", body, ObservationResponse)
 
     def frontiers(
-        self, episode_id: str, *, context: bool = False, goal: str | None = None
+        self, episode_id: str, *, context: bool = False, goal: str | None = None, beyond_range: bool = False
     ) -> FrontiersResponse:
-        """``context``: each frontier's weighted views and region, and the regions' objects."""
+        """``context``: each frontier's weighted views and region, and the regions' objects.
+        ``beyond_range``: the nearest frontiers beyond the frontier range instead."""
         params: dict[str, str] = {"context": "true"} if context else {}
         if goal is not None:
             params["goal"] = goal
+        if beyond_range:
+            params["beyond_range"] = "true"
         return self.get_model(f"{self._base(episode_id)}/frontiers", FrontiersResponse, params=params)
 
     def add_detections(

@@ -59,9 +59,16 @@ def get_frontiers(
     goal: Annotated[
         str | None, Query(min_length=1, max_length=64, description="Mark regions holding this category.")
     ] = None,
+    beyond_range: Annotated[
+        bool,
+        Query(
+            description="Instead: the nearest frontiers at least the frontier range (5 m) away, "
+            "nearest first (where to go when none in range is left)."
+        ),
+    ] = False,
 ) -> FrontiersResponse:
     """The best frontiers around the agent's last pose, each with the frames that describe it."""
-    return mapper.frontiers(episode_id, context=context, goal=goal)
+    return mapper.frontiers(episode_id, context=context, goal=goal, beyond_range=beyond_range)
 
 
 @router.post("/detections", response_model=DetectionsResponse, dependencies=[JsonBody])

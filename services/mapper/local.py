@@ -56,10 +56,10 @@ class LocalMapper:
             return self.mapper.integrate(episode_id, body)
 
     def frontiers(
-        self, episode_id: str, *, context: bool = False, goal: str | None = None
+        self, episode_id: str, *, context: bool = False, goal: str | None = None, beyond_range: bool = False
     ) -> FrontiersResponse:
         with self._lock:
-            return self.mapper.frontiers(episode_id, context=context, goal=goal)
+            return self.mapper.frontiers(episode_id, context=context, goal=goal, beyond_range=beyond_range)
 
     def add_detections(
         self, episode_id: str, frame_key: str, detections: Sequence[Detection], pose: Pose | None = None

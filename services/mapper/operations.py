@@ -108,12 +108,15 @@ class Mapper:
         return version, layout
 
     # -- frontiers ------------------------------------------------------------
-    def frontiers(self, episode_id: str, context: bool = False, goal: str | None = None) -> FrontiersResponse:
-        """``context``: add each frontier's weighted views and region, and the regions' objects."""
+    def frontiers(
+        self, episode_id: str, context: bool = False, goal: str | None = None, beyond_range: bool = False
+    ) -> FrontiersResponse:
+        """``context``: add each frontier's weighted views and region, and the regions' objects.
+        ``beyond_range``: the nearest frontiers beyond the thesis's 5 m instead."""
         version, layout = self._map(episode_id)
         records = self.episodes.observations(episode_id)
         query = ContextQuery(self.episodes.load_objects(episode_id)[0], goal) if context else None
-        return frontiers_response(episode_id, version, layout, records, self.config, query)
+        return frontiers_response(episode_id, version, layout, records, self.config, query, beyond_range)
 
     # -- goal localisation ------------------------------------------------------
     def add_detections(self, episode_id: str, request: DetectionsRequest) -> DetectionsResponse:

@@ -30,6 +30,8 @@ from services.orchestrator.policies import (
     VALUE_POLICIES,
     PolicyContext,
     choose_frontier,
+    frontier_goal,
+    offered_rows,
     random_action,
     random_point_goal,
     score_words_with,
@@ -128,6 +130,7 @@ class StepLogic:
         geometry: MapGeometry | None = None,
         pipeline: bool = True,
         defer_detections: bool = False,
+        beyond_range: bool = True,
     ) -> None:
         """``pipeline``: overlap each step's detection with the mapper's integration (False: one
         call after another, the reference the test of unchanged actions compares against).
@@ -143,6 +146,7 @@ class StepLogic:
         self.geometry = geometry or MapGeometry()
         self.pipeline = pipeline
         self.defer_detections = defer_detections and pipeline
+        self.beyond_range = beyond_range
         self._executor: ThreadPoolExecutor | None = None
         self._pending: tuple[LoopState, Future[DetectionsResponse]] | None = None
 
@@ -318,6 +322,8 @@ class StepLogic:
         now = state.step.step
         frontiers, left_out = state.frontier_memory.split(offered, now)
         excluded = sorted(left_out)
+        if not frontiers and self._beyond_range(state, trajectory, excluded):
+            return
         if not frontiers:
             state.goal = random_point_goal(ctx)
             rule = "no frontier: random sample"
@@ -335,6 +341,32 @@ class StepLogic:
             record["excluded"] = excluded
             record["excluded_why"] = left_out
         trajectory.decisions.append(record)
+
+    def _beyond_range(self, state: LoopState, trajectory: Trajectory, excluded: list[str]) -> bool:
+        """No frontier in range is left: go to the nearest one beyond it, if the window has one.
+
+        The thesis samples a random point then; on large Gibson houses that left whole wings
+        unexplored once the rooms near the agent were done (docs/orchestrator.md)."""
+        if not self.beyond_range:
+            return False
+        mapper, now = self.ports.mapper, state.step.step
+        far = self.caller("mapper", lambda: mapper.frontiers(state.episode_id, beyond_range=True))
+        kept, left_out = state.frontier_memory.split(far.frontiers, now)
+        if not kept:
+            return False
+        nearest = kept[0]
+        state.goal = frontier_goal(nearest)
+        state.goal_frontier_id = nearest.id
+        record: dict[str, Any] = {
+            "step": now,
+            "rule": "no frontier in range: nearest beyond range",
+            "frontiers": offered_rows(kept),
+            "chosen": nearest.id,
+        }
+        if excluded or left_out:
+            record["excluded"] = sorted({*excluded, *left_out})
+        trajectory.decisions.append(record)
+        return True
 
     def _context(self, state: LoopState) -> PolicyContext:
         def score(request: ScoreDescriptionsRequest) -> ScoreResponse:

@@ -72,9 +72,9 @@ class _IntegrateGuard:
         return response
 
     def frontiers(
-        self, episode_id: str, *, context: bool = False, goal: str | None = None
+        self, episode_id: str, *, context: bool = False, goal: str | None = None, beyond_range: bool = False
     ) -> FrontiersResponse:
-        return self.mapper.frontiers(episode_id, context=context, goal=goal)
+        return self.mapper.frontiers(episode_id, context=context, goal=goal, beyond_range=beyond_range)
 
     def add_detections(
         self, episode_id: str, frame_key: str, detections: Sequence[Detection]

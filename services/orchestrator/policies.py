@@ -175,7 +175,7 @@ def choose_by_value(policy: Policy, ctx: PolicyContext, frontiers: Sequence[Fron
     ]
     values = frontier_values(facts, regions, placed, frame_words, ctx.score_cache, ctx.value_config)
     chosen = select_by_value(facts, values)
-    offered = _offered(frontiers)
+    offered = offered_rows(frontiers)
     for row, value, offer in zip(offered, values, frontiers, strict=True):
         row["score"] = round(value.value, 4)
         row["sources"] = {k: round(v, 4) for k, v in value.sources.items()}
@@ -187,7 +187,7 @@ def choose_by_value(policy: Policy, ctx: PolicyContext, frontiers: Sequence[Fron
     return Choice(frontier_goal(by_id[chosen]), {"frontiers": offered, "chosen": chosen, "rule": "value"})
 
 
-def _offered(frontiers: Sequence[Frontier]) -> list[dict[str, Any]]:
+def offered_rows(frontiers: Sequence[Frontier]) -> list[dict[str, Any]]:
     return [
         {
             "id": f.id,
@@ -204,7 +204,7 @@ def choose_frontier(policy: Policy, ctx: PolicyContext, frontiers: Sequence[Fron
     """Pick a frontier (non-empty list, best cost-utility first) the way ``policy`` does."""
     if policy in VALUE_POLICIES:
         return choose_by_value(policy, ctx, frontiers)
-    offered = _offered(frontiers)
+    offered = offered_rows(frontiers)
     by_id = {f.id: f for f in frontiers}
     if policy == Policy.NEAREST_FRONTIER:
         best = min(frontiers, key=lambda f: f.rank)

@@ -47,7 +47,7 @@ class MapperPort(Protocol):
         self, episode_id: str, frame_key: str, pose: Pose, *, collided: bool = False, teleport: bool = False
     ) -> ObservationResponse: ...
     def frontiers(
-        self, episode_id: str, *, context: bool = False, goal: str | None = None
+        self, episode_id: str, *, context: bool = False, goal: str | None = None, beyond_range: bool = False
     ) -> FrontiersResponse: ...
     def add_detections(
         self, episode_id: str, frame_key: str, detections: Sequence[Detection]

@@ -45,6 +45,15 @@ class MapperConfig:
     frontier_near_m: float = 3.0
     frontier_near_bonus: float = 8.0
     frontier_count: int = 4
+    frontier_path_obstacle_radius_cells: int = 3
+    """A frontier's path distance is measured around obstacles grown by this disk: the planner's
+    agent radius (``PlanOptions.obstacle_dilation_cells``), so the distance offered is the path the
+    planner walks. Before, obstacles grew by one cell only: a frontier behind a gap the planner cannot
+    pass was offered at 4.8 m while the planner's way to it was 17.7 m (Gibson's Woodbine), and the
+    agent turned back every 10 steps for 100 steps."""
+    frontier_path_goal_radius_cells: int = 10
+    """The last stretch to the candidate cell may cross grown obstacles up to this far (the planner's
+    goal region, ``PlanOptions.goal_dilation_cells``): a candidate next to a wall stays reachable."""
     # -- contextual representation --------------------------------------------
     fov_range_factor: float = 1.2
     """Triangle range = this x the farthest frontier cell (from the observation's position)."""

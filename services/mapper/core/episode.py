@@ -159,8 +159,12 @@ def frontiers_response(
     records: Sequence[ObservationRecord],
     config: MapperConfig,
     context: ContextQuery | None = None,
+    beyond_range: bool = False,
 ) -> FrontiersResponse:
     """Frontiers around the last pose, each with the frames that describe it.
+
+    ``beyond_range``: the nearest of the frontiers left out for being too far instead
+    (:func:`~services.mapper.core.frontiers.find_frontiers`).
 
     With ``context``, each frontier also gets the views a value map reads it from and the
     region it opens from, and the response lists those regions with their objects.
@@ -170,7 +174,7 @@ def frontiers_response(
         pose = Pose(x_m=0.0, y_m=0.0, heading_rad=0.0)
     geo = layout.geometry
     agent_cell = geo.cell_of(pose.x_m, pose.y_m)
-    chains = find_frontiers(layout, agent_cell, config)
+    chains = find_frontiers(layout, agent_cell, config, beyond_range=beyond_range)
     views = [r.view() for r in records]
     attached = associate(chains, views, config)
     local = min(config.local_size_cells, geo.size_cells)

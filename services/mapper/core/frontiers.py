@@ -5,22 +5,28 @@ the largest external contour drawn 1 cell thick, a 2-cell border cleared, minus
 the obstacles dilated 3x3; 8-connected chains of more than 4 cells; each chain's
 candidate cell gets its FMM path distance from the agent; keep 0.5 m < d < 5 m;
 cost-utility = size + 8 if d < 3 m; the best 4.
+
+The path distance is the planner's: around obstacles grown by the agent's radius and collision
+cells, to the candidate or to a cell of its goal region (:func:`candidate_distance_cells`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 import skfmm
 
-from objnav.grids import BoolGrid
+from objnav.grids import BoolGrid, dilate
 from objnav.layout_map import LayoutMap
 from services.mapper.core.config import MapperConfig
 
-_CROSS_3 = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+ESCAPE_CELLS = 20
+"""An agent inside grown obstacles starts its paths from the nearest free cell up to this far (1 m),
+as the planner does."""
 
 
 @dataclass(frozen=True)
@@ -107,10 +113,57 @@ def path_distance_cells(
     return out
 
 
+@lru_cache(maxsize=8)
+def _offsets(radius_cells: int) -> npt.NDArray[np.float64]:
+    """Euclidean length (cells) of each offset within ``radius_cells``; ``inf`` outside the disk."""
+    r = np.arange(-radius_cells, radius_cells + 1)
+    length = np.hypot(r[:, None], r[None, :])
+    length[length > radius_cells] = np.inf
+    return length
+
+
+def candidate_distance_cells(
+    distance: npt.NDArray[np.float64], cell: tuple[int, int], goal_radius_cells: int
+) -> float:
+    """Path length (cells) to ``cell``: the least ``distance`` over its goal region (the disk of
+    ``goal_radius_cells``) plus the straight stretch from there. Where the candidate itself is free
+    and the way is open this is ``distance[cell]``; a candidate inside grown obstacles (against a
+    wall) is measured to where the planner would reach it."""
+    r, c = cell
+    rows, cols = distance.shape
+    k = goal_radius_cells
+    r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, rows), max(c - k, 0), min(c + k + 1, cols)
+    offsets = _offsets(k)[r0 - r + k : r1 - r + k, c0 - c + k : c1 - c + k]
+    return float(np.min(distance[r0:r1, c0:c1] + offsets))
+
+
+def agent_start(blocked: BoolGrid, agent: tuple[int, int]) -> tuple[tuple[int, int], float] | None:
+    """Where paths start (the agent's cell, or the nearest free cell within ``ESCAPE_CELLS`` when
+    the agent stands in grown obstacles) and the straight distance to it; None when none is free."""
+    if not blocked[agent]:
+        return agent, 0.0
+    r, c = agent
+    k = ESCAPE_CELLS
+    r0, c0 = max(r - k, 0), max(c - k, 0)
+    free = np.argwhere(~blocked[r0 : r + k + 1, c0 : c + k + 1])
+    if not len(free):
+        return None
+    gaps = np.hypot(free[:, 0] + r0 - r, free[:, 1] + c0 - c)
+    best = int(np.argmin(gaps))
+    if gaps[best] > k:
+        return None
+    return (int(free[best, 0] + r0), int(free[best, 1] + c0)), float(gaps[best])
+
+
 def find_frontiers(
-    layout: LayoutMap, agent_cell: tuple[int, int], config: MapperConfig
+    layout: LayoutMap, agent_cell: tuple[int, int], config: MapperConfig, beyond_range: bool = False
 ) -> list[FrontierChain]:
-    """The best ``frontier_count`` frontiers in the local window around ``agent_cell``."""
+    """The best ``frontier_count`` frontiers in the local window around ``agent_cell``.
+
+    ``beyond_range``: instead, the ``frontier_count`` nearest of those the thesis's rule leaves out
+    for being ``frontier_max_distance_m`` or more away (any path within the window), nearest first,
+    utility = size: where the agent goes when nothing in range is left (the orchestrator's
+    fallback, docs/mapper.md)."""
     size = layout.geometry.size_cells
     local = min(config.local_size_cells, size)
     top, left = local_window(size, local, agent_cell)
@@ -122,9 +175,15 @@ def find_frontiers(
     if not big:
         return []
     cell_m = config.cell_size_m
-    blocked = cv2.dilate(obstacle.astype(np.uint8), _CROSS_3) > 0
-    local_agent = (agent_cell[0] - top, agent_cell[1] - left)
-    distance = path_distance_cells(blocked, local_agent, config.frontier_max_distance_m / cell_m)
+    # The planner's traversable cells: obstacles grown by the agent's radius, collision cells.
+    blocked = dilate(layout.obstacle[window], config.frontier_path_obstacle_radius_cells)
+    blocked |= layout.collision[window]
+    start = agent_start(blocked, (agent_cell[0] - top, agent_cell[1] - left))
+    if start is None:
+        return []
+    max_cells = config.frontier_max_distance_m / cell_m
+    solve_cells = 2.0 * local if beyond_range else max_cells  # beyond range: the whole window
+    distance = path_distance_cells(blocked, start[0], solve_cells - start[1]) + start[1]
     candidates = []
     for label in big:
         x, y, w, h = (int(v) for v in stats[label, :4])
@@ -133,12 +192,17 @@ def find_frontiers(
         centroid = (float(rows.mean()), float(cols.mean()))
         nearest = int(np.argmin((rows - centroid[0]) ** 2 + (cols - centroid[1]) ** 2))
         cell = (int(rows[nearest]), int(cols[nearest]))
-        d_m = float(distance[cell]) * cell_m
-        if not config.frontier_min_distance_m < d_m < config.frontier_max_distance_m:
+        d_m = candidate_distance_cells(distance, cell, config.frontier_path_goal_radius_cells) * cell_m
+        if beyond_range:
+            if not config.frontier_max_distance_m <= d_m < np.inf:
+                continue
+            utility = float(len(rows))
+        elif not config.frontier_min_distance_m < d_m < config.frontier_max_distance_m:
             continue
-        utility = len(rows) + (config.frontier_near_bonus if d_m < config.frontier_near_m else 0.0)
+        else:
+            utility = len(rows) + (config.frontier_near_bonus if d_m < config.frontier_near_m else 0.0)
         candidates.append((utility, d_m, cell, centroid, rows, cols))
-    candidates.sort(key=lambda c: (-c[0], c[1]))
+    candidates.sort(key=(lambda c: (c[1], -c[0])) if beyond_range else (lambda c: (-c[0], c[1])))
     return [
         FrontierChain(
             rank=rank,

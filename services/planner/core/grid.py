@@ -5,32 +5,14 @@ All arrays are (rows, cols) in the grid of :class:`objnav.geometry.MapGeometry`.
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import cv2
 import numpy as np
 import numpy.typing as npt
 
-from objnav.grids import BoolGrid
+from objnav.grids import BoolGrid, dilate, disk
 
 Cell = tuple[int, int]
-
-
-@lru_cache(maxsize=32)
-def disk(radius_cells: int) -> npt.NDArray[np.uint8]:
-    """Disk structuring element of shape (2r+1, 2r+1), as ``skimage.morphology.disk``."""
-    r = np.arange(-radius_cells, radius_cells + 1)
-    return ((r[:, None] ** 2 + r[None, :] ** 2) <= radius_cells**2).astype(np.uint8)
-
-
-def dilate(mask: BoolGrid, radius_cells: int) -> BoolGrid:
-    """Binary dilation by a disk; cells outside the array count as empty."""
-    if radius_cells <= 0 or not mask.any():
-        return mask.copy()
-    out = cv2.dilate(
-        mask.view(np.uint8), disk(radius_cells), borderType=cv2.BORDER_CONSTANT, borderValue=0
-    )
-    return out.astype(bool)
+__all__ = ["Cell", "dilate", "disk", "distance_to_mask_cells", "nearest_cell", "traversable_mask"]
 
 
 def traversable_mask(

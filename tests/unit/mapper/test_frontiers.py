@@ -98,3 +98,64 @@ def test_path_distance_goes_around_a_wall() -> None:
     assert np.isinf(dist[25, 25])
     near = path_distance_cells(blocked, (25, 20), max_cells=8)
     assert np.isinf(near[25, 5]) and np.isfinite(near[25, 15])
+
+
+def two_rooms_with_a_gap(gap_cells: int, east_col: int = 560) -> LayoutMap:
+    """Explored 4 m tall, walled but for its east side at ``east_col`` (the frontier, 4.5 m from
+    the agent at (480, 470) by default); a partition at column 500 with one opening of
+    ``gap_cells`` rows in the middle."""
+    layout = walled_room(440, 440, 520, east_col)
+    layout.obstacle[441:520, east_col] = False  # the east side is open: the explored area's edge
+    layout.obstacle[440:521, 500] = True
+    top = 480 - gap_cells // 2
+    layout.obstacle[top : top + gap_cells, 500] = False
+    return layout
+
+
+def test_a_frontier_behind_a_gap_narrower_than_the_agent_is_not_offered() -> None:
+    # 5 open cells (0.25 m): the planner's obstacles, grown by the agent's radius (3 cells), close
+    # it; grown by one cell, as before, it stayed open and the frontier was offered at 4.5 m.
+    assert find_frontiers(two_rooms_with_a_gap(5), (480, 470), CONFIG) == []
+    # 0.65 m: 7 cells stay open after growing; the frontier is offered at its straight distance.
+    [east] = find_frontiers(two_rooms_with_a_gap(13), (480, 470), CONFIG)
+    assert set(east.cols.tolist()) == {560}
+    assert abs(east.distance_m - 4.5) < 0.15
+
+
+def test_the_offered_distance_is_the_path_the_planner_walks() -> None:
+    from objnav.contracts.planner import PlanOptions
+
+    options = PlanOptions()
+    assert CONFIG.frontier_path_obstacle_radius_cells == options.obstacle_dilation_cells
+    assert CONFIG.frontier_path_goal_radius_cells == options.goal_dilation_cells
+    # The narrow gap at the middle is closed to the agent, a wide one at the south end is open:
+    # the frontier is measured along the detour, not through the gap.
+    layout = two_rooms_with_a_gap(5, east_col=540)
+    layout.obstacle[500:519, 500] = False
+    [east] = find_frontiers(layout, (470, 470), CONFIG)
+    straight_m = float(np.hypot(*np.subtract(east.cell, (470, 470)))) * CONFIG.cell_size_m
+    assert east.distance_m > straight_m + 0.7  # about 4.5 m by the south opening, 3.5 m straight
+
+
+def test_an_agent_against_a_wall_still_gets_frontiers() -> None:
+    layout = walled_room(440, 440, 520, 520)
+    layout.obstacle[470:491, 520] = False  # doorway in the east wall
+    # two cells from the west wall: inside the obstacles grown by the agent's radius
+    [door] = find_frontiers(layout, (480, 442), CONFIG)
+    assert abs(door.distance_m - (520 - 442) * CONFIG.cell_size_m) < 0.15
+
+
+def test_beyond_range_gives_the_nearest_frontiers_the_range_leaves_out() -> None:
+    layout = walled_room(370, 370, 590, 590)  # 11 m room, agent in the middle
+    layout.obstacle[470:491, 590] = False  # doorway 5.5 m east
+    layout.obstacle[370, 400:421] = False  # doorway 6.8 m north-west
+    agent = (480, 480)
+    assert find_frontiers(layout, agent, CONFIG) == []
+    far = find_frontiers(layout, agent, CONFIG, beyond_range=True)
+    assert [f.cell for f in far] == [(480, 590), (370, 410)]  # nearest first
+    assert 5.4 < far[0].distance_m < 5.7 and far[0].distance_m < far[1].distance_m
+    assert far[0].utility == far[0].size_cells  # no bonus: none is near
+    # in range, the thesis's rule answers and beyond_range leaves that frontier out
+    near = find_frontiers(layout, (480, 500), CONFIG)
+    assert [f.cell for f in near] == [(480, 590)]
+    assert [f.cell for f in find_frontiers(layout, (480, 500), CONFIG, beyond_range=True)] == [(370, 410)]
