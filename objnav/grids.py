@@ -1,7 +1,8 @@
 """Type aliases of the 2-D grids every service passes around, indexed (row, col).
 
 One place for them, so a mask is the same type in the mapper, the planner and the simulator,
-and a float grid says its precision in its name."""
+and a float grid says its precision in its name. Also the few mask operations the planner and the
+mapper share (the agent-radius dilation, the nearest free cell), so both measure paths alike."""
 
 from __future__ import annotations
 
@@ -37,3 +38,27 @@ def dilate(mask: BoolGrid, radius_cells: int) -> BoolGrid:
         mask.view(np.uint8), disk(radius_cells), borderType=cv2.BORDER_CONSTANT, borderValue=0
     )
     return out.astype(bool)
+
+
+def nearest_cell(candidates: BoolGrid, cell: tuple[int, int]) -> tuple[int, int] | None:
+    """The True cell of ``candidates`` nearest (Euclidean) to ``cell``; None if there is none.
+
+    Searches growing squares first, so a nearby answer costs little on a large grid.
+    """
+    rows, cols = candidates.shape
+    r0, c0 = cell
+    radius = 8
+    while True:
+        top, left = max(r0 - radius, 0), max(c0 - radius, 0)
+        sub = candidates[top : r0 + radius + 1, left : c0 + radius + 1]
+        found = np.argwhere(sub)
+        covers_all = top == 0 and left == 0 and r0 + radius + 1 >= rows and c0 + radius + 1 >= cols
+        if len(found):
+            d2 = (found[:, 0] + top - r0) ** 2 + (found[:, 1] + left - c0) ** 2
+            best = int(np.argmin(d2))
+            # A hit in the square is the nearest overall only if it lies within the inscribed circle.
+            if d2[best] <= radius**2 or covers_all:
+                return int(found[best, 0] + top), int(found[best, 1] + left)
+        elif covers_all:
+            return None
+        radius *= 2

@@ -12,6 +12,7 @@ cells, to the candidate or to a cell of its goal region (:func:`candidate_distan
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -20,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 import skfmm
 
-from objnav.grids import BoolGrid, dilate
+from objnav.grids import BoolGrid, dilate, nearest_cell
 from objnav.layout_map import LayoutMap
 from services.mapper.core.config import MapperConfig
 
@@ -142,17 +143,11 @@ def agent_start(blocked: BoolGrid, agent: tuple[int, int]) -> tuple[tuple[int, i
     the agent stands in grown obstacles) and the straight distance to it; None when none is free."""
     if not blocked[agent]:
         return agent, 0.0
-    r, c = agent
-    k = ESCAPE_CELLS
-    r0, c0 = max(r - k, 0), max(c - k, 0)
-    free = np.argwhere(~blocked[r0 : r + k + 1, c0 : c + k + 1])
-    if not len(free):
+    free = nearest_cell(~blocked, agent)
+    if free is None:
         return None
-    gaps = np.hypot(free[:, 0] + r0 - r, free[:, 1] + c0 - c)
-    best = int(np.argmin(gaps))
-    if gaps[best] > k:
-        return None
-    return (int(free[best, 0] + r0), int(free[best, 1] + c0)), float(gaps[best])
+    gap = math.dist(free, agent)
+    return (free, gap) if gap <= ESCAPE_CELLS else None
 
 
 def find_frontiers(

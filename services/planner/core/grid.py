@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from objnav.grids import BoolGrid, dilate, disk
+from objnav.grids import BoolGrid, dilate, disk, nearest_cell
 
 Cell = tuple[int, int]
 __all__ = ["Cell", "dilate", "disk", "distance_to_mask_cells", "nearest_cell", "traversable_mask"]
@@ -22,30 +22,6 @@ def traversable_mask(
     blocked = dilate(obstacle, obstacle_dilation_cells)
     blocked |= collision
     return ~blocked
-
-
-def nearest_cell(candidates: BoolGrid, cell: Cell) -> Cell | None:
-    """The True cell of ``candidates`` nearest (Euclidean) to ``cell``; None if there is none.
-
-    Searches growing squares first, so a nearby answer costs little on a large grid.
-    """
-    rows, cols = candidates.shape
-    r0, c0 = cell
-    radius = 8
-    while True:
-        top, left = max(r0 - radius, 0), max(c0 - radius, 0)
-        sub = candidates[top : r0 + radius + 1, left : c0 + radius + 1]
-        found = np.argwhere(sub)
-        covers_all = top == 0 and left == 0 and r0 + radius + 1 >= rows and c0 + radius + 1 >= cols
-        if len(found):
-            d2 = (found[:, 0] + top - r0) ** 2 + (found[:, 1] + left - c0) ** 2
-            best = int(np.argmin(d2))
-            # A hit in the square is the nearest overall only if it lies within the inscribed circle.
-            if d2[best] <= radius**2 or covers_all:
-                return int(found[best, 0] + top), int(found[best, 1] + left)
-        elif covers_all:
-            return None
-        radius *= 2
 
 
 def distance_to_mask_cells(mask: BoolGrid) -> npt.NDArray[np.float32]:
