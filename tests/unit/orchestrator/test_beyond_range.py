@@ -15,28 +15,10 @@ from objnav.contracts.planner import GoalKind, PlanRequest, PlanResponse, PlanSt
 from objnav.contracts.sim import EpisodeStep
 from services.orchestrator.agent import LoopState, StepLogic, Trajectory
 from services.orchestrator.retry import Caller
+from tests.unit.orchestrator.literals import frontier, frontiers_response, plan_response
 
-
-def frontier(row: int, col: int, distance_m: float) -> Frontier:
-    return Frontier(
-        id=f"r{row}c{col}",
-        rank=0,
-        cell=(row, col),
-        x_m=0.0,
-        y_m=0.0,
-        centroid_cell=(float(row), float(col)),
-        centroid_xy_m=(0.0, 0.0),
-        size_cells=12,
-        distance_m=distance_m,
-        utility=12.0,
-        cells=[(row, col)],
-        observation_keys=[],
-        observation_indices=[],
-    )
-
-
-NEAR_FAR = frontier(480, 600, 6.0)
-FAR_FAR = frontier(300, 480, 9.0)
+NEAR_FAR = frontier(480, 600, size_cells=12, distance_m=6.0)
+FAR_FAR = frontier(300, 480, size_cells=12, distance_m=9.0)
 
 
 @dataclass
@@ -48,26 +30,10 @@ class Ports:
 
     def frontiers(self, episode_id: str, *, beyond_range: bool = False, **_: object) -> FrontiersResponse:
         self.asked.append(beyond_range)
-        return FrontiersResponse(
-            episode_id=episode_id,
-            map_version=0,
-            agent_cell=(480, 480),
-            window_origin_cell=(240, 240),
-            window_size_cells=480,
-            observations=0,
-            frontiers=self.far if beyond_range else [],
-        )
+        return frontiers_response(episode_id, self.far if beyond_range else [])
 
     def plan(self, request: PlanRequest) -> PlanResponse:
-        return PlanResponse(
-            action=Action.MOVE_FORWARD,
-            status=PlanStatus.MOVING,
-            agent_cell=(480, 480),
-            start_cell=(480, 480),
-            goal_cells_used=1,
-            recomputed=True,
-            window=(0, 0, 960, 960),
-        )
+        return plan_response(Action.MOVE_FORWARD, PlanStatus.MOVING)
 
     @property
     def mapper(self) -> Ports:

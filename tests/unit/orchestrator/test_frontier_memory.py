@@ -2,26 +2,8 @@
 
 from __future__ import annotations
 
-from objnav.contracts.mapper import Frontier
 from services.orchestrator.core.frontier_memory import FrontierMemory
-
-
-def _frontier(row: int, col: int) -> Frontier:
-    return Frontier(
-        id=f"r{row}c{col}",
-        rank=0,
-        cell=(row, col),
-        x_m=0.0,
-        y_m=0.0,
-        centroid_cell=(row, col),
-        centroid_xy_m=(0.0, 0.0),
-        size_cells=10,
-        distance_m=1.0,
-        utility=10.0,
-        cells=[(row, col)],
-        observation_keys=[],
-        observation_indices=[],
-    )
+from tests.unit.orchestrator.literals import frontier as _frontier
 
 
 def test_a_reached_frontier_is_never_offered_again_even_under_a_new_id() -> None:

@@ -27,6 +27,7 @@ from objnav.geometry import MapGeometry
 from services.orchestrator.agent import LoopState, StepLogic, Trajectory
 from services.orchestrator.core.stop_check import GoalCheck, Verdict, check_stop
 from services.orchestrator.retry import Caller
+from tests.unit.orchestrator.literals import frontiers_response, plan_response
 
 GEO = MapGeometry()
 COUCH_NEAR_XY_M = (3.0, 0.0)  # the couch's nearest cell, 3 m east of the start
@@ -154,15 +155,7 @@ class World:
         return ForgetObjectResponse(episode_id=episode_id, category=category, cells_removed=12)
 
     def frontiers(self, episode_id: str, **_: object) -> FrontiersResponse:
-        return FrontiersResponse(
-            episode_id=episode_id,
-            map_version=0,
-            agent_cell=(480, 480),
-            window_origin_cell=(240, 240),
-            window_size_cells=480,
-            observations=1,
-            frontiers=[WEST],
-        )
+        return frontiers_response(episode_id, [WEST], observations=1)
 
     def layout_map(self, episode_id: str) -> object:
         raise AssertionError("not used")
@@ -190,15 +183,7 @@ class World:
         action = Action.STOP if reached else Action.MOVE_FORWARD
         if request.goal.kind != GoalKind.OBJECT:
             action = Action.TURN_LEFT  # heading for the west frontier
-        return PlanResponse(
-            action=action,
-            status=PlanStatus.REACHED if reached else PlanStatus.MOVING,
-            agent_cell=(480, 480),
-            start_cell=(480, 480),
-            goal_cells_used=1,
-            recomputed=True,
-            window=(0, 0, 960, 960),
-        )
+        return plan_response(action, PlanStatus.REACHED if reached else PlanStatus.MOVING)
 
     def act(self, action: Action) -> None:
         p = self.pose
