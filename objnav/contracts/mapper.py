@@ -116,7 +116,10 @@ class Frontier(BaseModel):
     centroid_cell: tuple[float, float] = Field(description="Mean (row, col) of the chain.")
     centroid_xy_m: tuple[float, float] = Field(description="The chain's centroid in the episode frame.")
     size_cells: int
-    distance_m: float = Field(description="FMM path distance from the agent to the candidate cell.")
+    distance_m: float = Field(
+        description="FMM path distance from the agent to the candidate cell or its goal region, on the "
+        "planner's traversable cells (obstacles grown by the agent's radius)."
+    )
     utility: float = Field(description="Cost-utility: size + 8 if distance < 3 m (thesis).")
     cells: list[Cell] = Field(description="The chain's cells.")
     observation_keys: list[str] = Field(
