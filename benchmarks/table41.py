@@ -50,7 +50,11 @@ def main() -> int:
         help="the setting the others are compared with, episode by episode",
     )
     args = parser.parse_args()
-    records = load_runs(args.runs)
+    try:
+        records = load_runs(args.runs)
+    except FileNotFoundError as exc:
+        print(f"table41: {exc}", file=sys.stderr)
+        return 2
     counted = records if args.all else common_episodes(records)
     if not counted:
         print("no episode finished by every setting yet", file=sys.stderr)

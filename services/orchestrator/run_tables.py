@@ -32,6 +32,11 @@ def load_runs(run_dirs: list[str]) -> list[dict[str, Any]]:
     for given in run_dirs:
         folder, _, name = given.partition("=")
         path = Path(folder) / "results.jsonl"
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"{path} not found: a run folder holds it once an episode has finished "
+                "(`objnav eval ... --report` writes it for a run still going)"
+            )
         for line in path.read_text().splitlines():
             if line.strip():
                 record = json.loads(line)

@@ -73,7 +73,8 @@ def compare(records: Iterable[Mapping[str, Any]], reference: str) -> list[Paired
             continue
         by_setting.setdefault(policy_label(record), {})[episode_of(record)] = record
     if reference not in by_setting:
-        raise ValueError(f"no record of the reference setting {reference!r}")
+        known = ", ".join(repr(label) for label in sorted(by_setting)) or "none"
+        raise ValueError(f"no record of the reference setting {reference!r}; the settings are: {known}")
     ref = by_setting[reference]
     out = []
     for label in sorted(by_setting):

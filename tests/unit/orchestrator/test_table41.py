@@ -132,3 +132,21 @@ def test_two_runs_of_the_same_policy_are_told_apart_by_their_names(tmp_path: Any
     summary = summarise(common_episodes(records))
     assert summary["llm-frontier"]["all"].success_rate == 0.0
     assert summary["llm-frontier [goal_min_frames_2]"]["all"].success_rate == 1.0
+
+
+def test_a_folder_without_results_is_named_and_an_unknown_reference_lists_the_settings(tmp_path: Any) -> None:
+    import json
+
+    import pytest
+
+    from services.orchestrator.core.paired import compare
+
+    (tmp_path / "going").mkdir()
+    with pytest.raises(FileNotFoundError, match=r"going/results\.jsonl not found.*--report"):
+        load_runs([str(tmp_path / "going")])
+    (tmp_path / "done").mkdir()
+    record = _record("nearest-frontier", "0", True)
+    (tmp_path / "done" / "results.jsonl").write_text(json.dumps(record) + "\n")
+    records = load_runs([f"{tmp_path / 'done'}=conf025"])
+    with pytest.raises(ValueError, match=r"the settings are: 'nearest-frontier \[conf025\]'"):
+        compare(records, "nearest-frontier (yolo) [conf025]")
