@@ -24,7 +24,7 @@ from objnav.contracts.sim import EpisodeStep
 from objnav.geometry import MapGeometry
 from services.orchestrator.core.frontier_memory import FrontierMemory
 from services.orchestrator.core.goals import confirmed_goal
-from services.orchestrator.core.stop_check import GoalCheck
+from services.orchestrator.core.stop_check import GoalCheck, blocked_near
 from services.orchestrator.core.value import ScoreCache
 from services.orchestrator.policies import (
     VALUE_POLICIES,
@@ -38,7 +38,7 @@ from services.orchestrator.policies import (
 )
 from services.orchestrator.ports import DetectorPort, MapperPort, PlannerPort, ScorerPort
 from services.orchestrator.retry import Caller
-from services.orchestrator.stopping import at_goal
+from services.orchestrator.stopping import at_blocked_goal, at_goal
 
 NUM_LOCAL_STEPS = 10
 """Thesis: choose a new long-term goal every 10 steps (or when reached or unreachable)."""
@@ -257,6 +257,17 @@ class StepLogic:
             assert state.goal is not None
             plan = self._plan(state, collided=state.step.collided and attempt == 0)
             state.steps_on_goal += 1
+            if (
+                plan.action != Action.STOP
+                and state.goal_is_object
+                and instance is not None
+                and blocked_near(instance, plan.status, state.step.collided)
+            ):
+                self.settle()
+                action = at_blocked_goal(self.geometry, state, trajectory, instance)
+                if action is not None:
+                    trajectory.goals.append(state.goal.model_dump(mode="json"))
+                    return action
             if plan.action == Action.STOP:
                 self.settle()
                 action = at_goal(self.ports.mapper, self.caller, self.geometry, state, trajectory, instance)

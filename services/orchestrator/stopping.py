@@ -14,7 +14,13 @@ from objnav.contracts.mapper import MapperError, ObjectInstance
 from objnav.contracts.orchestrator import StopReason, StopRule
 from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
-from services.orchestrator.core.stop_check import GoalCheck, Verdict, check_stop
+from services.orchestrator.core.stop_check import (
+    Decision,
+    GoalCheck,
+    Verdict,
+    check_blocked_stop,
+    check_stop,
+)
 from services.orchestrator.ports import MapperPort
 from services.orchestrator.retry import Caller
 
@@ -45,20 +51,52 @@ def at_goal(
         geometry.cell_size_m,
         geometry.origin_cell,
     )
-    trajectory.goal_checks.append(
-        {
-            "step": state.step.step,
-            "verdict": decision.verdict.value,
-            "action": decision.action.value if decision.action else None,
-            "why": decision.why,
-            "instance_cell": list(instance.nearest_cell),
-        }
-    )
+    record_check(trajectory, state.step.step, decision, instance)
     if decision.verdict == Verdict.STOP:
         state.stop_reason = StopReason.VERIFIED_GOAL
     if decision.verdict == Verdict.DROP:
         drop_goal(mapper, caller, state, instance)
     return decision.action
+
+
+def at_blocked_goal(
+    geometry: MapGeometry, state: LoopState, trajectory: Trajectory, instance: ObjectInstance
+) -> Action | None:
+    """Where the way closer to the goal instance is blocked within reach: ``stop`` at the instance
+    re-detected within range, a turn towards it, or None (the planner's action stands). Only
+    under the ``verified`` rule: without re-detection, a stop short of the goal is a guess."""
+    if state.spec.stop_rule != StopRule.VERIFIED:
+        return None
+    decision = check_blocked_stop(
+        state.goal_check,
+        instance,
+        state.localised,
+        state.spec.goal,
+        state.step.pose,
+        geometry.cell_size_m,
+        geometry.origin_cell,
+    )
+    if decision is None:
+        return None
+    record_check(trajectory, state.step.step, decision, instance, blocked=True)
+    if decision.verdict == Verdict.STOP:
+        state.stop_reason = StopReason.BLOCKED_GOAL
+    return decision.action
+
+
+def record_check(
+    trajectory: Trajectory, step: int, decision: Decision, instance: ObjectInstance, blocked: bool = False
+) -> None:
+    trajectory.goal_checks.append(
+        {
+            "step": step,
+            "verdict": decision.verdict.value,
+            "action": decision.action.value if decision.action else None,
+            "why": decision.why,
+            "instance_cell": list(instance.nearest_cell),
+            "blocked": blocked,
+        }
+    )
 
 
 def drop_goal(mapper: MapperPort, caller: Caller, state: LoopState, instance: ObjectInstance) -> None:

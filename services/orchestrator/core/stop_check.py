@@ -12,6 +12,12 @@ looked down). Misses are counted only on arrival, where the planner has brought 
 reach, so no wall stands between it and the instance: during the approach the loop cannot tell a
 ghost from an object a door jamb hides.
 
+Where the way closer is blocked (the last forward move failed, or the planner found the goal's
+cells unreachable) and the instance lies within :data:`BLOCKED_STOP_M`, the agent stops if it
+re-detects the instance within that range by depth (:func:`check_blocked_stop`): the planner's
+own stop comes only within 0.75 m of the instance's cell (its goal region and reach), and a
+goal behind a narrow door or a bulky piece of furniture is never reached that close.
+
 Pure: takes the instance, the current frame's localised detections and the pose; returns what to
 do. The loop (services/orchestrator/agent.py) carries it out.
 """
@@ -25,6 +31,7 @@ from enum import StrEnum
 
 from objnav.contracts.common import TILT_ANGLE_DEG, Action, Pose
 from objnav.contracts.mapper import LocalisedDetection, ObjectInstance
+from objnav.contracts.planner import PlanStatus
 
 SUCCESS_DISTANCE_M = 1.0
 """ObjectNav's success distance (PROTOCOL.md; services/sim/gibson/protocol.py)."""
@@ -37,6 +44,12 @@ MAX_VERIFY_TURNS = 12
 """A full turn: an instance still not faced by then (the pose jumps) is dropped."""
 MAX_APPROACH_MOVES = 3
 """Forward moves towards an instance re-detected beyond the success distance before it is dropped."""
+BLOCKED_STOP_M = 1.1
+"""Where the way closer is blocked, a goal re-detected this close by depth is a stop. The success
+region reaches 1.0 m from the object's footprint, and the instance's nearest mapped cell lies a
+cell or two inside it: on the 25 Gibson training houses with ground truth, blocked agents stood
+inside the success region 0.93-1.06 m from that cell and never stopped (benchmarks/README.md,
+issue 19). Chosen on those training houses only."""
 
 
 class Verdict(StrEnum):
@@ -125,6 +138,43 @@ def check_stop(
         check.looked_down = True
         return Decision(Verdict.ACT, Action.LOOK_DOWN, "faced, not re-detected: look down")
     return _drop(pose, "faced and looked down, not re-detected")
+
+
+def blocked_near(instance: ObjectInstance, status: PlanStatus, collided: bool) -> bool:
+    """Whether the way to ``instance`` is blocked within :data:`BLOCKED_STOP_M` of it: the last
+    forward move failed, or the planner cannot reach the instance's goal region."""
+    return instance.distance_m <= BLOCKED_STOP_M and (collided or status == PlanStatus.UNREACHABLE)
+
+
+def check_blocked_stop(
+    check: GoalCheck,
+    instance: ObjectInstance,
+    localised: Sequence[LocalisedDetection],
+    goal: str,
+    pose: Pose,
+    cell_size_m: float,
+    origin_cell: tuple[int, int],
+) -> Decision | None:
+    """What to do where the way closer is blocked (:func:`blocked_near`): stop at the instance
+    re-detected within :data:`BLOCKED_STOP_M` by depth; turn towards it when it is out of view
+    (the turns count towards :data:`MAX_VERIFY_TURNS` with the verified stop's); otherwise None,
+    and the planner's action stands. Never drops the instance: it may be hidden by what blocks."""
+    check.follow(instance)
+    points = _instance_points(instance, cell_size_m, origin_cell)
+    seen = [d for d in localised if matches(d, points, goal)]
+    if seen:
+        nearest = min(d.nearest_range_m for d in seen)
+        if nearest <= BLOCKED_STOP_M:
+            why = f"way closer blocked; re-detected at {nearest:.2f} m by depth"
+            return Decision(Verdict.STOP, Action.STOP, why)
+        return None
+    bearing = bearing_rad(pose, points[0])
+    if abs(bearing) > math.radians(FACING_HALF_ANGLE_DEG) and check.turns < MAX_VERIFY_TURNS:
+        check.turns += 1
+        turn = Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT
+        why = f"way closer blocked; not in view (bearing {math.degrees(bearing):.0f} deg): turn"
+        return Decision(Verdict.ACT, turn, why)
+    return None
 
 
 def _towards(pose: Pose, xy_m: tuple[float, float], why: str, move: Action) -> Decision:

@@ -1,5 +1,6 @@
 """A verified stop: a ghost goal is dropped on approach and the agent explores on; a real goal
-is stopped at once re-detected within the success distance; the old rule stops at the ghost."""
+is stopped at once re-detected within the success distance; the old rule stops at the ghost; a
+goal the agent cannot get nearer is stopped at where it stands within reach, never dropped."""
 
 from __future__ import annotations
 
@@ -25,7 +26,14 @@ from objnav.contracts.planner import GoalKind, PlanRequest, PlanResponse, PlanSt
 from objnav.contracts.sim import EpisodeStep
 from objnav.geometry import MapGeometry
 from services.orchestrator.agent import LoopState, StepLogic, Trajectory
-from services.orchestrator.core.stop_check import GoalCheck, Verdict, check_stop
+from services.orchestrator.core.stop_check import (
+    BLOCKED_STOP_M,
+    GoalCheck,
+    Verdict,
+    blocked_near,
+    check_blocked_stop,
+    check_stop,
+)
 from services.orchestrator.retry import Caller
 from tests.unit.orchestrator.literals import frontiers_response, plan_response
 
@@ -107,6 +115,34 @@ def test_faced_and_looked_down_without_a_detection_drops_and_looks_up() -> None:
     assert decision.verdict == Verdict.DROP and decision.action == Action.LOOK_UP
 
 
+def test_blocked_within_reach_needs_a_failed_move_or_an_unreachable_goal() -> None:
+    near = COUCH.model_copy(update={"distance_m": 1.05})
+    far = COUCH.model_copy(update={"distance_m": 1.3})
+    assert blocked_near(near, PlanStatus.MOVING, collided=True)
+    assert blocked_near(near, PlanStatus.UNREACHABLE, collided=False)
+    assert not blocked_near(near, PlanStatus.MOVING, collided=False)  # the way is open: go closer
+    assert not blocked_near(far, PlanStatus.UNREACHABLE, collided=True)  # out of reach: keep looking
+
+
+def test_blocked_stops_within_its_range_and_otherwise_leaves_the_plan_alone() -> None:
+    pose = Pose(x_m=1.95, y_m=0.0, heading_rad=0.0)
+    stop = check_blocked_stop(GoalCheck(), COUCH, [landed(1.05)], "couch", pose, 0.05, (480, 480))
+    assert stop is not None and stop.verdict == Verdict.STOP
+    too_far = check_blocked_stop(GoalCheck(), COUCH, [landed(1.3)], "couch", pose, 0.05, (480, 480))
+    assert too_far is None
+    faced_unseen = check_blocked_stop(GoalCheck(), COUCH, [], "couch", pose, 0.05, (480, 480))
+    assert faced_unseen is None  # hidden by what blocks the way, perhaps: never dropped here
+
+
+def test_blocked_turns_towards_a_goal_out_of_view_a_bounded_number_of_times() -> None:
+    check, facing_north = GoalCheck(), Pose(x_m=1.95, y_m=0.0, heading_rad=math.pi / 2)
+    decisions = [
+        check_blocked_stop(check, COUCH, [], "couch", facing_north, 0.05, (480, 480)) for _ in range(14)
+    ]
+    assert all(d is not None and d.action == Action.TURN_RIGHT for d in decisions[:12])
+    assert decisions[12:] == [None, None]
+
+
 # -- the loop, on a small world -----------------------------------------------------------
 @dataclass
 class World:
@@ -115,6 +151,9 @@ class World:
     real: bool
     pose: Pose = field(default_factory=lambda: Pose(x_m=0.0, y_m=0.0, heading_rad=0.0))
     frame: int = 0
+    wall_x_m: float | None = None
+    """A forward move that would end east of this fails (a door too narrow for the agent)."""
+    collided: bool = False
     forgotten: list[tuple[str, tuple[int, int]]] = field(default_factory=list)
 
     def couch_in_view(self) -> float | None:
@@ -147,7 +186,8 @@ class World:
         )
 
     def objects(self, episode_id: str) -> ObjectsResponse:
-        found = [] if self.forgotten else [COUCH]
+        distance_m = math.hypot(COUCH_NEAR_XY_M[0] - self.pose.x_m, COUCH_NEAR_XY_M[1] - self.pose.y_m)
+        found = [] if self.forgotten else [COUCH.model_copy(update={"distance_m": distance_m})]
         return ObjectsResponse(episode_id=episode_id, agent_cell=(480, 480), instances={"couch": found})
 
     def forget_object(self, episode_id: str, category: str, cell: tuple[int, int]) -> ForgetObjectResponse:
@@ -186,14 +226,13 @@ class World:
         return plan_response(action, PlanStatus.REACHED if reached else PlanStatus.MOVING)
 
     def act(self, action: Action) -> None:
-        p = self.pose
+        p, self.collided = self.pose, False
         if action == Action.MOVE_FORWARD:
-            p = p.model_copy(
-                update={
-                    "x_m": p.x_m + 0.25 * math.cos(p.heading_rad),
-                    "y_m": p.y_m + 0.25 * math.sin(p.heading_rad),
-                }
-            )
+            x_m = p.x_m + 0.25 * math.cos(p.heading_rad)
+            if self.wall_x_m is not None and x_m > self.wall_x_m:
+                self.collided = True
+            else:
+                p = p.model_copy(update={"x_m": x_m, "y_m": p.y_m + 0.25 * math.sin(p.heading_rad)})
         elif action in (Action.TURN_LEFT, Action.TURN_RIGHT):
             sign = 1 if action == Action.TURN_LEFT else -1
             p = p.model_copy(update={"heading_rad": p.heading_rad + sign * math.pi / 6})
@@ -225,9 +264,9 @@ class WorldPorts:
 
 
 def run(
-    real: bool, stop_rule: StopRule = StopRule.VERIFIED, steps: int = 40
+    real: bool, stop_rule: StopRule = StopRule.VERIFIED, steps: int = 40, wall_x_m: float | None = None
 ) -> tuple[World, LoopState, Trajectory, list[Action]]:
-    world = World(real=real)
+    world = World(real=real, wall_x_m=wall_x_m)
     spec = EpisodeSpec(scene="procgen:1", goal="couch", policy=Policy.NEAREST_FRONTIER, stop_rule=stop_rule)
     logic = StepLogic(WorldPorts(world), Caller(), pipeline=False)  # type: ignore[arg-type]
 
@@ -238,6 +277,7 @@ def run(
             goal=spec.goal,
             step=world.frame,
             pose=world.pose,
+            collided=world.collided,
             frame_key=f"f{world.frame}",
             camera=Camera(),
         )
@@ -282,6 +322,22 @@ def test_the_planner_rule_stops_at_the_ghost_as_before_issue_19() -> None:
     assert actions[-1] == Action.STOP and world.forgotten == [] and trajectory.goal_checks == []
     assert state.stop_reason == StopReason.PLANNER_STOP
     assert abs(world.pose.x_m - 2.25) < 1e-6  # 0.75 m short of a couch that is not there
+
+
+def test_a_goal_behind_a_door_too_narrow_is_stopped_at_from_where_the_agent_is_blocked() -> None:
+    world, state, trajectory, actions = run(real=True, wall_x_m=2.1)  # blocked at x 2.0, 1.0 m short
+    assert actions[-1] == Action.STOP and world.forgotten == []
+    assert state.stop_reason == StopReason.BLOCKED_GOAL
+    assert abs(world.pose.x_m - 2.0) < 1e-6 and actions[-2] == Action.MOVE_FORWARD  # the move that failed
+    assert trajectory.goal_checks[-1]["blocked"] is True and trajectory.goal_checks[-1]["verdict"] == "stop"
+
+
+def test_blocked_out_of_reach_or_under_the_planner_rule_is_no_stop() -> None:
+    world, state, _, actions = run(real=True, wall_x_m=1.85)  # blocked at x 1.75, 1.25 m short
+    assert Action.STOP not in actions and world.forgotten == [] and state.stop_reason is None
+    assert 3.0 - world.pose.x_m > BLOCKED_STOP_M
+    world, state, _, actions = run(real=True, wall_x_m=2.1, stop_rule=StopRule.PLANNER)
+    assert Action.STOP not in actions and state.stop_reason is None
 
 
 def test_eval_tables_say_why_episodes_stopped() -> None:
