@@ -99,8 +99,8 @@ class StopReason(StrEnum):
     VERIFIED_GOAL = "verified-goal"
     """``stop`` at a goal re-detected in view within the success distance."""
     BLOCKED_GOAL = "blocked-goal"
-    """``stop`` where the way closer was blocked, at a goal re-detected in view within
-    ``BLOCKED_STOP_M`` (services/orchestrator/core/stop_check.py)."""
+    """``stop`` where the way closer was blocked, at a goal re-detected in view within the
+    success distance (services/orchestrator/core/stop_check.py)."""
     PLANNER_STOP = "planner-stop"
     """``stop`` where the planner reached the goal's map cells (stop rule ``planner``)."""
     MAX_STEPS = "max-steps"

@@ -13,8 +13,8 @@ reach, so no wall stands between it and the instance: during the approach the lo
 ghost from an object a door jamb hides.
 
 Where the way closer is blocked (the last forward move failed, or the planner found the goal's
-cells unreachable) and the instance lies within :data:`BLOCKED_STOP_M`, the agent stops if it
-re-detects the instance within that range by depth (:func:`check_blocked_stop`): the planner's
+cells unreachable) and the instance lies within the success distance, the agent stops if it
+re-detects the instance within that distance by depth (:func:`check_blocked_stop`): the planner's
 own stop comes only within 0.75 m of the instance's cell (its goal region and reach), and a
 goal behind a narrow door or a bulky piece of furniture is never reached that close.
 
@@ -44,12 +44,6 @@ MAX_VERIFY_TURNS = 12
 """A full turn: an instance still not faced by then (the pose jumps) is dropped."""
 MAX_APPROACH_MOVES = 3
 """Forward moves towards an instance re-detected beyond the success distance before it is dropped."""
-BLOCKED_STOP_M = 1.1
-"""Where the way closer is blocked, a goal re-detected this close by depth is a stop. The success
-region reaches 1.0 m from the object's footprint, and the instance's nearest mapped cell lies a
-cell or two inside it: on the 25 Gibson training houses with ground truth, blocked agents stood
-inside the success region 0.93-1.06 m from that cell and never stopped (benchmarks/README.md,
-issue 19). Chosen on those training houses only."""
 
 
 class Verdict(StrEnum):
@@ -141,9 +135,9 @@ def check_stop(
 
 
 def blocked_near(instance: ObjectInstance, status: PlanStatus, collided: bool) -> bool:
-    """Whether the way to ``instance`` is blocked within :data:`BLOCKED_STOP_M` of it: the last
+    """Whether the way to ``instance`` is blocked within the success distance of it: the last
     forward move failed, or the planner cannot reach the instance's goal region."""
-    return instance.distance_m <= BLOCKED_STOP_M and (collided or status == PlanStatus.UNREACHABLE)
+    return instance.distance_m <= SUCCESS_DISTANCE_M and (collided or status == PlanStatus.UNREACHABLE)
 
 
 def check_blocked_stop(
@@ -156,7 +150,7 @@ def check_blocked_stop(
     origin_cell: tuple[int, int],
 ) -> Decision | None:
     """What to do where the way closer is blocked (:func:`blocked_near`): stop at the instance
-    re-detected within :data:`BLOCKED_STOP_M` by depth; turn towards it when it is out of view
+    re-detected within the success distance by depth; turn towards it when it is out of view
     (the turns count towards :data:`MAX_VERIFY_TURNS` with the verified stop's); otherwise None,
     and the planner's action stands. Never drops the instance: it may be hidden by what blocks."""
     check.follow(instance)
@@ -164,7 +158,7 @@ def check_blocked_stop(
     seen = [d for d in localised if matches(d, points, goal)]
     if seen:
         nearest = min(d.nearest_range_m for d in seen)
-        if nearest <= BLOCKED_STOP_M:
+        if nearest <= SUCCESS_DISTANCE_M:
             why = f"way closer blocked; re-detected at {nearest:.2f} m by depth"
             return Decision(Verdict.STOP, Action.STOP, why)
         return None

@@ -27,7 +27,7 @@ from objnav.contracts.sim import EpisodeStep
 from objnav.geometry import MapGeometry
 from services.orchestrator.agent import LoopState, StepLogic, Trajectory
 from services.orchestrator.core.stop_check import (
-    BLOCKED_STOP_M,
+    SUCCESS_DISTANCE_M,
     GoalCheck,
     Verdict,
     blocked_near,
@@ -116,7 +116,7 @@ def test_faced_and_looked_down_without_a_detection_drops_and_looks_up() -> None:
 
 
 def test_blocked_within_reach_needs_a_failed_move_or_an_unreachable_goal() -> None:
-    near = COUCH.model_copy(update={"distance_m": 1.05})
+    near = COUCH.model_copy(update={"distance_m": 0.95})
     far = COUCH.model_copy(update={"distance_m": 1.3})
     assert blocked_near(near, PlanStatus.MOVING, collided=True)
     assert blocked_near(near, PlanStatus.UNREACHABLE, collided=False)
@@ -126,9 +126,9 @@ def test_blocked_within_reach_needs_a_failed_move_or_an_unreachable_goal() -> No
 
 def test_blocked_stops_within_its_range_and_otherwise_leaves_the_plan_alone() -> None:
     pose = Pose(x_m=1.95, y_m=0.0, heading_rad=0.0)
-    stop = check_blocked_stop(GoalCheck(), COUCH, [landed(1.05)], "couch", pose, 0.05, (480, 480))
+    stop = check_blocked_stop(GoalCheck(), COUCH, [landed(0.95)], "couch", pose, 0.05, (480, 480))
     assert stop is not None and stop.verdict == Verdict.STOP
-    too_far = check_blocked_stop(GoalCheck(), COUCH, [landed(1.3)], "couch", pose, 0.05, (480, 480))
+    too_far = check_blocked_stop(GoalCheck(), COUCH, [landed(1.05)], "couch", pose, 0.05, (480, 480))
     assert too_far is None
     faced_unseen = check_blocked_stop(GoalCheck(), COUCH, [], "couch", pose, 0.05, (480, 480))
     assert faced_unseen is None  # hidden by what blocks the way, perhaps: never dropped here
@@ -335,7 +335,7 @@ def test_a_goal_behind_a_door_too_narrow_is_stopped_at_from_where_the_agent_is_b
 def test_blocked_out_of_reach_or_under_the_planner_rule_is_no_stop() -> None:
     world, state, _, actions = run(real=True, wall_x_m=1.85)  # blocked at x 1.75, 1.25 m short
     assert Action.STOP not in actions and world.forgotten == [] and state.stop_reason is None
-    assert 3.0 - world.pose.x_m > BLOCKED_STOP_M
+    assert 3.0 - world.pose.x_m > SUCCESS_DISTANCE_M
     world, state, _, actions = run(real=True, wall_x_m=2.1, stop_rule=StopRule.PLANNER)
     assert Action.STOP not in actions and state.stop_reason is None
 
