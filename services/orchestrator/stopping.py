@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from objnav.contracts.common import Action
+from objnav.contracts.common import Action, Pose
 from objnav.contracts.mapper import MapperError, ObjectInstance
 from objnav.contracts.orchestrator import StopReason, StopRule
 from objnav.errors import ObjnavError
@@ -43,13 +43,7 @@ def at_goal(
         state.stop_reason = StopReason.PLANNER_STOP
         return Action.STOP
     decision = check_stop(
-        state.goal_check,
-        instance,
-        state.localised,
-        state.spec.goal,
-        state.step.pose,
-        geometry.cell_size_m,
-        geometry.origin_cell,
+        state.goal_check, instance, state.localised, state.spec.goal, *_where(state, geometry)
     )
     record_check(trajectory, state.step.step, decision, instance)
     if decision.verdict == Verdict.STOP:
@@ -68,13 +62,7 @@ def at_blocked_goal(
     if state.spec.stop_rule != StopRule.VERIFIED:
         return None
     decision = check_blocked_stop(
-        state.goal_check,
-        instance,
-        state.localised,
-        state.spec.goal,
-        state.step.pose,
-        geometry.cell_size_m,
-        geometry.origin_cell,
+        state.goal_check, instance, state.localised, state.spec.goal, *_where(state, geometry)
     )
     if decision is None:
         return None
@@ -82,6 +70,11 @@ def at_blocked_goal(
     if decision.verdict == Verdict.STOP:
         state.stop_reason = StopReason.BLOCKED_GOAL
     return decision.action
+
+
+def _where(state: LoopState, geometry: MapGeometry) -> tuple[Pose, float, tuple[int, int]]:
+    """The pose and the map's frame, the last arguments of both stop checks."""
+    return state.step.pose, geometry.cell_size_m, geometry.origin_cell
 
 
 def record_check(

@@ -110,11 +110,8 @@ def check_stop(
     origin_cell: tuple[int, int],
 ) -> Decision:
     """What to do where the planner would stop at ``instance`` (see the module's docstring)."""
-    check.follow(instance)
-    points = _instance_points(instance, cell_size_m, origin_cell)
-    seen = [d for d in localised if matches(d, points, goal)]
-    if seen:
-        nearest = min(d.nearest_range_m for d in seen)
+    points, nearest = _sighting(check, instance, localised, goal, cell_size_m, origin_cell)
+    if nearest is not None:
         if nearest <= SUCCESS_DISTANCE_M:
             return Decision(Verdict.STOP, Action.STOP, f"re-detected at {nearest:.2f} m by depth")
         if check.approach_moves < MAX_APPROACH_MOVES:
@@ -125,9 +122,7 @@ def check_stop(
     if abs(bearing) > math.radians(FACING_HALF_ANGLE_DEG):
         if check.turns >= MAX_VERIFY_TURNS:
             return _drop(pose, f"not faced after {MAX_VERIFY_TURNS} turns")
-        check.turns += 1
-        turn = Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT
-        return Decision(Verdict.ACT, turn, f"not in view (bearing {math.degrees(bearing):.0f} deg): turn")
+        return _turn(check, bearing, "")
     if not check.looked_down:
         check.looked_down = True
         return Decision(Verdict.ACT, Action.LOOK_DOWN, "faced, not re-detected: look down")
@@ -153,22 +148,40 @@ def check_blocked_stop(
     re-detected within the success distance by depth; turn towards it when it is out of view
     (the turns count towards :data:`MAX_VERIFY_TURNS` with the verified stop's); otherwise None,
     and the planner's action stands. Never drops the instance: it may be hidden by what blocks."""
-    check.follow(instance)
-    points = _instance_points(instance, cell_size_m, origin_cell)
-    seen = [d for d in localised if matches(d, points, goal)]
-    if seen:
-        nearest = min(d.nearest_range_m for d in seen)
+    points, nearest = _sighting(check, instance, localised, goal, cell_size_m, origin_cell)
+    if nearest is not None:
         if nearest <= SUCCESS_DISTANCE_M:
             why = f"way closer blocked; re-detected at {nearest:.2f} m by depth"
             return Decision(Verdict.STOP, Action.STOP, why)
         return None
     bearing = bearing_rad(pose, points[0])
     if abs(bearing) > math.radians(FACING_HALF_ANGLE_DEG) and check.turns < MAX_VERIFY_TURNS:
-        check.turns += 1
-        turn = Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT
-        why = f"way closer blocked; not in view (bearing {math.degrees(bearing):.0f} deg): turn"
-        return Decision(Verdict.ACT, turn, why)
+        return _turn(check, bearing, "way closer blocked; ")
     return None
+
+
+def _sighting(
+    check: GoalCheck,
+    instance: ObjectInstance,
+    localised: Sequence[LocalisedDetection],
+    goal: str,
+    cell_size_m: float,
+    origin_cell: tuple[int, int],
+) -> tuple[list[tuple[float, float]], float | None]:
+    """Follow ``instance``; its points, and the nearest range by depth at which this frame
+    re-detects it (None: not re-detected)."""
+    check.follow(instance)
+    points = _instance_points(instance, cell_size_m, origin_cell)
+    ranges = [d.nearest_range_m for d in localised if matches(d, points, goal)]
+    return points, (min(ranges) if ranges else None)
+
+
+def _turn(check: GoalCheck, bearing: float, why_prefix: str) -> Decision:
+    """Turn towards an instance out of view (one more of ``check``'s turns)."""
+    check.turns += 1
+    turn = Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT
+    why = f"{why_prefix}not in view (bearing {math.degrees(bearing):.0f} deg): turn"
+    return Decision(Verdict.ACT, turn, why)
 
 
 def _towards(pose: Pose, xy_m: tuple[float, float], why: str, move: Action) -> Decision:
