@@ -160,38 +160,46 @@ class ScorerEngine:
 
     # -- scoring ---------------------------------------------------------------
     def score(self, resolved: Resolved, descriptions: Sequence[Description]) -> list[tuple[Scored, bool]]:
-        """Each description's result and whether it came from the cache; one model batch for the rest."""
+        """Each description's result and whether it came from the cache; one model batch for the rest.
+
+        A context is scored once per request however many frontiers share it, so frontiers
+        with the same sentence get the same number: the model's output for a row moves with
+        its batch in the last bits, and such a tie must not be broken by the batch.
+        """
         labels = resolved.labels
         out: list[tuple[Scored, bool] | None] = [None] * len(descriptions)
-        todo: list[int] = []
+        todo: dict[str, list[int]] = {}
         for i, d in enumerate(descriptions):
             if d.empty:
                 out[i] = (uniform(d, labels), False)
                 continue
-            hit = self.cache.get(score_key(resolved.model, resolved.mode, d.context, labels))
+            key = score_key(resolved.model, resolved.mode, d.context, labels)
+            hit = self.cache.get(key)
             if hit is not None and len(hit) == len(labels):
                 out[i] = (Scored(np.asarray(hit), sentences_for(d, labels), empty=False), True)
             else:
-                todo.append(i)
+                todo.setdefault(key, []).append(i)
         if todo:
-            batch = [descriptions[i] for i in todo]
-            language, embedding = self.models.language, self.models.embedding
-            if resolved.mode in LM_MODES:
-                assert language is not None
-                scored = language.score(batch, labels, resolved.mode)
-            elif resolved.mode == ScoreMode.EMBEDDING:
-                assert embedding is not None
-                scored = embedding.score(batch, labels)
-            else:
-                assert language is not None and embedding is not None
-                scored = ensemble(
-                    language.score(batch, labels, ScoreMode.LABEL), embedding.score(batch, labels)
-                )
-            for i, s in zip(todo, scored, strict=True):
-                out[i] = (s, False)
-                key = score_key(resolved.model, resolved.mode, descriptions[i].context, labels)
+            keys = list(todo)
+            for key, s in zip(
+                keys, self._model_score(resolved, [descriptions[todo[k][0]] for k in keys]), strict=True
+            ):
                 self.cache.put(key, [float(p) for p in s.probabilities])
+                for i in todo[key]:
+                    out[i] = (s, False)
         return [o for o in out if o is not None]
+
+    def _model_score(self, resolved: Resolved, batch: Sequence[Description]) -> list[Scored]:
+        labels = resolved.labels
+        language, embedding = self.models.language, self.models.embedding
+        if resolved.mode in LM_MODES:
+            assert language is not None
+            return list(language.score(batch, labels, resolved.mode))
+        if resolved.mode == ScoreMode.EMBEDDING:
+            assert embedding is not None
+            return list(embedding.score(batch, labels))
+        assert language is not None and embedding is not None
+        return list(ensemble(language.score(batch, labels, ScoreMode.LABEL), embedding.score(batch, labels)))
 
     def frontier_scores(
         self, resolved: Resolved, ids: Sequence[str], descriptions: Sequence[Description]
