@@ -76,8 +76,11 @@ class MapperClient(ServiceClient):
         body = DetectionsRequest(frame_key=frame_key, detections=list(detections), pose=pose)
         return self.post_model(f"{self._base(episode_id)}/detections", body, DetectionsResponse)
 
-    def objects(self, episode_id: str, category: str | None = None) -> ObjectsResponse:
-        params = {"category": category} if category is not None else None
+    def objects(
+        self, episode_id: str, category: str | None = None, outline_of: str | None = None
+    ) -> ObjectsResponse:
+        given = {"category": category, "outline_of": outline_of}
+        params = {k: v for k, v in given.items() if v is not None} or None
         return self.get_model(f"{self._base(episode_id)}/objects", ObjectsResponse, params=params)
 
     def forget_object(self, episode_id: str, category: str, cell: tuple[int, int]) -> ForgetObjectResponse:

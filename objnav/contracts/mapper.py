@@ -217,6 +217,11 @@ class ObjectInstance(BaseModel):
     distance_m: float = Field(description="Straight-line distance from the agent to nearest_cell.")
     max_confidence: float
     frame_keys: list[str] = Field(description="Frames it was seen in (oldest first).")
+    outline: list[Cell] | None = Field(
+        None,
+        description="Its cells with a neighbour outside it (row-major), for the category asked for "
+        "with ?outline_of=: the goal to plan to, so the way leads to the object's nearest reachable side.",
+    )
 
 
 class ObjectsResponse(BaseModel):

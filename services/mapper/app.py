@@ -81,10 +81,15 @@ def post_detections(
 
 @router.get("/objects", response_model=ObjectsResponse)
 def get_objects(
-    episode_id: EpisodeIdPath, mapper: MapperDep, category: Annotated[str | None, Query(max_length=64)] = None
+    episode_id: EpisodeIdPath,
+    mapper: MapperDep,
+    category: Annotated[str | None, Query(max_length=64)] = None,
+    outline_of: Annotated[
+        str | None, Query(max_length=64, description="This category's instances carry their outline cells.")
+    ] = None,
 ) -> ObjectsResponse:
     """Seen object instances per category, nearest to the agent first."""
-    return mapper.objects(episode_id, category)
+    return mapper.objects(episode_id, category, outline_of)
 
 
 @router.post("/objects/forget", response_model=ForgetObjectResponse, dependencies=[JsonBody])

@@ -68,9 +68,11 @@ class LocalMapper:
         with self._lock:
             return self.mapper.add_detections(episode_id, body)
 
-    def objects(self, episode_id: str, category: str | None = None) -> ObjectsResponse:
+    def objects(
+        self, episode_id: str, category: str | None = None, outline_of: str | None = None
+    ) -> ObjectsResponse:
         with self._lock:
-            return self.mapper.objects(episode_id, category)
+            return self.mapper.objects(episode_id, category, outline_of)
 
     def forget_object(self, episode_id: str, category: str, cell: tuple[int, int]) -> ForgetObjectResponse:
         with self._lock:

@@ -186,10 +186,12 @@ class Mapper:
         removed = self.episodes.update_objects(episode_id, update)
         return ForgetObjectResponse(episode_id=episode_id, category=request.category, cells_removed=removed)
 
-    def objects(self, episode_id: str, category: str | None = None) -> ObjectsResponse:
+    def objects(
+        self, episode_id: str, category: str | None = None, outline_of: str | None = None
+    ) -> ObjectsResponse:
         _, layout = self._map(episode_id)
         objects, frames = self.episodes.load_objects(episode_id)
-        return objects_response(episode_id, layout, objects, frames, category)
+        return objects_response(episode_id, layout, objects, frames, category, outline_of)
 
     # -- the map itself -------------------------------------------------------
     def map_array(self, episode_id: str) -> tuple[int, npt.NDArray[np.uint8]]:

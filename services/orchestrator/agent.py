@@ -225,7 +225,9 @@ class StepLogic:
                 d.model_dump(exclude={"mask"}) for d in detected.detections
             ]
         if goal_relevant:
-            state.objects = self.caller("mapper", self.ports.mapper.objects, state.episode_id)
+            state.objects = self.caller(
+                "mapper", self.ports.mapper.objects, state.episode_id, None, state.spec.goal
+            )
         self.record_pose(state, trajectory)
 
     @staticmethod
@@ -244,7 +246,8 @@ class StepLogic:
         if instance is not None:
             if state.goal_seen_at is None:
                 state.goal_seen_at = state.step.step
-            state.goal = Goal(kind=GoalKind.OBJECT, cells=[instance.nearest_cell])
+            # its outline: the planner goes to the object's nearest reachable side, wherever the agent is
+            state.goal = Goal(kind=GoalKind.OBJECT, cells=instance.outline or [instance.nearest_cell])
             state.goal_is_object = True
         elif state.spec.policy == Policy.RANDOM_WALK:
             trajectory.goals.append(None)

@@ -81,8 +81,10 @@ class _IntegrateGuard:
     ) -> DetectionsResponse:
         return self.mapper.add_detections(episode_id, frame_key, detections)
 
-    def objects(self, episode_id: str) -> ObjectsResponse:
-        return self.mapper.objects(episode_id)
+    def objects(
+        self, episode_id: str, category: str | None = None, outline_of: str | None = None
+    ) -> ObjectsResponse:
+        return self.mapper.objects(episode_id, category, outline_of)
 
     def forget_object(self, episode_id: str, category: str, cell: tuple[int, int]) -> ForgetObjectResponse:
         return self.mapper.forget_object(episode_id, category, cell)

@@ -52,7 +52,12 @@ class MapperPort(Protocol):
     def add_detections(
         self, episode_id: str, frame_key: str, detections: Sequence[Detection]
     ) -> DetectionsResponse: ...
-    def objects(self, episode_id: str) -> ObjectsResponse: ...
+    def objects(
+        self, episode_id: str, category: str | None = None, outline_of: str | None = None
+    ) -> ObjectsResponse:
+        """Seen instances (of ``category``, or all); those of ``outline_of`` carry their outline cells."""
+        ...
+
     def forget_object(self, episode_id: str, category: str, cell: tuple[int, int]) -> ForgetObjectResponse:
         """Drop one localised instance (a goal that vanished on approach)."""
         ...

@@ -102,4 +102,4 @@ def drop_goal(mapper: MapperPort, caller: Caller, state: LoopState, instance: Ob
     state.dropped_xy_m.append((instance.x_m, instance.y_m))
     state.goals_dropped += 1
     state.goal, state.goal_is_object, state.goal_check = None, False, GoalCheck()
-    state.objects = caller("mapper", mapper.objects, state.episode_id)
+    state.objects = caller("mapper", mapper.objects, state.episode_id, None, state.spec.goal)

@@ -272,6 +272,7 @@ def objects_response(
     objects: dict[str, ObjectCells],
     frame_keys: Sequence[str],
     category: str | None = None,
+    outline_of: str | None = None,
 ) -> ObjectsResponse:
     pose = last_pose(layout) or Pose(x_m=0.0, y_m=0.0, heading_rad=0.0)
     geo = layout.geometry
@@ -279,7 +280,7 @@ def objects_response(
     for name in sorted(objects):
         if category is not None and name != category:
             continue
-        found = instances(name, objects[name], (pose.x_m, pose.y_m), geo)
+        found = instances(name, objects[name], (pose.x_m, pose.y_m), geo, outline=name == outline_of)
         out[name] = [
             ObjectInstance(
                 category=name,
@@ -291,6 +292,7 @@ def objects_response(
                 distance_m=round(inst.distance_m, 4),
                 max_confidence=inst.max_confidence,
                 frame_keys=[frame_keys[i] for i in inst.frames],
+                outline=inst.outline,
             )
             for inst in found
         ]

@@ -142,6 +142,23 @@ class Instance:
     distance_m: float
     max_confidence: float
     frames: list[int]
+    outline: list[tuple[int, int]] | None = None
+    """Its cells with a 4-neighbour outside it (row-major), when asked for: the goal region to plan to."""
+
+
+def outline_cells(rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64]) -> list[tuple[int, int]]:
+    """The cells of a group that have a 4-neighbour outside it, in row-major order.
+
+    Every traversable cell near the group is nearer to one of these than to any inner cell, so
+    a goal region grown from them equals one grown from the whole group, for fewer cells.
+    """
+    top, left = int(rows.min()) - 1, int(cols.min()) - 1
+    grid = np.zeros((int(rows.max()) - top + 2, int(cols.max()) - left + 2), np.uint8)
+    grid[rows - top, cols - left] = 1
+    cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+    edge = (grid == 1) & (cv2.erode(grid, cross, borderType=cv2.BORDER_CONSTANT, borderValue=0) == 0)
+    r, c = np.nonzero(edge)
+    return [(int(a) + top, int(b) + left) for a, b in zip(r, c, strict=True)]
 
 
 def _labels(
@@ -166,10 +183,12 @@ def instances(
     agent_xy_m: tuple[float, float],
     geo: MapGeometry,
     link_cells: int = 1,
+    outline: bool = False,
 ) -> list[Instance]:
     """Connected groups (8-connectivity, gaps of ``link_cells`` bridged) of a category's cells.
 
-    Sorted nearest first (straight-line distance from the agent to the group's nearest cell).
+    Sorted nearest first (straight-line distance from the agent to the group's nearest cell);
+    with ``outline``, each carries its :func:`outline_cells`.
     """
     if not seen.confidence:
         return []
@@ -193,6 +212,7 @@ def instances(
                 distance_m=float(dist[k]),
                 max_confidence=float(conf[members].max()),
                 frames=sorted(set(frame[members].tolist())),
+                outline=outline_cells(r, c) if outline else None,
             )
         )
     out.sort(key=lambda i: i.distance_m)

@@ -125,6 +125,10 @@ def test_detections_localise_objects_nearest_first(client: TestClient, put_frame
     assert abs(nearest.distance_m - 2.0) < 0.1
     only_tv = client.get("/v1/episodes/ep1/objects", params={"category": "tv"}).json()
     assert only_tv["instances"] == {"tv": []}
+    assert nearest.outline is None  # outlines only for the category asked for
+    outlined = client.get("/v1/episodes/ep1/objects", params={"outline_of": "bed"}).json()
+    outline = outlined["instances"]["bed"][0]["outline"]
+    assert list(nearest.nearest_cell) in outline and 0 < len(outline) <= nearest.cells
     [landed] = response.json()["localised"]
     assert landed["category"] == "bed" and abs(landed["nearest_range_m"] - 2.0) < 0.1
 

@@ -185,7 +185,9 @@ class World:
             episode_id=episode_id, frame_key=frame_key, cells_added={}, localised=localised
         )
 
-    def objects(self, episode_id: str) -> ObjectsResponse:
+    def objects(
+        self, episode_id: str, category: str | None = None, outline_of: str | None = None
+    ) -> ObjectsResponse:
         distance_m = math.hypot(COUCH_NEAR_XY_M[0] - self.pose.x_m, COUCH_NEAR_XY_M[1] - self.pose.y_m)
         found = [] if self.forgotten else [COUCH.model_copy(update={"distance_m": distance_m})]
         return ObjectsResponse(episode_id=episode_id, agent_cell=(480, 480), instances={"couch": found})
