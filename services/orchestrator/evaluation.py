@@ -98,6 +98,21 @@ EpisodeReader = Callable[[Any, str], GivenEpisode]
 """(one unconverted episode, where it is for messages) -> the episode; typed errors if it cannot run."""
 
 
+def episode_seed(scene: str, file_id: str) -> int:
+    """The policy's seed for a given episode: its id in the file, never its position.
+
+    A file cut into parts, filtered or reordered then gives each episode the seed it had in the
+    whole file, and so the same actions. A numeric id is the seed itself (the SemExp files' ids
+    are their positions, so earlier whole-file runs keep theirs); an episode without an id is named
+    by its position (``#i``) and seeded by it; any other id by a hash of scene and id.
+    """
+    if file_id.isdigit():
+        return int(file_id)
+    if file_id.startswith("#") and file_id[1:].isdigit():
+        return int(file_id[1:])
+    return int.from_bytes(hashlib.sha256(f"{scene}/{file_id}".encode()).digest()[:8], "big")
+
+
 def given_specs(request: RunRequest, read_episode: EpisodeReader) -> list[EpisodeSpec]:
     """One spec per (given episode x policy), every episode checked first; its key names the
     episode by its id in the file (its position when it has none)."""
@@ -129,7 +144,7 @@ def given_specs(request: RunRequest, read_episode: EpisodeReader) -> list[Episod
                     given.goal,
                     given.episode_index,
                     policy,
-                    seed=i,
+                    seed=episode_seed(given.scene, file_id),
                     start_scene=given.start_scene,
                     file_episode_id=file_id,
                 )

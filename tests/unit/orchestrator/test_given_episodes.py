@@ -73,6 +73,21 @@ def test_episodes_without_ids_are_named_by_position_and_duplicates_refused() -> 
     assert "episode 2 (episode_id 4)" in info.value.message
 
 
+def test_an_episode_keeps_its_seed_in_any_part_or_order_of_its_file() -> None:
+    """A file run in parts (or filtered, or reordered) gives each episode its whole-file actions.
+
+    Seeds were positions: a run of the 125 Gibson episodes in two parts seeded 50 of them as
+    another run of the whole file did not, and their first random-sample goals differed.
+    """
+    whole = [_raw(0), _raw(1), _raw(2, "Benevolence"), _raw("val-17", "Cosmos"), _raw("val-18", "Cosmos")]
+    seeds = {s.file_episode_id: s.seed for s in expand(RunRequest(episodes=whole), _no_scenes, _reader)[0]}
+    assert seeds["1"] == 1 and seeds["2"] == 2  # numeric ids: the SemExp files' seeds as before
+    part = [whole[4], whole[2]]
+    again = {s.file_episode_id: s.seed for s in expand(RunRequest(episodes=part), _no_scenes, _reader)[0]}
+    assert again == {"val-18": seeds["val-18"], "2": seeds["2"]}
+    assert seeds["val-17"] != seeds["val-18"]
+
+
 def test_a_bad_episode_fails_the_whole_run_naming_it() -> None:
     request = RunRequest(episodes=[_raw(0), _raw(1, goal="giraffe")], episodes_source="val.json.gz sha256:ab")
     with pytest.raises(ObjnavError) as info:
