@@ -8,7 +8,7 @@ RUN_DIR is an ``objnav eval --out`` folder with its per-episode folders (``episo
 long-term goal was a goal instance at some step, from the trajectory and the simulator's own goal field
 (the true distance to goal at every pose): the steps with an object goal, the steps among them spent
 inside the success region (the scene's own rule: distance to goal 0 on Gibson, under 0.1 m on
-procedural houses), the agent's straight-line distance from the goal cell it was sent to at those
+procedural houses), the agent's straight-line distance from the nearest goal cell it was sent to at those
 steps, and how many of those steps' forward moves failed. An agent that stood inside the success
 region and did not stop lost an episode it had found: this is the evidence behind the blocked-goal
 stop (docs/orchestrator.md, issue 19).
@@ -53,8 +53,13 @@ def pursuit(folder: Path, settings: SimSettings, geometry: MapGeometry) -> dict[
         dtg_m = ep.distance_at(truth.field_m, truth.nav.frame, x_m, y_m)
         if (dtg_m == 0.0) if truth.scene.task is not None else (dtg_m < ep.SUCCESS_DISTANCE_M):
             inside.append(i)
-            gx, gy = geometry.xy_of(*goals[i]["cells"][0])
-            away_m.append(math.hypot(gx - pose["x_m"], gy - pose["y_m"]))
+            # the goal's nearest cell: since session 14 the goal is the instance's outline
+            away_m.append(
+                min(
+                    math.hypot(gx - pose["x_m"], gy - pose["y_m"])
+                    for gx, gy in (geometry.xy_of(*cell) for cell in goals[i]["cells"])
+                )
+            )
             failed += bool(i + 1 < len(collided) and collided[i + 1])
     return {
         "episode": folder.name,
@@ -89,8 +94,10 @@ def main() -> int:
                 rows.append(row)
         stood = [r for r in rows if r["steps_inside"] and not r["success"]]
         print(f"{run}: {len(folders)} episodes; {len(rows)} listed pursued a goal instance")
-        print("| episode | success | stop reason | object-goal steps | of them inside the success region "
-              "| first | m from the goal cell there | failed moves there |")
+        print(
+            "| episode | success | stop reason | object-goal steps | of them inside the success region "
+            "| first | m from the goal cell there | failed moves there |"
+        )
         print("|---|---|---|---|---|---|---|---|")
         for r in rows:
             span = f"{r['cell_m_min']:.2f}-{r['cell_m_max']:.2f}" if r["steps_inside"] else ""
