@@ -2,8 +2,7 @@
 
 Before, the goal was the instance's one cell nearest to the agent in a straight line. When that
 side of the object is against a wall, the planner could only go to the wall's near side, and as
-the agent moved the nearest cell moved with it (measured on Newfields' couch, issue 19: the goal
-cell flipped back and forth for 36 steps and the agent never reached the couch).
+the agent moved the goal moved with it.
 """
 
 from __future__ import annotations
