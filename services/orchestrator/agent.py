@@ -23,7 +23,7 @@ from objnav.contracts.scorer import ScoreDescriptionsRequest, ScoreResponse
 from objnav.contracts.sim import EpisodeStep
 from objnav.geometry import MapGeometry
 from services.orchestrator.core.frontier_memory import FrontierMemory
-from services.orchestrator.core.goals import confirmed_goal
+from services.orchestrator.core.goals import confirmed_goal, goal_cells
 from services.orchestrator.core.stop_check import GoalCheck, blocked_near
 from services.orchestrator.core.value import ScoreCache
 from services.orchestrator.policies import (
@@ -247,7 +247,7 @@ class StepLogic:
             if state.goal_seen_at is None:
                 state.goal_seen_at = state.step.step
             # its outline: the planner goes to the object's nearest reachable side, wherever the agent is
-            state.goal = Goal(kind=GoalKind.OBJECT, cells=instance.outline or [instance.nearest_cell])
+            state.goal = Goal(kind=GoalKind.OBJECT, cells=goal_cells(instance))
             state.goal_is_object = True
         elif state.spec.policy == Policy.RANDOM_WALK:
             trajectory.goals.append(None)

@@ -12,7 +12,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from objnav.contracts.mapper import ObjectInstance, ObjectsResponse
+from objnav.contracts.mapper import Cell, ObjectInstance, ObjectsResponse
+from objnav.contracts.planner import MAX_GOAL_CELLS
 
 DROPPED_RADIUS_M = 0.75
 """An instance whose centre lies this close to a dropped goal's is not gone to again."""
@@ -37,3 +38,24 @@ def confirmed_goal(
             continue
         return instance
     return None
+
+
+def goal_cells(instance: ObjectInstance, limit: int = MAX_GOAL_CELLS) -> list[Cell]:
+    """The cells to plan to for ``instance``: its outline (its nearest cell when the mapper sent none).
+
+    An outline longer than the planner accepts keeps one cell per k x k block of the map (the
+    smallest k that fits) and its nearest cell: every part of the object stays within k cells
+    of a goal cell, where the goal region's 0.5 m still covers it.
+    """
+    outline = list(instance.outline or [])
+    if not outline:
+        return [instance.nearest_cell]
+    k = 1
+    kept = outline
+    while len(kept) > limit:
+        k += 1
+        blocks: dict[tuple[int, int], Cell] = {}
+        for r, c in outline:
+            blocks.setdefault((r // k, c // k), (r, c))
+        kept = [instance.nearest_cell, *(c for c in blocks.values() if c != instance.nearest_cell)]
+    return kept
