@@ -180,12 +180,10 @@ class ScorerEngine:
             else:
                 todo.setdefault(key, []).append(i)
         if todo:
-            keys = list(todo)
-            for key, s in zip(
-                keys, self._model_score(resolved, [descriptions[todo[k][0]] for k in keys]), strict=True
-            ):
+            batch = [descriptions[same[0]] for same in todo.values()]
+            for (key, same), s in zip(todo.items(), self._model_score(resolved, batch), strict=True):
                 self.cache.put(key, [float(p) for p in s.probabilities])
-                for i in todo[key]:
+                for i in same:
                     out[i] = (s, False)
         return [o for o in out if o is not None]
 

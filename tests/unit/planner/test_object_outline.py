@@ -12,12 +12,10 @@ import math
 import numpy as np
 
 from objnav.contracts.common import Action, Pose
-from objnav.contracts.planner import GoalKind, PlanOptions
 from objnav.geometry import MapGeometry
 from services.mapper.core.objects import ObjectCells, instances, outline_cells
-from services.planner.core.planner import MapGrids, Planner
-from services.planner.core.stuck import EpisodeState
-from tests.unit.planner.kinematics import step
+from services.planner.core.planner import Planner
+from tests.unit.planner.test_core import run_episode
 
 SIZE = 120
 GEO = MapGeometry(SIZE, 0.05)
@@ -46,22 +44,9 @@ def couch_world() -> tuple[np.ndarray, ObjectCells]:
 
 
 def walk(goal: np.ndarray, obstacle: np.ndarray, pose: Pose) -> Pose:
-    planner, state, collided = Planner(), EpisodeState(), False
-    for _ in range(300):
-        plan = planner.plan(
-            MapGrids(obstacle, np.zeros_like(obstacle), GEO),
-            pose,
-            GoalKind.OBJECT,
-            goal,
-            PlanOptions(),
-            state,
-            collided,
-            "ep",
-        )
-        if plan.action is None or plan.action == Action.STOP:
-            return pose
-        pose, collided = step(obstacle, GEO, pose, plan.action)
-    raise AssertionError("no stop in 300 steps")
+    actions, _, final, _ = run_episode(Planner(), obstacle, obstacle, pose, goal, max_steps=300)
+    assert actions[-1] in (Action.STOP, None), "no stop in 300 steps"
+    return final
 
 
 def distance_to_couch_m(pose: Pose) -> float:
