@@ -129,6 +129,8 @@ def test_detections_localise_objects_nearest_first(client: TestClient, put_frame
     outlined = client.get("/v1/episodes/ep1/objects", params={"outline_of": "bed"}).json()
     outline = outlined["instances"]["bed"][0]["outline"]
     assert list(nearest.nearest_cell) in outline and 0 < len(outline) <= nearest.cells
+    too_long = client.get("/v1/episodes/ep1/objects", params={"outline_of": "x" * 65})
+    assert too_long.status_code == 422 and too_long.json()["error"]["code"] == "VALIDATION_ERROR"
     [landed] = response.json()["localised"]
     assert landed["category"] == "bed" and abs(landed["nearest_range_m"] - 2.0) < 0.1
 
