@@ -29,7 +29,9 @@ COMMAND_MODULES = (
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
+    from objnav.native import keep_freed_memory
     from objnav.registry import spec_of
+    from objnav.settings import MEBIBYTE
 
     spec = spec_of(args.service)
     settings = spec.settings_class()()
@@ -39,9 +41,15 @@ def _serve(args: argparse.Namespace) -> int:
     if args.port:
         overrides["port"] = args.port
     settings = settings.model_copy(update=overrides)
+    keep_freed_memory(
+        settings.malloc_mmap_threshold_mib * MEBIBYTE, settings.malloc_trim_threshold_mib * MEBIBYTE
+    )
     app = spec.app_factory()(settings)
     uvicorn.run(
-        app, host=settings.host, port=settings.resolved_port(), log_level=settings.log_level,
+        app,
+        host=settings.host,
+        port=settings.resolved_port(),
+        log_level=settings.log_level,
         timeout_graceful_shutdown=5,
     )
     return 0

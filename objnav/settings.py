@@ -32,6 +32,8 @@ def is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return False
+
+
 DAY_S = 24 * 3600
 
 
@@ -84,6 +86,17 @@ class ServiceSettings(BaseSettings):
         description="Largest decoded array in a request body (checked on its header, before decoding).",
     )
     episode_ttl_s: int = Field(DAY_S, gt=0, description="Time-to-live of episode keys in Redis.")
+    malloc_mmap_threshold_mib: int = Field(
+        32,
+        ge=0,
+        le=32,
+        description="glibc malloc: blocks under this come from the heap, not fresh pages (0: glibc's "
+        "adaptive default); with malloc_trim_threshold_mib, a request's frames and maps reuse the last "
+        "request's memory (README, Configuration).",
+    )
+    malloc_trim_threshold_mib: int = Field(
+        64, ge=0, description="glibc malloc: free memory kept at the top of a heap (0: glibc's default)."
+    )
     redis_timeout_s: float = Field(2.0, gt=0, description="Socket timeout for Redis commands.")
     api_token: SecretStr | None = Field(
         None,
