@@ -8,9 +8,14 @@ through the services for llm-frontier with the yolo detector. ``--no-pipeline`` 
 step's calls one after another (detection after the mapper's integration) instead of
 overlapping them; ``--compare-pipeline`` runs both ways on both paths in the same run.
 
+``--b-env KEY=VALUE,...`` starts a second set of services with these variables too ("services-b")
+and runs its episodes between the first set's, so that a setting's effect is measured in the same
+minutes (this machine's speed drifts by 10-20% from one minute to the next); it prints the median
+step of every episode of each set, and their ratio.
+
     .venv/bin/python benchmarks/bench_orchestrator.py [--scene procgen:100000] [--goal bed]
         [--policy llm-frontier] [--detector yolo] [--max-steps 150] [--repeats 2]
-        [--no-pipeline | --compare-pipeline]
+        [--no-pipeline | --compare-pipeline] [--b-env OBJNAV_SIM_X=1,OBJNAV_MAPPER_Y=2]
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import tempfile
+from contextlib import ExitStack
 from pathlib import Path
 
 from objnav.contracts.orchestrator import DetectorKind, EpisodeResult, EpisodeSpec, Policy
@@ -30,7 +36,9 @@ from services.orchestrator.settings import OrchestratorSettings
 from services.orchestrator.wiring import http_ports, local_ports
 
 
-def _start_services(redis_url: str, log_dir: Path) -> tuple[list[ServiceProcess], OrchestratorSettings]:
+def _start_services(
+    redis_url: str, log_dir: Path, extra_env: dict[str, str] | None = None
+) -> tuple[list[ServiceProcess], OrchestratorSettings]:
     procs: list[ServiceProcess] = []
     urls: dict[str, str] = {}
     ports = {name: free_port() for name in SERVICES if name != ServiceName.ORCHESTRATOR}
@@ -38,7 +46,11 @@ def _start_services(redis_url: str, log_dir: Path) -> tuple[list[ServiceProcess]
         urls[name.value] = f"http://127.0.0.1:{port}"
     for name, port in ports.items():
         prefix = SERVICES[name].settings_class().env_prefix()
-        env = {f"{prefix}REDIS_URL": redis_url, f"{prefix}DETECTOR_URL": urls["detector"]}
+        env = {
+            f"{prefix}REDIS_URL": redis_url,
+            f"{prefix}DETECTOR_URL": urls["detector"],
+            **(extra_env or {}),
+        }
         procs.append(ServiceProcess(name.value, env, port, log_dir))
     import httpx
 
@@ -74,7 +86,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2, help="episodes per path (alternating)")
     parser.add_argument("--no-pipeline", action="store_true", help="one call after another in each step")
     parser.add_argument("--compare-pipeline", action="store_true", help="both ways, same run")
+    parser.add_argument("--b-env", default="", help="KEY=VALUE,...: a second set of services with these")
     args = parser.parse_args()
+    b_env = dict(item.split("=", 1) for item in args.b_env.split(",") if item)
     modes = [True, False] if args.compare_pipeline else [not args.no_pipeline]
     preload_before_egl()
     spec = EpisodeSpec(
@@ -89,12 +103,23 @@ def main() -> None:
     procs: list[ServiceProcess] = []
     try:
         procs, settings = _start_services(redis.url, Path(tempfile.mkdtemp(prefix="objnav-bench-")))
+        b_settings = None
+        if b_env:
+            b_procs, b_settings = _start_services(
+                redis.url, Path(tempfile.mkdtemp(prefix="objnav-bench-b-")), b_env
+            )
+            procs += b_procs
         medians: dict[tuple[str, bool], list[float]] = {}
         actions: dict[tuple[str, bool], list[list[str]]] = {}
-        with http_ports(settings, spec.detector) as remote, local_ports(spec.detector) as local:
+        with ExitStack() as stack:
+            paths = [("services", stack.enter_context(http_ports(settings, spec.detector)))]
+            if b_settings is not None:
+                paths.append(("services-b", stack.enter_context(http_ports(b_settings, spec.detector))))
+            paths.append(("in-process", stack.enter_context(local_ports(spec.detector))))
             for repeat in range(args.repeats):
                 for pipeline in modes:
-                    for label, wired in (("services", remote), ("in-process", local)):
+                    # each repeat starts with the next path, so no path always runs first
+                    for label, wired in paths[repeat % len(paths) :] + paths[: repeat % len(paths)]:
                         result, trajectory = EpisodeRunner(wired.ports, pipeline=pipeline).run(spec)
                         medians.setdefault((label, pipeline), []).append(result.step_time_ms_median)
                         actions.setdefault((label, pipeline), []).append(trajectory.actions)
@@ -109,6 +134,15 @@ def main() -> None:
                 f"in-process {local_ms:.1f} ms, ratio {service_ms / local_ms:.2f}x "
                 f"(targets: <= 110 ms, <= 1.10x)"
             )
+            if b_settings is not None:
+                a_ms = statistics.median(medians["services", pipeline])
+                b_ms = statistics.median(medians["services-b", pipeline])
+                print(
+                    f"  services {a_ms:.1f} ms, services-b ({args.b_env}) {b_ms:.1f} ms: "
+                    f"b / a {b_ms / a_ms:.3f}"
+                    f"\n  every episode's median step, services: {medians['services', pipeline]}"
+                    f"\n  services-b: {medians['services-b', pipeline]}"
+                )
         runs = [a for runs in actions.values() for a in runs]
         print(f"same actions in every episode: {all(a == runs[0] for a in runs)}")
     finally:
