@@ -3,7 +3,8 @@
 Starts a redis-server and the five services as real uvicorn processes, runs the same
 episode both ways (deterministic: same scene, goal, index, policy seed), and prints the
 median step time of each path, their ratio (target, issue 23: service path <= 1.10x), the
-episode time, and the median time per call of each service. Target: at most 110 ms per step
+episode time, the median time per call of each service, and the minor page faults a step of the
+services' processes (the in-process path: its own process). Target: at most 110 ms per step
 through the services for llm-frontier with the yolo detector. ``--no-pipeline`` runs each
 step's calls one after another (detection after the mapper's integration) instead of
 overlapping them; ``--compare-pipeline`` runs both ways on both paths in the same run.
@@ -21,6 +22,7 @@ step of every episode of each set, and their ratio.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 from contextlib import ExitStack
@@ -68,6 +70,17 @@ def _start_services(
     return procs, settings
 
 
+def _minor_faults(pids: list[int]) -> int:
+    """Minor page faults so far of these processes (Linux: /proc/<pid>/stat field 10; else 0)."""
+    total = 0
+    for pid in pids:
+        try:
+            total += int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[7])
+        except (OSError, IndexError, ValueError):
+            continue
+    return total
+
+
 def _line(label: str, result: EpisodeResult) -> str:
     timings = ", ".join(f"{k} {v:.1f}" for k, v in sorted(result.timings_ms.items()))
     return (
@@ -103,11 +116,15 @@ def main() -> None:
     procs: list[ServiceProcess] = []
     try:
         procs, settings = _start_services(redis.url, Path(tempfile.mkdtemp(prefix="objnav-bench-")))
+        faults: dict[str, list[float]] = {}
+        # the processes whose page faults a path's steps cost (render workers, the same both ways, left out)
+        fault_pids = {"services": [p.proc.pid for p in procs], "in-process": [os.getpid()]}
         b_settings = None
         if b_env:
             b_procs, b_settings = _start_services(
                 redis.url, Path(tempfile.mkdtemp(prefix="objnav-bench-b-")), b_env
             )
+            fault_pids["services-b"] = [p.proc.pid for p in b_procs]
             procs += b_procs
         medians: dict[tuple[str, bool], list[float]] = {}
         actions: dict[tuple[str, bool], list[list[str]]] = {}
@@ -120,11 +137,14 @@ def main() -> None:
                 for pipeline in modes:
                     # each repeat starts with the next path, so no path always runs first
                     for label, wired in paths[repeat % len(paths) :] + paths[: repeat % len(paths)]:
+                        before = _minor_faults(fault_pids[label])
                         result, trajectory = EpisodeRunner(wired.ports, pipeline=pipeline).run(spec)
+                        per_step = (_minor_faults(fault_pids[label]) - before) / max(1, result.steps)
+                        faults.setdefault(label, []).append(per_step)
                         medians.setdefault((label, pipeline), []).append(result.step_time_ms_median)
                         actions.setdefault((label, pipeline), []).append(trajectory.actions)
                         name = f"{label}{'' if pipeline else '/seq'}#{repeat}"
-                        print(_line(name, result), flush=True)
+                        print(f"{_line(name, result)}, page faults {per_step:.0f} a step", flush=True)
         print()
         for pipeline in modes:
             service_ms = statistics.median(medians["services", pipeline])
@@ -143,6 +163,8 @@ def main() -> None:
                     f"\n  every episode's median step, services: {medians['services', pipeline]}"
                     f"\n  services-b: {medians['services-b', pipeline]}"
                 )
+        for label, counts in faults.items():
+            print(f"minor page faults a step, {label}: median {statistics.median(counts):.0f}")
         runs = [a for runs in actions.values() for a in runs]
         print(f"same actions in every episode: {all(a == runs[0] for a in runs)}")
     finally:
