@@ -96,6 +96,15 @@ def register(subparsers: Any) -> None:
     worker.add_argument("--forever", action="store_true", help="wait for new episodes instead of exiting")
     worker.add_argument("--claim-idle-s", type=float, default=120.0, help="redo episodes idle this long")
     worker.add_argument("--in-process", action="store_true")
+    worker.add_argument(
+        "--wait-for-run-s", type=float, default=0.0, help="wait this long for --run-id to be queued"
+    )
+    worker.add_argument(
+        "--detector",
+        choices=[d.value for d in DetectorKind],
+        default=None,
+        help="build this detector's ports (in process: load the models) before the first episode",
+    )
     worker.set_defaults(handler=_worker)
 
 
@@ -199,4 +208,7 @@ def _eval(args: argparse.Namespace) -> int:
 def _worker(args: argparse.Namespace) -> int:
     from services.orchestrator.runs import run_worker
 
-    return run_worker(args.run_id, args.in_process, args.forever, args.claim_idle_s)
+    detector = DetectorKind(args.detector) if args.detector else None
+    return run_worker(
+        args.run_id, args.in_process, args.forever, args.claim_idle_s, args.wait_for_run_s, detector
+    )

@@ -51,8 +51,9 @@ class RunQueue:
 
     # -- producer -------------------------------------------------------------
     def enqueue(self, specs: Iterable[dict[str, Any]], config: dict[str, Any]) -> int:
-        """Add the episodes that have no result yet; return how many were queued."""
-        self.redis.set(self.config_key, json.dumps(config))
+        """Add the episodes that have no result yet; return how many were queued. The config is
+        written last: a run with a config is queued in full (:meth:`is_queued`; workers started
+        before their run wait for it)."""
         try:
             self.redis.xgroup_create(self.jobs_key, GROUP, id="0", mkstream=True)
         except redis.ResponseError as exc:
@@ -68,7 +69,12 @@ class RunQueue:
                 continue
             self.redis.xadd(self.jobs_key, {FIELD: json.dumps(spec)})
             count += 1
+        self.redis.set(self.config_key, json.dumps(config))
         return count
+
+    def is_queued(self) -> bool:
+        """Whether the run has been queued in full (its config exists)."""
+        return self.store.exists(self.config_key)
 
     def restore(self, results: Iterable[dict[str, Any]]) -> int:
         """Record results finished elsewhere (a lost Redis's run, from its results.jsonl); an

@@ -179,12 +179,22 @@ def run_evaluation(args: argparse.Namespace) -> int:
     store = _store(settings)
     if args.report:
         return _report(RunQueue(store, run_id_of(request)), args.out)
+    # The workers start first and wait for the run: their start (imports, in process the models)
+    # overlaps the queueing, which builds every scene once (about a second a procedural house).
+    run_id = run_id_of(request)
+    workers = [
+        _spawn_worker(run_id, args.in_process, args.claim_idle_s, request.detector)
+        for _ in range(max(0, args.workers))
+    ]
     try:
         restored = read_results(args.restore) if args.restore else None
         with sim_only(settings, args.in_process) as sim:
             queue, total, added = queue_run(request, sim, store, args.out, restored=restored)
-    except ObjnavError as exc:
-        return refused("objnav eval", exc)
+    except BaseException as exc:
+        _stop_workers(workers)
+        if isinstance(exc, ObjnavError):
+            return refused("objnav eval", exc)
+        raise
     done_before = len(queue.finished_keys())
     print(
         f"run {queue.run_id}: {total} episodes, {done_before} already finished, {added} queued",
@@ -194,9 +204,6 @@ def run_evaluation(args: argparse.Namespace) -> int:
         f"viewer (with the orchestrator service running): {run_page_url(settings, queue.run_id)}",
         file=sys.stderr,
     )
-    workers = [
-        _spawn_worker(queue.run_id, args.in_process, args.claim_idle_s) for _ in range(max(0, args.workers))
-    ]
     bar = tqdm(total=total, initial=min(done_before, total), unit="episode", file=sys.stderr)
     try:
         shown = -1
@@ -214,10 +221,7 @@ def run_evaluation(args: argparse.Namespace) -> int:
             time.sleep(PROGRESS_POLL_S)
     finally:
         bar.close()
-        for worker in workers:
-            if worker.poll() is None:
-                worker.terminate()
-                worker.wait(timeout=30)
+        _stop_workers(workers)
     results = [EpisodeResult.model_validate(r) for r in queue.results()]
     write_run_outputs(args.out, results, f"run {queue.run_id}", request.max_steps)
     print((args.out / "table.md").read_text())
@@ -246,23 +250,58 @@ def _running_sr(results: list[EpisodeResult]) -> str:
     return ", ".join(f"{p} SR {sum(v) / len(v):.2f}" for p, v in sorted(by_policy.items()))
 
 
-def _spawn_worker(run_id: str, in_process: bool, claim_idle_s: float) -> subprocess.Popen[bytes]:
+WORKER_WAIT_FOR_RUN_S = 3600.0
+"""How long a worker ``objnav eval`` starts waits for the run it queues (it stops them if queueing fails)."""
+
+
+def _spawn_worker(
+    run_id: str, in_process: bool, claim_idle_s: float, detector: DetectorKind
+) -> subprocess.Popen[bytes]:
     cmd = [sys.executable, "-m", "objnav", "worker", "--run-id", run_id, "--claim-idle-s", str(claim_idle_s)]
+    cmd += ["--wait-for-run-s", str(WORKER_WAIT_FOR_RUN_S), "--detector", detector.value]
     if in_process:
         cmd.append("--in-process")
     return subprocess.Popen(cmd, env=dict(os.environ), stdin=subprocess.DEVNULL)
+
+
+def _stop_workers(workers: list[subprocess.Popen[bytes]]) -> None:
+    for worker in workers:
+        if worker.poll() is None:
+            worker.terminate()
+            worker.wait(timeout=30)
 
 
 def _episode_dir(out: str | None, episode_key: str) -> Path | None:
     return Path(out) / "episodes" / re.sub(r"[^A-Za-z0-9._-]+", "_", episode_key) if out else None
 
 
-def run_worker(run_id: str | None, in_process: bool, forever: bool, claim_idle_s: float) -> int:
-    """Work on one run, or (no run id) on every active run, waiting for new ones if ``forever``."""
+def run_worker(
+    run_id: str | None,
+    in_process: bool,
+    forever: bool,
+    claim_idle_s: float,
+    wait_for_run_s: float = 0.0,
+    detector: DetectorKind | None = None,
+) -> int:
+    """Work on one run, or (no run id) on every active run, waiting for new ones if ``forever``.
+
+    ``wait_for_run_s``: a run not queued yet is waited for this long (``objnav eval`` starts its
+    workers before it queues the run, so that their start overlaps the queueing); ``detector``: the
+    ports of this detector are built (in process: the models loaded) before the first episode."""
     settings = OrchestratorSettings()
     store = _store(settings)
     if run_id is not None:
-        work_on(run_id, settings, store, in_process, claim_idle_s, lambda: False, forever)
+        with ExitStack() as stack:
+            wired: dict[DetectorKind, Wired] = {}
+            if detector is not None:
+                wired[detector] = stack.enter_context(_wiring(detector, in_process, settings))
+            if not _wait_for_run(RunQueue(store, run_id), wait_for_run_s):
+                print(
+                    f"objnav worker: run {run_id} is not queued (waited {wait_for_run_s:g} s)",
+                    file=sys.stderr,
+                )
+                return 1
+            work_on(run_id, settings, store, in_process, claim_idle_s, lambda: False, forever, wired)
         return 0
     while True:
         runs = active_runs(store.redis)
@@ -289,6 +328,20 @@ def consumer_is_gone(name: str) -> bool:
     return not psutil.pid_exists(int(parts[1]))
 
 
+def _wait_for_run(queue: RunQueue, timeout_s: float) -> bool:
+    """Whether the run is queued, waiting up to ``timeout_s`` for it (0: only look)."""
+    deadline = time.monotonic() + timeout_s
+    while not queue.is_queued():
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(PROGRESS_POLL_S)
+    return True
+
+
+def _wiring(detector: DetectorKind, in_process: bool, settings: OrchestratorSettings) -> Any:
+    return local_ports(detector) if in_process else http_ports(settings, detector)
+
+
 def work_on(
     run_id: str,
     settings: OrchestratorSettings,
@@ -297,13 +350,15 @@ def work_on(
     claim_idle_s: float,
     stopping: Callable[[], bool],
     forever: bool = False,
+    wired: dict[DetectorKind, Wired] | None = None,
 ) -> None:
-    """Take the run's episodes until none is left (or ``stopping()``), recording each result once."""
+    """Take the run's episodes until none is left (or ``stopping()``), recording each result once.
+    ``wired``: ports built already, by detector (the caller closes them)."""
     queue = RunQueue(store, run_id)
     consumer = consumer_name()
     config: dict[str, Any] = store.get_json(queue.config_key) if store.exists(queue.config_key) else {}
     with ExitStack() as stack:
-        wired: dict[DetectorKind, Wired] = {}
+        wired = dict(wired or {})
         while not stopping():
             job = queue.take(consumer, 1000, int(claim_idle_s * 1000), is_gone=consumer_is_gone)
             if job is None:
@@ -312,8 +367,7 @@ def work_on(
                 continue
             spec = EpisodeSpec.model_validate(job.spec["spec"])
             if spec.detector not in wired:
-                wiring = local_ports(spec.detector) if in_process else http_ports(settings, spec.detector)
-                wired[spec.detector] = stack.enter_context(wiring)
+                wired[spec.detector] = stack.enter_context(_wiring(spec.detector, in_process, settings))
             result = _run_job(queue, job, wired[spec.detector], spec, consumer, config.get("out"))
             queue.finish(job, result.model_dump(mode="json"))
 
