@@ -48,9 +48,30 @@ def view_points(
     near = np.zeros(nav.frame.shape, bool)
     for obj in objects:
         footprint = footprint_mask(nav.frame, obj)
-        dist_m = geodesic_field(passable | footprint, footprint, nav.frame.cell_size_m)
-        near |= dist_m <= radius_m
+        # Only cells within radius_m of the footprint can be view points, and the fast marching
+        # reaches each of them from nearer cells only: marching in a window around the footprint
+        # gives them exactly the values of the whole grid, at a fraction of its cost.
+        window = _window_around(footprint, radius_m / nav.frame.cell_size_m + WINDOW_MARGIN_CELLS)
+        dist_m = geodesic_field((passable | footprint)[window], footprint[window], nav.frame.cell_size_m)
+        near[window] |= dist_m <= radius_m
     return near & nav.navigable
+
+
+WINDOW_MARGIN_CELLS = 2
+"""Cells beyond the view-point radius kept around a footprint (the window's edge is a wall)."""
+
+
+def _window_around(mask: npt.NDArray[np.bool_], radius_cells: float) -> tuple[slice, slice]:
+    """The rows and columns of ``mask``'s bounding box grown by ``radius_cells``, within the grid."""
+    rows, cols = np.nonzero(mask)
+    if rows.size == 0:
+        return slice(0, 0), slice(0, 0)
+    grow = math.ceil(radius_cells)
+    height, width = mask.shape
+    return (
+        slice(max(int(rows.min()) - grow, 0), min(int(rows.max()) + grow + 1, height)),
+        slice(max(int(cols.min()) - grow, 0), min(int(cols.max()) + grow + 1, width)),
+    )
 
 
 def goal_field(

@@ -254,3 +254,37 @@ def test_tall_furniture_still_hides_the_goal() -> None:
     see_over = below_sight([couch, wardrobe], sensor_height_m=0.88)
     assert wardrobe not in see_over
     assert not view_points(nav, [couch], see_over=see_over)[row, col]
+
+
+@pytest.mark.parametrize("scene_id", ["procgen:100000", "procgen:7"])
+def test_view_points_marched_in_a_window_are_those_of_the_whole_grid(scene_id: str) -> None:
+    from objnav.contracts.common import AGENT_HEIGHT_M, AGENT_RADIUS_M, GOAL_CATEGORIES
+    from services.sim.settings import SimSettings
+    from services.sim.world import load_scene
+
+    scene = load_scene(scene_id, SimSettings().scene_dir)
+    nav = build_navgrid(scene, AGENT_RADIUS_M, AGENT_HEIGHT_M)
+    see_over = below_sight(scene.objects, 0.88)
+    passable = nav.free.copy()
+    for low in see_over:
+        passable |= footprint_mask(nav.frame, low)
+    checked = 0
+    for goal in GOAL_CATEGORIES:
+        instances = scene.instances_of(goal)
+        whole = np.zeros(nav.frame.shape, bool)
+        for obj in instances:
+            footprint = footprint_mask(nav.frame, obj)
+            whole |= geodesic_field(passable | footprint, footprint, nav.frame.cell_size_m) <= 1.0
+        whole &= nav.navigable
+        assert np.array_equal(view_points(nav, instances, see_over=see_over), whole), goal
+        checked += bool(instances)
+    assert checked >= 4
+
+
+def test_view_points_of_an_object_at_the_grids_edge() -> None:
+    nav = open_room()
+    corner = _box_object(0.1, 0.1, size=0.2)  # its window is cut by the grid's border
+    points = view_points(nav, [corner])
+    footprint = footprint_mask(nav.frame, corner)
+    whole = (geodesic_field(nav.free | footprint, footprint, nav.frame.cell_size_m) <= 1.0) & nav.navigable
+    assert points.any() and np.array_equal(points, whole)
