@@ -155,11 +155,10 @@ def main() -> None:
                 f"(targets: <= 110 ms, <= 1.10x)"
             )
             if b_settings is not None:
-                a_ms = statistics.median(medians["services", pipeline])
                 b_ms = statistics.median(medians["services-b", pipeline])
                 print(
-                    f"  services {a_ms:.1f} ms, services-b ({args.b_env}) {b_ms:.1f} ms: "
-                    f"b / a {b_ms / a_ms:.3f}"
+                    f"  services {service_ms:.1f} ms, services-b ({args.b_env}) {b_ms:.1f} ms: "
+                    f"b / a {b_ms / service_ms:.3f}"
                     f"\n  every episode's median step, services: {medians['services', pipeline]}"
                     f"\n  services-b: {medians['services-b', pipeline]}"
                 )

@@ -23,6 +23,7 @@ from services.sim.core.geodesic import (
     below_sight,
     footprint_mask,
     geodesic_field,
+    sight_passable,
     view_points,
 )
 from services.sim.core.navgrid import NavGrid, build_navgrid
@@ -36,9 +37,7 @@ SENSOR_HEIGHT_M = 0.88
 def whole_grid(
     nav: NavGrid, objects: list[SceneObject], see_over: list[SceneObject]
 ) -> npt.NDArray[np.bool_]:
-    passable = nav.free.copy()
-    for low in see_over:
-        passable |= footprint_mask(nav.frame, low)
+    passable = sight_passable(nav, see_over)
     near = np.zeros(nav.frame.shape, bool)
     for obj in objects:
         footprint = footprint_mask(nav.frame, obj)

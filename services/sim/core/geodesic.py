@@ -29,6 +29,14 @@ def footprint_mask(frame: GridFrame, obj: SceneObject) -> npt.NDArray[np.bool_]:
     return canvas.astype(bool)
 
 
+def sight_passable(nav: NavGrid, see_over: Sequence[SceneObject] = ()) -> npt.NDArray[np.bool_]:
+    """The cells a view point's distance is measured through: free floor and the ``see_over`` objects."""
+    passable = nav.free.copy()
+    for low in see_over:
+        passable |= footprint_mask(nav.frame, low)
+    return passable
+
+
 def view_points(
     nav: NavGrid,
     objects: list[SceneObject],
@@ -42,9 +50,7 @@ def view_points(
     or tall furniture: a spot behind the wall of the object's room is no view point of it,
     although it may lie within a metre. Habitat's view points are likewise the navigable points
     near the object from which it is visible."""
-    passable = nav.free.copy()
-    for low in see_over:
-        passable |= footprint_mask(nav.frame, low)
+    passable = sight_passable(nav, see_over)
     near = np.zeros(nav.frame.shape, bool)
     for obj in objects:
         footprint = footprint_mask(nav.frame, obj)

@@ -13,7 +13,14 @@ from objnav.contracts.sim import SimError
 from objnav.errors import ObjnavError
 from services.sim.core import episode as ep
 from services.sim.core.agent import AgentState, act, episode_pose
-from services.sim.core.geodesic import below_sight, distance_at, footprint_mask, geodesic_field, view_points
+from services.sim.core.geodesic import (
+    below_sight,
+    distance_at,
+    footprint_mask,
+    geodesic_field,
+    sight_passable,
+    view_points,
+)
 from services.sim.core.meshes import Part
 from services.sim.core.navgrid import GridFrame, NavGrid, build_navgrid, from_masks
 from services.sim.core.scene import OrientedBox, Scene, SceneObject
@@ -265,9 +272,7 @@ def test_view_points_marched_in_a_window_are_those_of_the_whole_grid(scene_id: s
     scene = load_scene(scene_id, SimSettings().scene_dir)
     nav = build_navgrid(scene, AGENT_RADIUS_M, AGENT_HEIGHT_M)
     see_over = below_sight(scene.objects, 0.88)
-    passable = nav.free.copy()
-    for low in see_over:
-        passable |= footprint_mask(nav.frame, low)
+    passable = sight_passable(nav, see_over)
     checked = 0
     for goal in GOAL_CATEGORIES:
         instances = scene.instances_of(goal)
