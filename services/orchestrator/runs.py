@@ -13,7 +13,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from contextlib import ExitStack
+from contextlib import AbstractContextManager, ExitStack
 from pathlib import Path
 from typing import Any
 
@@ -338,7 +338,9 @@ def _wait_for_run(queue: RunQueue, timeout_s: float) -> bool:
     return True
 
 
-def _wiring(detector: DetectorKind, in_process: bool, settings: OrchestratorSettings) -> Any:
+def _wiring(
+    detector: DetectorKind, in_process: bool, settings: OrchestratorSettings
+) -> AbstractContextManager[Wired]:
     return local_ports(detector) if in_process else http_ports(settings, detector)
 
 
