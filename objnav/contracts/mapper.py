@@ -173,6 +173,7 @@ class LocalisedDetection(BaseModel):
 
     index: int = Field(description="Position of the detection in the request.")
     category: str
+    confidence: float = Field(description="The detection's confidence.")
     cells: int = Field(description="Distinct map cells it covers (new or not).")
     nearest_range_m: float = Field(
         description="Horizontal distance from the frame's pose to its nearest cell: the object's range "

@@ -238,6 +238,7 @@ class LocalisedCells:
 
     index: int
     category: str
+    confidence: float
     cells: int
     nearest_range_m: float
     nearest_xy_m: tuple[float, float]
@@ -245,7 +246,7 @@ class LocalisedCells:
 
 
 def localise(
-    index: int, category: str, flat: npt.NDArray[np.int64], pose: Pose, geo: MapGeometry
+    index: int, category: str, confidence: float, flat: npt.NDArray[np.int64], pose: Pose, geo: MapGeometry
 ) -> LocalisedCells:
     cells = np.unique(flat)
     x_m, y_m = cells_xy_m(geo, *np.divmod(cells, geo.size_cells))
@@ -254,6 +255,7 @@ def localise(
     return LocalisedCells(
         index=index,
         category=category,
+        confidence=confidence,
         cells=int(cells.size),
         nearest_range_m=round(float(dist[k]), 3),
         nearest_xy_m=(round(float(x_m[k]), 3), round(float(y_m[k]), 3)),
@@ -283,7 +285,7 @@ def integrate_detections(
             skipped.append(f"detection {i} ({det.category}): no depth reading {where}")
             continue
         if localised is not None:
-            localised.append(localise(i, det.category, flat, pose, config.geometry))
+            localised.append(localise(i, det.category, det.confidence, flat, pose, config.geometry))
         added[det.category] = added.get(det.category, 0) + objects.setdefault(
             det.category, ObjectCells()
         ).add(flat, det.confidence, frame)

@@ -4,13 +4,15 @@ The planner answers ``stop`` once the agent is within reach of the goal instance
 map. Those cells can be wrong: a detection seen once and never again (a ghost), or a box that put
 the goal on the furniture in front of it. Before the agent stops, the current frame must show a
 detection of the goal category that lands on that instance (its cells within
-:data:`MATCH_RADIUS_M` of the instance's) at a range, measured by depth, within the success
-distance. Otherwise the agent turns towards the instance; facing it and still not re-detecting it,
-it looks down once (a low object close by can lie below a level camera's view); not re-detected
-then either, the instance has vanished on approach and is dropped (the agent looks up again if it
-looked down). Misses are counted only on arrival, where the planner has brought the agent within
-reach, so no wall stands between it and the instance: during the approach the loop cannot tell a
-ghost from an object a door jamb hides.
+:data:`MATCH_RADIUS_M` of the instance's) at a range, measured by depth (that of the most
+confident such detection), within :data:`STOP_RANGE_M`: the success distance less a margin. Beyond
+it, the agent moves closer (at most :data:`MAX_APPROACH_MOVES` times). Not re-detected, the agent turns
+towards the instance; facing it and still not re-detecting it, it looks down once (a low object
+close by can lie below a level camera's view); not re-detected then either, the instance has
+vanished on approach and is dropped (the agent looks up again if it looked down). Misses are
+counted only on arrival, where the planner has brought the agent within reach, so no wall stands
+between it and the instance: during the approach the loop cannot tell a ghost from an object a door
+jamb hides.
 
 Where the way closer is blocked (the last forward move failed, or the planner found the goal's
 cells unreachable) and the instance lies within the success distance, the agent stops if it
@@ -35,6 +37,14 @@ from objnav.contracts.planner import PlanStatus
 
 SUCCESS_DISTANCE_M = 1.0
 """ObjectNav's success distance (PROTOCOL.md; services/sim/gibson/protocol.py)."""
+STOP_RANGE_M = 0.9
+"""The verified stop's range by depth: the success distance less a margin for what the range does not
+measure exactly. The range runs from the pose to the centre of a 5 cm cell of the agent's own map
+(rotated against the scene's grid by the start heading), the success rule from the agent's cell to a
+cell of the scene's goal channel; each grid adds up to 0.035 m, and a rendered object reaches to its
+channel cells' outer edge. On the 125 Gibson training episodes with yolo (e089c08), 4 of the 13 stops
+outside the success region were re-detected at 0.96-0.97 m; where the way closer is blocked the
+success distance itself stands (:func:`check_blocked_stop`: no closer is possible)."""
 MATCH_RADIUS_M = 0.75
 """A detection re-detects an instance when its cells come this close to the instance's."""
 FACING_HALF_ANGLE_DEG = 25.0
@@ -112,7 +122,7 @@ def check_stop(
     """What to do where the planner would stop at ``instance`` (see the module's docstring)."""
     points, nearest = _sighting(check, instance, localised, goal, cell_size_m, origin_cell)
     if nearest is not None:
-        if nearest <= SUCCESS_DISTANCE_M:
+        if nearest <= STOP_RANGE_M:
             return Decision(Verdict.STOP, Action.STOP, f"re-detected at {nearest:.2f} m by depth")
         if check.approach_moves < MAX_APPROACH_MOVES:
             check.approach_moves += 1
@@ -168,12 +178,20 @@ def _sighting(
     cell_size_m: float,
     origin_cell: tuple[int, int],
 ) -> tuple[list[tuple[float, float]], float | None]:
-    """Follow ``instance``; its points, and the nearest range by depth at which this frame
-    re-detects it (None: not re-detected)."""
+    """Follow ``instance``; its points, and the range by depth at which this frame re-detects it
+    (None: not re-detected): that of the most confident detection landing on it. A box localises
+    from its central part's depth; a second, looser box of the same object (a toilet's box that takes
+    in the cabinet beside it, a couch's that takes in the table in front) scores lower and puts its
+    nearest cell on the furniture in front: on the 125 Gibson training episodes with yolo (e089c08),
+    4 of the 13 stops outside the success region came from such a box, the tighter one beside it
+    ranging 1.10-1.66 m where it ranged 0.67-0.96 m."""
     check.follow(instance)
     points = _instance_points(instance, cell_size_m, origin_cell)
-    ranges = [d.nearest_range_m for d in localised if matches(d, points, goal)]
-    return points, (min(ranges) if ranges else None)
+    on_it = [d for d in localised if matches(d, points, goal)]
+    if not on_it:
+        return points, None
+    best = max(on_it, key=lambda d: (d.confidence, -d.nearest_range_m))
+    return points, best.nearest_range_m
 
 
 def _turn(check: GoalCheck, bearing: float, why_prefix: str) -> Decision:

@@ -133,6 +133,7 @@ def test_detections_localise_objects_nearest_first(client: TestClient, put_frame
     assert too_long.status_code == 422 and too_long.json()["error"]["code"] == "VALIDATION_ERROR"
     [landed] = response.json()["localised"]
     assert landed["category"] == "bed" and abs(landed["nearest_range_m"] - 2.0) < 0.1
+    assert landed["confidence"] == 0.95  # the verified stop ranges with the most confident detection
 
 
 def test_a_forgotten_instance_is_gone_and_a_missing_one_is_a_404(

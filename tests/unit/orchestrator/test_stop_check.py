@@ -67,10 +67,13 @@ WEST = Frontier(
 )
 
 
-def landed(range_m: float, xy: tuple[float, float] = COUCH_NEAR_XY_M) -> LocalisedDetection:
+def landed(
+    range_m: float, xy: tuple[float, float] = COUCH_NEAR_XY_M, confidence: float = 0.8
+) -> LocalisedDetection:
     return LocalisedDetection(
         index=0,
         category="couch",
+        confidence=confidence,
         cells=12,
         nearest_range_m=range_m,
         nearest_xy_m=xy,
@@ -91,6 +94,25 @@ def test_a_detection_elsewhere_or_of_another_category_is_not_the_goal() -> None:
     chair = landed(0.8).model_copy(update={"category": "chair"})
     decision = check_stop(GoalCheck(), COUCH, [elsewhere, chair], "couch", pose, 0.05, (480, 480))
     assert decision.verdict == Verdict.ACT and decision.action == Action.LOOK_DOWN
+
+
+def test_a_range_inside_the_success_distance_but_past_the_stop_margin_moves_closer() -> None:
+    pose = Pose(x_m=2.05, y_m=0.0, heading_rad=0.0)
+    decision = check_stop(GoalCheck(), COUCH, [landed(0.95)], "couch", pose, 0.05, (480, 480))
+    assert decision.verdict == Verdict.ACT and decision.action == Action.MOVE_FORWARD
+
+
+def test_the_range_is_the_most_confident_detection_on_the_instance_not_the_nearest() -> None:
+    # a loose box of the same couch, scored lower, that takes in the table in front of it
+    pose = Pose(x_m=1.7, y_m=0.0, heading_rad=0.0)
+    tight, loose = landed(1.3, confidence=0.8), landed(0.7, xy=(2.4, 0.0), confidence=0.45)
+    decision = check_stop(GoalCheck(), COUCH, [loose, tight], "couch", pose, 0.05, (480, 480))
+    assert decision.verdict == Verdict.ACT and decision.action == Action.MOVE_FORWARD
+    assert "1.30 m" in decision.why
+    # the tighter box within range is a stop, whatever the looser one says
+    near, looser = landed(0.8, confidence=0.8), landed(1.4, confidence=0.45)
+    decision = check_stop(GoalCheck(), COUCH, [looser, near], "couch", pose, 0.05, (480, 480))
+    assert decision.verdict == Verdict.STOP
 
 
 def test_too_far_by_depth_moves_closer_then_gives_up() -> None:
