@@ -78,6 +78,7 @@ class ModelInfo(BaseModel):
         default_factory=dict, description="Model class name -> objnav category (None: dropped)."
     )
     masks: bool = Field(False, description="Detections carry instance masks (Detection.mask).")
+    task: str | None = Field(None, description="yolo: what the loaded weights are, 'detect' or 'segment'.")
     confidence_threshold: float | None = None
     image_size_px: int | None = None
     device: str | None = None

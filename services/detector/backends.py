@@ -13,9 +13,7 @@ def make_backend(settings: DetectorSettings) -> Backend:
     """An unloaded backend; call ``load()`` (it may raise WeightsError)."""
     aliases = build_aliases(settings.category_aliases)
     if settings.backend == BackendKind.GROUND_TRUTH:
-        return GroundTruthBackend(
-            aliases, min_pixels=settings.ground_truth_min_pixels, masks=settings.masks
-        )
+        return GroundTruthBackend(aliases, min_pixels=settings.ground_truth_min_pixels, masks=settings.masks)
     return YoloBackend(
         settings.weights,
         aliases,
@@ -26,4 +24,6 @@ def make_backend(settings: DetectorSettings) -> Backend:
         runtime=settings.runtime,
         onnx_cache_dir=settings.onnx_cache_dir,
         onnx_spinning=settings.onnx_spinning,
+        task=settings.task,
+        masks=settings.masks,
     )

@@ -43,6 +43,7 @@ def _train(args: argparse.Namespace) -> int:
             initial_weights=Path(args.weights) if args.weights else None,
             extra=_extra(args),
             threads=args.threads,
+            task=args.task,
         )
     print(
         f"weights: {result.weights}  epochs: {result.epochs_done}  time: {result.seconds:.0f} s  "
@@ -126,7 +127,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     detector = subparsers.add_parser("detector", help="train, evaluate and export detector weights")
     sub = detector.add_subparsers(dest="detector_command", required=True)
 
-    train = sub.add_parser("train", help="train YOLOv8n (from yolov8n.yaml, offline) on a YOLO dataset")
+    train = sub.add_parser(
+        "train",
+        help="train YOLOv8n or YOLOv8n-seg (from ultralytics' definitions, offline) on a YOLO dataset",
+    )
+    train.add_argument(
+        "--task",
+        choices=("detect", "segment"),
+        default="detect",
+        help="boxes, or instance masks (needs `objnav sim dataset --task segment` labels; "
+        "--weights may be box weights: their layers carry over)",
+    )
     train.add_argument(
         "--data",
         required=True,
@@ -157,7 +168,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     train.add_argument(
         "--weights",
         default=None,
-        help="start from these weights (fine-tune) instead of yolov8n.yaml's random ones",
+        help="start from these weights (fine-tune) instead of the definition's random ones",
     )
     train.add_argument("--batch", type=int, default=16)
     train.add_argument(

@@ -3,7 +3,8 @@
 Two kinds of figures:
 
 * mAP50 and mAP50-95 per class, from ultralytics' validator (all objects, all
-  confidences: the standard COCO-style average precision).
+  confidences: the standard COCO-style average precision); for segmentation weights, the same
+  for their masks against the labels' polygons (``mask_ap50``, ``mask_ap50_95``).
 * Recall and precision per goal category at the deployed confidence threshold,
   for objects of at least 32 x 32 px of area (COCO's "medium" and "large"):
   a ground-truth box counts as found when a detection of its category overlaps
@@ -52,6 +53,9 @@ _SCENE_KIND = re.compile(r"[a-z]+")
 class CategoryFigures:
     ap50: float | None = None
     ap50_95: float | None = None
+    mask_ap50: float | None = None
+    """Segmentation weights only: mask average precision at IoU 0.5 (the labels' polygons)."""
+    mask_ap50_95: float | None = None
     instances: int = 0
     recall: float | None = None
     precision: float | None = None
@@ -254,7 +258,7 @@ def _figures(
     _average_precision(weights, images, image_size_px, device, names, figures)
     _recall_precision(predictions, confidence_threshold, figures)
     goal_mean: dict[str, float | None] = {}
-    for key in ("ap50", "ap50_95", "recall", "precision"):
+    for key in ("ap50", "ap50_95", "mask_ap50", "mask_ap50_95", "recall", "precision"):
         values = [getattr(figures[c], key) for c in GOAL_CATEGORIES if c in figures]
         present = [v for v in values if v is not None]
         goal_mean[key] = round(float(np.mean(present)), 4) if present else None
@@ -289,7 +293,7 @@ def _average_precision(
                 {"path": tmp, "train": str(listing), "val": str(listing), "names": names}, sort_keys=False
             )
         )
-        model = ultralytics.YOLO(str(weights), task="detect")
+        model = ultralytics.YOLO(str(weights))  # detection or segmentation: the checkpoint says
         use_cpu_threads(model, None)
         metrics = model.val(
             data=str(yaml_path),
@@ -308,6 +312,12 @@ def _average_precision(
         name = names[int(cls)]
         figures[name].ap50 = round(float(box.ap50[k]), 4)
         figures[name].ap50_95 = round(float(box.ap[k]), 4)
+    seg = getattr(metrics, "seg", None)
+    if model.task == "segment" and seg is not None:
+        for k, cls in enumerate(box.ap_class_index):
+            name = names[int(cls)]
+            figures[name].mask_ap50 = round(float(seg.ap50[k]), 4)
+            figures[name].mask_ap50_95 = round(float(seg.ap[k]), 4)
 
 
 def _predict_all(
@@ -401,8 +411,10 @@ def _cell(value: float | None) -> str:
 
 
 def _rows(classes: Mapping[str, CategoryFigures], goal_mean: Mapping[str, float | None]) -> list[str]:
+    masks = any(f.mask_ap50 is not None for f in classes.values())
+    mask_head = f" {'mask50':>6} {'m50-95':>6}" if masks else ""
     lines = [
-        f"{'class':<16} {'inst':>5} {'mAP50':>6} {'50-95':>6} {'recall':>6} {'prec':>6}"
+        f"{'class':<16} {'inst':>5} {'mAP50':>6} {'50-95':>6}{mask_head} {'recall':>6} {'prec':>6}"
         "  (recall/prec: objects >= 32x32 px)",
     ]
     goal = [c for c in GOAL_CATEGORIES if c in classes]
@@ -410,13 +422,15 @@ def _rows(classes: Mapping[str, CategoryFigures], goal_mean: Mapping[str, float 
     for name in goal + others:
         f = classes[name]
         mark = "*" if name in GOAL_CATEGORIES else " "
+        mask = f" {_cell(f.mask_ap50)} {_cell(f.mask_ap50_95)}" if masks else ""
         lines.append(
-            f"{mark}{name:<15} {f.instances:>5} {_cell(f.ap50)} {_cell(f.ap50_95)} "
+            f"{mark}{name:<15} {f.instances:>5} {_cell(f.ap50)} {_cell(f.ap50_95)}{mask} "
             f"{_cell(f.recall)} {_cell(f.precision)}"
         )
     m = goal_mean
+    mask = f" {_cell(m.get('mask_ap50'))} {_cell(m.get('mask_ap50_95'))}" if masks else ""
     lines.append(
-        f"{'goal mean (*)':<16} {'':>5} {_cell(m.get('ap50'))} {_cell(m.get('ap50_95'))} "
+        f"{'goal mean (*)':<16} {'':>5} {_cell(m.get('ap50'))} {_cell(m.get('ap50_95'))}{mask} "
         f"{_cell(m.get('recall'))} {_cell(m.get('precision'))}"
     )
     return lines
@@ -433,11 +447,16 @@ def format_table(result: Evaluation) -> str:
     if len(result.sources) > 1:
         for source, part in result.sources.items():
             lines += ["", f"source {source}: {part.images} images", *_rows(part.classes, part.goal_mean)]
-    lines += ["", "goal mean by source:  mAP50  50-95 recall   prec"]
+    masks = any(p.goal_mean.get("mask_ap50") is not None for p in result.sources.values())
+    lines += [
+        "",
+        "goal mean by source:  mAP50  50-95" + (" mask50 m50-95" if masks else "") + " recall   prec",
+    ]
     for source, part in result.sources.items():
         m = part.goal_mean
+        mask = f" {_cell(m.get('mask_ap50'))} {_cell(m.get('mask_ap50_95'))}" if masks else ""
         lines.append(
-            f"  {source:<18} {_cell(m.get('ap50'))} {_cell(m.get('ap50_95'))} "
+            f"  {source:<18} {_cell(m.get('ap50'))} {_cell(m.get('ap50_95'))}{mask} "
             f"{_cell(m.get('recall'))} {_cell(m.get('precision'))}"
         )
     return "\n".join(lines)

@@ -15,7 +15,9 @@ def model_info(backend: Backend, settings: DetectorSettings) -> ModelInfo:
         loaded=backend.load_error is None,
         reason=backend.load_error,
         classes=backend.class_map(),
-        masks=bool(getattr(backend, "masks", False)),
+        masks=bool(
+            backend.has_masks if isinstance(backend, YoloBackend) else getattr(backend, "masks", False)
+        ),
     )
     if not isinstance(backend, YoloBackend):
         return info
@@ -26,6 +28,7 @@ def model_info(backend: Backend, settings: DetectorSettings) -> ModelInfo:
             "confidence_threshold": settings.confidence_threshold,
             "image_size_px": settings.image_size_px,
             "device": backend.device,
+            "task": backend.task,
             "runtime": backend.runtime.value if backend.runtime else None,
             "runtime_weights_path": str(loaded_from) if loaded_from else None,
             "runtime_note": backend.runtime_note,

@@ -12,6 +12,7 @@ from pydantic_settings import SettingsConfigDict
 from objnav.contracts.detector import DEFAULT_MAX_BATCH
 from objnav.settings import ServiceName, ServiceSettings
 from services.detector.core.runtime import Runtime
+from services.detector.core.yolo import Task
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "yolov8n-objnav.pt"
@@ -76,7 +77,12 @@ class DetectorSettings(ServiceSettings):
     masks: bool = Field(
         True,
         description="Detections carry instance masks when the backend has them (ground truth: the "
-        "semantic image's visible pixels; the yolo box model has none). False: boxes only.",
+        "semantic image's visible pixels; yolo: segmentation weights). False: boxes only.",
+    )
+    task: Task = Field(
+        Task.AUTO,
+        description="What the yolo weights must be: 'auto' (what they are), 'detect' (boxes) or "
+        "'segment' (instance masks); other weights are refused at load, by name.",
     )
     ground_truth_min_pixels: int = Field(
         1, ge=1, description="The ground-truth backend reports instances covering at least this many pixels."

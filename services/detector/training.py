@@ -1,8 +1,11 @@
-"""Train YOLOv8n on objnav's rendered frames, offline, resumable; export to ONNX.
+"""Train YOLOv8n (boxes) or YOLOv8n-seg (instance masks) on objnav's rendered frames, offline,
+resumable; export to ONNX.
 
-Training builds the network from ``yolov8n.yaml`` (ultralytics' model definition,
-random initial weights): nothing is downloaded. A run keeps its checkpoints in
-``run_dir``; running the same command again resumes from ``weights/last.pt``.
+Training builds the network from ``yolov8n.yaml`` or ``yolov8n-seg.yaml`` (ultralytics' model
+definitions, random initial weights), or starts from given weights: nothing is downloaded. Box
+weights can start a segmentation model: every layer of the same name and shape carries over (the
+backbone, the neck, the box and class branches); the mask branches start untrained. A run keeps
+its checkpoints in ``run_dir``; running the same command again resumes from ``weights/last.pt``.
 """
 
 from __future__ import annotations
@@ -21,7 +24,9 @@ from services.detector.core.yolo import import_ultralytics, use_cpu_threads
 from services.detector.datasets import load_dataset, write_training_yaml
 
 log = logging.getLogger("objnav.detector")
-MODEL_DEFINITION = "yolov8n.yaml"
+MODEL_DEFINITIONS = {"detect": "yolov8n.yaml", "segment": "yolov8n-seg.yaml"}
+"""The model definition of each task (``segment`` needs segmentation labels: ``objnav sim dataset
+--task segment``)."""
 
 
 @dataclass(frozen=True)
@@ -69,6 +74,7 @@ def train(
     initial_weights: Path | None = None,
     extra: dict[str, Any] | None = None,
     threads: int | None = None,
+    task: str = "detect",
 ) -> TrainResult:
     """Train (or resume) and copy the best checkpoint to ``out`` (``.pt``, or ``.onnx`` exported).
 
@@ -97,8 +103,17 @@ def train(
             None if vals is None else [load_dataset(v) for v in vals],
             run_dir.parent / f"{run_dir.name}.yaml",
         )
-        # From the model definition (random weights), or fine-tuning given weights.
-        model = ultralytics.YOLO(str(initial_weights) if initial_weights else MODEL_DEFINITION, task="detect")
+        if task not in MODEL_DEFINITIONS:
+            raise ValueError(f"task {task!r}: one of {', '.join(MODEL_DEFINITIONS)}")
+        # From the model definition (random weights), fine-tuning given weights, or (given weights of
+        # another task) the definition with every layer of theirs that fits.
+        pretrained: bool | str = initial_weights is not None
+        if initial_weights is None:
+            model = ultralytics.YOLO(MODEL_DEFINITIONS[task], task=task)
+        else:
+            model = ultralytics.YOLO(str(initial_weights))
+            if model.task != task:
+                model, pretrained = ultralytics.YOLO(MODEL_DEFINITIONS[task], task=task), str(initial_weights)
         use_cpu_threads(model, threads)
         model.train(
             data=str(yaml_path),
@@ -110,7 +125,7 @@ def train(
             project=str(run_dir.parent),
             name=run_dir.name,
             exist_ok=True,
-            pretrained=initial_weights is not None,
+            pretrained=pretrained,
             plots=False,
             amp=amp,
             seed=seed,

@@ -57,7 +57,7 @@ def export_onnx(weights: Path, out: Path, image_size_px: int) -> Path:
     with output_to_stderr(), tempfile.TemporaryDirectory(dir=out.parent, prefix=".export-") as scratch:
         source = Path(scratch) / Path(weights).name
         shutil.copyfile(weights, source)
-        model = ultralytics.YOLO(str(source), task="detect")
+        model = ultralytics.YOLO(str(source))  # detection or segmentation: the checkpoint says
         exported = model.export(
             format="onnx", imgsz=image_size_px, dynamic=True, simplify=False, device="cpu"
         )

@@ -1,4 +1,10 @@
-"""The YOLO backend: any ultralytics detection weights (``.pt`` or ``.onnx``) from a path.
+"""The YOLO backend: any ultralytics detection or instance-segmentation weights (``.pt`` or
+``.onnx``) from a path.
+
+Segmentation weights (``objnav detector train --task segment``) give each detection its instance
+mask (an RLE of the frame's size, ``Detection.mask``): the mapper then localises the object from its
+own pixels, never the floor or the furniture in front of it. ``task`` says what the weights must
+be: ``auto`` takes what they are; ``detect`` or ``segment`` refuse other weights by name.
 
 Nothing here downloads: ``YOLO_OFFLINE=1`` is set before ultralytics is imported,
 and weights are only ever read from the configured file. Class names come from
@@ -13,6 +19,7 @@ import os
 import sys
 import threading
 from collections.abc import Iterator, Mapping, Sequence
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +28,7 @@ import numpy as np
 from objnav.contracts.common import Detection
 from objnav.devices import resolve_device
 from objnav.files import file_sha256
+from objnav.masks import rle_from_bool
 from services.detector.core.backend import FrameData, WeightsError
 from services.detector.core.onnx_yolo import Boxes
 from services.detector.core.runtime import Runtime, weights_for_runtime
@@ -30,6 +38,30 @@ log = logging.getLogger("objnav.detector")
 
 YOLO = "yolo"
 WEIGHT_SUFFIXES = (".pt", ".onnx")
+
+
+class Task(StrEnum):
+    AUTO = "auto"
+    DETECT = "detect"
+    SEGMENT = "segment"
+
+
+TASK_FIX = {
+    Task.DETECT: "point OBJNAV_DETECTOR_WEIGHTS at box weights, or set OBJNAV_DETECTOR_TASK=auto",
+    Task.SEGMENT: "point OBJNAV_DETECTOR_WEIGHTS at segmentation weights (`objnav detector train --task "
+    "segment`), or set OBJNAV_DETECTOR_TASK=auto",
+}
+
+
+def check_task(weights_path: Path, found: str, wanted: Task) -> None:
+    """Raise :class:`WeightsError` naming the weights when they are not a model of ``wanted``'s task."""
+    if found not in (Task.DETECT, Task.SEGMENT):
+        raise WeightsError(f"weights at {weights_path} are a {found} model, not detect or segment")
+    if wanted != Task.AUTO and found != wanted:
+        raise WeightsError(
+            f"weights at {weights_path} are a {found} model, but task {wanted} was asked for: "
+            + TASK_FIX[wanted]
+        )
 
 
 def import_ultralytics() -> Any:
@@ -104,7 +136,8 @@ def check_weights_file(path: Path) -> None:
 
 
 class YoloBackend:
-    """Ultralytics YOLO detection weights; ``load()`` must succeed before ``detect_batch``."""
+    """Ultralytics YOLO detection or segmentation weights; ``load()`` must succeed before
+    ``detect_batch``. ``masks``: segmentation weights attach instance masks (False: boxes only)."""
 
     kind = YOLO
     channels: tuple[str, ...] = ("rgb",)
@@ -120,8 +153,14 @@ class YoloBackend:
         runtime: Runtime = Runtime.PYTORCH,
         onnx_cache_dir: Path | None = None,
         onnx_spinning: bool = False,
+        task: Task = Task.AUTO,
+        masks: bool = True,
     ) -> None:
         self.weights_path = Path(weights_path)
+        self.requested_task = Task(task)
+        self.task: str | None = None
+        """What the loaded weights are: 'detect' or 'segment'."""
+        self.masks = masks
         self.onnx_spinning = onnx_spinning
         self.aliases = dict(aliases)
         self.confidence_threshold = confidence_threshold
@@ -148,6 +187,11 @@ class YoloBackend:
     def load_error(self) -> str | None:
         return self._error
 
+    @property
+    def has_masks(self) -> bool:
+        """Whether detections carry instance masks (segmentation weights, masks on)."""
+        return self.task == Task.SEGMENT and self.masks
+
     def load(self) -> None:
         try:
             check_weights_file(self.weights_path)
@@ -162,15 +206,15 @@ class YoloBackend:
                 digest,
             )
             model = self._open(runtime, path)
-            task = getattr(model, "task", "detect")
-            if task != "detect":
-                raise WeightsError(f"weights at {self.weights_path} are a {task} model, not detect")
+            task = str(getattr(model, "task", "detect"))
+            check_task(self.weights_path, task, self.requested_task)
+            self.task = task
             self._model = model
             self._names = {int(k): str(v) for k, v in dict(model.names).items()}
             self._categories = map_class_names(self._names, self.aliases)
             self.cache_id = (
                 f"{self.model}@{digest[:12]}:conf={self.confidence_threshold:g}:imgsz={self.image_size_px}"
-                f":iou={self.iou_threshold:g}:rt={runtime.value}"
+                f":iou={self.iou_threshold:g}:rt={runtime.value}:masks={int(self.has_masks)}"
             )
             self.runtime, self.runtime_weights_path = runtime, path
             self._error = None
@@ -194,11 +238,11 @@ class YoloBackend:
                 from services.detector.core.onnx_yolo import OnnxYolo
 
                 return OnnxYolo(path, spinning=self.onnx_spinning)
-            return import_ultralytics().YOLO(str(path), task="detect")
+            return import_ultralytics().YOLO(str(path))  # the task is the checkpoint's own
         except Exception as exc:  # onnxruntime and ultralytics raise many types for a bad file
             raise WeightsError(
                 f"cannot load weights at {self.weights_path} ({type(exc).__name__}: {exc}); "
-                "is it an ultralytics YOLO detection model?"
+                "is it an ultralytics YOLO detection or segmentation model?"
             ) from None
 
     def class_map(self) -> dict[str, str | None]:
@@ -209,7 +253,11 @@ class YoloBackend:
             with self._lock:  # one onnxruntime session, one batch at a time
                 return list(
                     self._model.predict(
-                        list(rgb_images), self.image_size_px, self.confidence_threshold, self.iou_threshold
+                        list(rgb_images),
+                        self.image_size_px,
+                        self.confidence_threshold,
+                        self.iou_threshold,
+                        masks=self.has_masks,
                     )
                 )
         # ultralytics takes numpy images in OpenCV's BGR order.
@@ -222,8 +270,9 @@ class YoloBackend:
                 iou=self.iou_threshold,
                 device=self.device,
                 verbose=False,
+                retina_masks=True,  # masks at the image's own size, cut at each box
             )
-        return [_boxes_of(result) for result in results]
+        return [_boxes_of(result, self.has_masks) for result in results]
 
     def detect_batch(self, frames: Sequence[FrameData]) -> list[list[Detection]]:
         if self._model is None:
@@ -239,13 +288,22 @@ class YoloBackend:
 
     def _detections(self, boxes: Boxes) -> list[Detection]:
         out: list[Detection] = []
-        for box, confidence, cls in zip(
-            boxes.xyxy_px.astype(float), boxes.confidence.astype(float), boxes.class_id.astype(int),
-            strict=True,
+        for k, (box, confidence, cls) in enumerate(
+            zip(
+                boxes.xyxy_px.astype(float),
+                boxes.confidence.astype(float),
+                boxes.class_id.astype(int),
+                strict=True,
+            )
         ):
             category = self._categories.get(int(cls))
             if category is None:
                 continue
+            mask = None
+            if boxes.masks is not None:
+                if not boxes.masks[k].any():
+                    continue  # a box whose mask kept no pixel (ultralytics drops those too)
+                mask = rle_from_bool(boxes.masks[k])
             x1, y1, x2, y2 = (round(float(v), 2) for v in box)
             out.append(
                 Detection(
@@ -253,12 +311,21 @@ class YoloBackend:
                     confidence=round(float(min(max(confidence, 0.0), 1.0)), 4),
                     box_xyxy_px=(x1, y1, x2, y2),
                     source=self.source,
+                    mask=mask,
                 )
             )
         return out
 
 
-def _boxes_of(result: Any) -> Boxes:
-    """An ultralytics ``Results`` as plain arrays."""
+def _boxes_of(result: Any, masks: bool) -> Boxes:
+    """An ultralytics ``Results`` as plain arrays (with its masks, when asked and present)."""
     boxes = result.boxes
-    return Boxes(boxes.xyxy.cpu().numpy(), boxes.conf.cpu().numpy(), boxes.cls.cpu().numpy().astype(int))
+    xyxy, conf, cls = boxes.xyxy.cpu().numpy(), boxes.conf.cpu().numpy(), boxes.cls.cpu().numpy().astype(int)
+    instance = None
+    if masks:
+        height, width = result.orig_shape
+        data = result.masks
+        instance = (
+            np.zeros((0, height, width), bool) if data is None else data.data.cpu().numpy().astype(bool)
+        )
+    return Boxes(xyxy, conf, cls, instance)

@@ -20,15 +20,20 @@ from services.detector.app import create_app
 from services.detector.local import LocalDetectorClient
 from services.detector.settings import DetectorSettings
 from tests.service.detector.helpers import CountingBackend, cache_keys, png
-from tests.unit.detector.synthetic import SIDE_PX, draw
+from tests.unit.detector.synthetic import SIDE_PX, draw, draw_disc
 
 pytestmark = pytest.mark.slow
 
 
 def settings_for(redis_url: str, weights: Path, **extra: object) -> DetectorSettings:
     return DetectorSettings(
-        redis_url=redis_url, weights=weights, image_size_px=SIDE_PX, confidence_threshold=0.25,
-        device="cpu", max_image_pixels=200_000, **extra,  # type: ignore[arg-type]
+        redis_url=redis_url,
+        weights=weights,
+        image_size_px=SIDE_PX,
+        confidence_threshold=0.25,
+        device="cpu",
+        max_image_pixels=200_000,
+        **extra,  # type: ignore[arg-type]
     )
 
 
@@ -108,8 +113,12 @@ def test_uploaded_images_are_detected_and_conversions_noted(
     [
         (b"definitely not an image", "image/png", 415, "NOT_AN_IMAGE"),
         (png(np.zeros((16, 16, 3), np.uint8))[:40], "image/png", 422, "CORRUPT_IMAGE"),
-        (jpeg(np.random.default_rng(1).integers(0, 255, (64, 64, 3), dtype=np.uint8))[:300], "image/jpeg",
-         422, "CORRUPT_IMAGE"),
+        (
+            jpeg(np.random.default_rng(1).integers(0, 255, (64, 64, 3), dtype=np.uint8))[:300],
+            "image/jpeg",
+            422,
+            "CORRUPT_IMAGE",
+        ),
         (b"", "image/png", 422, "EMPTY_IMAGE"),
         (png(np.zeros((500, 500), np.uint8)), "image/png", 413, "IMAGE_TOO_LARGE"),
         (png(np.zeros((8, 8, 3), np.uint8)), "image/gif", 415, "UNSUPPORTED_MEDIA_TYPE"),
@@ -176,3 +185,27 @@ def test_unreadable_weights_are_not_ready(redis_url: str, tmp_path: Path) -> Non
     with TestClient(create_app(settings_for(redis_url, broken))) as client:
         ready = client.get("/readyz")
         assert ready.status_code == 503 and str(broken) in " ".join(ready.json()["reasons"])
+
+
+def test_segmentation_weights_send_masks_and_say_so(redis_url: str, tiny_segment_weights: Path) -> None:
+    with TestClient(create_app(settings_for(redis_url, tiny_segment_weights))) as client:
+        model = client.get("/v1/model").json()
+        assert model["loaded"] and model["task"] == "segment" and model["masks"] is True
+        response = post_image(client, png(draw_disc(0, 5000)[0]))
+        assert response.status_code == 200, response.text
+        detections = response.json()["detections"]
+        assert detections and all(d["mask"]["size_hw_px"] == [SIDE_PX, SIDE_PX] for d in detections)
+        assert all(sum(d["mask"]["counts"]) == SIDE_PX * SIDE_PX for d in detections)
+
+
+def test_weights_of_another_task_than_configured_are_not_ready(
+    redis_url: str, tiny_segment_weights: Path
+) -> None:
+    app = create_app(settings_for(redis_url, tiny_segment_weights, task="detect"))
+    with TestClient(app) as client:
+        ready = client.get("/readyz")
+        assert ready.status_code == 503
+        reasons = " ".join(ready.json()["reasons"])
+        assert tiny_segment_weights.name in reasons and "task detect" in reasons
+        response = post_image(client, png(draw_disc(0, 5000)[0]))
+        assert response.status_code == 503 and response.json()["error"]["code"] == "MODEL_NOT_LOADED"

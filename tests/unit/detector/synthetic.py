@@ -84,3 +84,67 @@ def trained_weights(cache_dir: Path, epochs: int = 40) -> Path:
         extra={"warmup_epochs": 0, "val": False, "mosaic": 0.0},
     )
     return out
+
+
+SEGMENT_RECIPE = "seg-v1-64img-60ep-64px-warmup0-batch8"
+
+
+def draw_disc(index: int, seed_offset: int = 0) -> tuple[np.ndarray, int, np.ndarray]:
+    """Image ``index`` for segmentation: (rgb, class, (64, 64) bool mask) of one solid ellipse.
+
+    An ellipse leaves a fifth of its box empty, so a mask that is only the box fails the tests."""
+    rng = random.Random(index + seed_offset + 77)
+    rgb = np.full((SIDE_PX, SIDE_PX, 3), rng.randint(90, 160), np.uint8)
+    cls = index % 2
+    rx, ry = rng.randint(10, 18), rng.randint(10, 18)
+    cx, cy = rng.randint(rx, SIDE_PX - rx), rng.randint(ry, SIDE_PX - ry)
+    rows, cols = np.mgrid[0:SIDE_PX, 0:SIDE_PX]
+    mask = ((cols + 0.5 - cx) / rx) ** 2 + ((rows + 0.5 - cy) / ry) ** 2 <= 1.0
+    rgb[mask] = COLOURS_RGB[cls]
+    return rgb, cls, mask
+
+
+def write_segment_dataset(root: Path, n_train: int = 64, n_val: int = 8) -> Path:
+    """A YOLO segmentation folder: each label line is the class and the ellipse's outline polygon
+    (normalised x y pairs), as ``objnav sim dataset --task segment`` writes."""
+    import cv2
+
+    for split, count, split_offset in (("train", n_train, 0), ("val", n_val, 1000)):
+        (root / "images" / split).mkdir(parents=True, exist_ok=True)
+        (root / "labels" / split).mkdir(parents=True, exist_ok=True)
+        for i in range(count):
+            rgb, cls, mask = draw_disc(i, split_offset)
+            Image.fromarray(rgb).save(root / "images" / split / f"{i:03d}.png")
+            contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            points = max(contours, key=len).reshape(-1, 2) / SIDE_PX
+            coords = " ".join(f"{x:.6f} {y:.6f}" for x, y in points)
+            (root / "labels" / split / f"{i:03d}.txt").write_text(f"{cls} {coords}\n")
+    data = {"path": ".", "train": "images/train", "val": "images/val", "names": dict(enumerate(NAMES))}
+    (root / "data.yaml").write_text(yaml.safe_dump(data))
+    return root
+
+
+def trained_segment_weights(cache_dir: Path, box_weights: Path | None = None, epochs: int = 60) -> Path:
+    """YOLOv8n-seg trained on :func:`write_segment_dataset` (reused from ``cache_dir``); from
+    ``box_weights`` when given (their layers carry over), else from random weights."""
+    start = "from-box" if box_weights is not None else "scratch"
+    out = cache_dir / f"{SEGMENT_RECIPE}-{epochs}-{start}.pt"
+    if out.is_file():
+        return out
+    from services.detector.training import train
+
+    data = write_segment_dataset(cache_dir / "seg-data")
+    train(
+        data,
+        epochs,
+        SIDE_PX,
+        out,
+        run_dir=cache_dir / f"seg-run-{epochs}-{start}",
+        batch=8,
+        workers=0,
+        device="cpu",
+        initial_weights=box_weights,
+        extra={"warmup_epochs": 0, "val": False, "mosaic": 0.0},
+        task="segment",
+    )
+    return out

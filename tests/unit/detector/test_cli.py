@@ -76,7 +76,8 @@ def test_train_writes_weights_and_rerunning_resumes_instead_of_starting_over(
     assert report["images"] == 4
     assert set(report["classes"]) == {"chair", "couch"}  # 'sofa' in data.yaml maps to couch
     assert report["classes"]["chair"]["instances"] + report["classes"]["couch"]["instances"] == 4
-    assert set(report["goal_mean"]) == {"ap50", "ap50_95", "recall", "precision"}
+    assert set(report["goal_mean"]) == {"ap50", "ap50_95", "mask_ap50", "mask_ap50_95", "recall", "precision"}
+    assert report["goal_mean"]["mask_ap50"] is None  # box weights: no mask figures
 
     tuned = tmp_path / "w" / "tuned.pt"
     assert (

@@ -87,5 +87,6 @@ def test_eval_cli_names_sources_by_folder_and_prints_them_as_json(
     assert report["images"] == 10
     assert {k: v["images"] for k, v in report["sources"].items()} == {"mine": 4, "unknown": 6}
     for part in report["sources"].values():
-        assert set(part["goal_mean"]) == {"ap50", "ap50_95", "recall", "precision"}
+        figures = {"ap50", "ap50_95", "mask_ap50", "mask_ap50_95", "recall", "precision"}
+        assert set(part["goal_mean"]) == figures
         assert set(part["classes"]) == {"chair", "couch"}
