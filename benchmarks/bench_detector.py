@@ -11,11 +11,17 @@ Service and in-process calls alternate in rounds of short phases, so machine noi
 * agreement: PyTorch and ONNX detections on the same frames, matched by category with box
   IoU >= 0.9 and confidence within 0.02.
 
+* segmentation weights (``--pt`` of ``objnav detector train --task segment``): the masks' bytes on
+  the wire, each frame's ``DetectResponse`` JSON with its masks less the same without them; and,
+  with ``--baseline BOX.pt``, those box weights' ONNX export timed in process in the same rounds.
+
 Targets (issue 6): <= 40 ms median per frame at the default image size; the service <= 1.2x
-the in-process model.
+the in-process model. Issue 19 (segmentation weights): <= 35 ms per frame through the service, and
+masks <= 20 KB per frame on the wire.
 
     .venv/bin/python benchmarks/bench_detector.py [--frames DIR] [--repeats 30]
         [--pt services/detector/weights/yolov8n-objnav.pt] [--onnx FILE] [--service-weights onnx|pt]
+        [--baseline BOX.pt]
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from PIL import Image
 
 from objnav.clients.detector import DetectorClient
 from objnav.contracts.common import Detection
+from objnav.contracts.detector import DetectResponse
 from objnav.store import Store, connect
 from objnav.testing import ServiceProcess, free_port, redis_server, wait_until
 from services.detector.core.backend import FrameData
@@ -86,6 +93,20 @@ def agreement(a: list[list[Detection]], b: list[list[Detection]]) -> tuple[int, 
     return matched, total
 
 
+def mask_bytes(backend: YoloBackend, frames: list[np.ndarray]) -> list[int]:
+    """Per frame: the bytes its detections' masks add to the DetectResponse JSON."""
+    out = []
+    for rgb in frames:
+        (dets,) = backend.detect_batch([FrameData(rgb=rgb)])
+        sizes = []
+        for found in (dets, [d.model_copy(update={"mask": None}) for d in dets]):
+            answer = DetectResponse(frame_key="bench", model=backend.model, detections=found,
+                                    image_width_px=rgb.shape[1], image_height_px=rgb.shape[0])
+            sizes.append(len(answer.model_dump_json()))
+        out.append(sizes[0] - sizes[1])
+    return out
+
+
 def timed_ms(fn: Callable[[], object]) -> float:
     start = time.perf_counter()
     fn()
@@ -101,6 +122,8 @@ def main() -> None:
                         help="ONNX weights (default: exported from --pt into a temporary folder)")
     parser.add_argument("--service-weights", choices=["onnx", "pt"], default="onnx",
                         help="what the service runs (default: onnx, the CPU default runtime)")
+    parser.add_argument("--baseline", type=Path, default=None,
+                        help="box weights timed (ONNX, in process) in the same rounds, e.g. the shipped ones")
     parser.add_argument("--conf", type=float, default=DEFAULT_CONFIDENCE)
     parser.add_argument("--imgsz", type=int, default=DEFAULT_IMAGE_SIZE_PX)
     args = parser.parse_args()
@@ -112,8 +135,13 @@ def main() -> None:
     source = "rendered" if args.frames else "noise"
     print(f"{len(frames)} {source} frames of {WIDTH_PX}x{HEIGHT_PX}, imgsz {args.imgsz}, conf {args.conf}, "
           f"{args.repeats} repeats, in 3 rounds (medians, ms)")
+    baseline = None
+    if args.baseline is not None:
+        baseline = export_onnx(args.baseline, Path(exported.name) / f"baseline-{args.baseline.stem}.onnx",
+                               args.imgsz)
     backends = {name: make_backend(path, args.conf, args.imgsz) for name, path in
-                (("pt", args.pt), ("onnx", args.onnx)) if path is not None and path.is_file()}
+                (("pt", args.pt), ("onnx", args.onnx), ("baseline-onnx", baseline))
+                if path is not None and path.is_file()}
     service_weights = args.onnx if args.service_weights == "onnx" else args.pt
     batch_repeats = max(5, args.repeats // 3)
     single: dict[str, list[float]] = {name: [] for name in [*backends, "service", "cached"]}
@@ -175,6 +203,14 @@ def main() -> None:
     print(f"service / in-process {args.service_weights}: {med['service'] / base:.2f}x per frame, "
           f"{med_batch['service'] / med_batch[args.service_weights]:.2f}x per batch of {BATCH}")
     print(f"service, cached frame: {med['cached']:.2f} ms")
+    if "baseline-onnx" in backends and "onnx" in backends:
+        print(f"in-process onnx / baseline onnx ({args.baseline.name}): "
+              f"{med['onnx'] / med['baseline-onnx']:.2f}x per frame")
+    if "onnx" in backends and backends["onnx"].has_masks:
+        extra = mask_bytes(backends["onnx"], frames)
+        print(f"masks on the wire (DetectResponse JSON with masks - without), {len(frames)} frames: "
+              f"median {statistics.median(extra):.0f} B, max {max(extra)} B; target <= 20000 B: "
+              f"{'met' if max(extra) <= 20000 else 'MISSED'}")
     if {"pt", "onnx"} <= backends.keys():
         inputs = [FrameData(rgb=f) for f in frames]
         matched, total = agreement(backends["pt"].detect_batch(inputs), backends["onnx"].detect_batch(inputs))
@@ -184,6 +220,9 @@ def main() -> None:
     print(f"targets: <= 40 ms/frame through the service: {'met' if med['service'] <= 40 else 'MISSED'} "
           f"({med['service']:.1f} ms); service <= 1.2x in-process: "
           f"{'met' if med['service'] <= 1.2 * base else 'MISSED'} ({med['service'] / base:.2f}x)")
+    if "onnx" in backends and backends["onnx"].has_masks:
+        print(f"segmentation target (issue 19): <= 35 ms/frame through the service: "
+              f"{'met' if med['service'] <= 35 else 'MISSED'} ({med['service']:.1f} ms)")
 
 
 if __name__ == "__main__":
