@@ -43,7 +43,12 @@ def at_goal(
         state.stop_reason = StopReason.PLANNER_STOP
         return Action.STOP
     decision = check_stop(
-        state.goal_check, instance, state.localised, state.spec.goal, *_where(state, geometry)
+        state.goal_check,
+        instance,
+        state.localised,
+        state.spec.goal,
+        *_where(state, geometry),
+        collided=state.step.collided,
     )
     record_check(trajectory, state.step.step, decision, instance)
     if decision.verdict == Verdict.STOP:

@@ -6,7 +6,9 @@ the goal on the furniture in front of it. Before the agent stops, the current fr
 detection of the goal category that lands on that instance (its cells within
 :data:`MATCH_RADIUS_M` of the instance's) at a range, measured by depth (that of the most
 confident such detection), within :data:`STOP_RANGE_M`: the success distance less a margin. Beyond
-it, the agent moves closer (at most :data:`MAX_APPROACH_MOVES` times). Not re-detected, the agent turns
+it, the agent moves closer (at most :data:`MAX_APPROACH_MOVES` times); within the success distance
+itself it stops once closer is not to be had (the last move failed, or the moves are used up),
+beyond it the instance is dropped then. Not re-detected, the agent turns
 towards the instance; facing it and still not re-detecting it, it looks down once (a low object
 close by can lie below a level camera's view); not re-detected then either, the instance has
 vanished on approach and is dropped (the agent looks up again if it looked down). Misses are
@@ -118,12 +120,18 @@ def check_stop(
     pose: Pose,
     cell_size_m: float,
     origin_cell: tuple[int, int],
+    collided: bool = False,
 ) -> Decision:
-    """What to do where the planner would stop at ``instance`` (see the module's docstring)."""
+    """What to do where the planner would stop at ``instance`` (see the module's docstring).
+    ``collided``: the last forward move failed."""
     points, nearest = _sighting(check, instance, localised, goal, cell_size_m, origin_cell)
     if nearest is not None:
         if nearest <= STOP_RANGE_M:
             return Decision(Verdict.STOP, Action.STOP, f"re-detected at {nearest:.2f} m by depth")
+        if nearest <= SUCCESS_DISTANCE_M and (collided or check.approach_moves >= MAX_APPROACH_MOVES):
+            # within the success distance and no closer to be had: the margin asks only for a try
+            tried = "the last move failed" if collided else f"after {check.approach_moves} moves closer"
+            return Decision(Verdict.STOP, Action.STOP, f"re-detected at {nearest:.2f} m by depth, {tried}")
         if check.approach_moves < MAX_APPROACH_MOVES:
             check.approach_moves += 1
             return _towards(pose, points[0], f"re-detected at {nearest:.2f} m: closer", Action.MOVE_FORWARD)

@@ -102,6 +102,19 @@ def test_a_range_inside_the_success_distance_but_past_the_stop_margin_moves_clos
     assert decision.verdict == Verdict.ACT and decision.action == Action.MOVE_FORWARD
 
 
+def test_within_the_success_distance_it_stops_once_closer_is_not_to_be_had() -> None:
+    pose = Pose(x_m=2.05, y_m=0.0, heading_rad=0.0)
+    blocked = check_stop(GoalCheck(), COUCH, [landed(0.95)], "couch", pose, 0.05, (480, 480), collided=True)
+    assert blocked.verdict == Verdict.STOP and "the last move failed" in blocked.why
+    check = GoalCheck()
+    decisions = [check_stop(check, COUCH, [landed(0.95)], "couch", pose, 0.05, (480, 480)) for _ in range(4)]
+    assert [d.action for d in decisions[:3]] == [Action.MOVE_FORWARD] * 3
+    assert decisions[3].verdict == Verdict.STOP and "after 3 moves closer" in decisions[3].why
+    # beyond the success distance a failed move is no reason to stop
+    far = check_stop(GoalCheck(), COUCH, [landed(1.05)], "couch", pose, 0.05, (480, 480), collided=True)
+    assert far.verdict == Verdict.ACT
+
+
 def test_the_range_is_the_most_confident_detection_on_the_instance_not_the_nearest() -> None:
     # a loose box of the same couch, scored lower, that takes in the table in front of it
     pose = Pose(x_m=1.7, y_m=0.0, heading_rad=0.0)
