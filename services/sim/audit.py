@@ -10,6 +10,12 @@ Every frame is also checked for **leaks**: an instance seen through more than
 :data:`LEAK_DEPTH_M` of cells that are neither free floor nor an object's footprint, i.e.
 through a wall (a partition with a hole lets agents see, and then walk towards, goals in the
 next room).
+
+Where the scene's task defines goals by a category channel (Gibson: the success region is the
+channel dilated by the success distance), each instance also gets its **overhang**: how far its
+rendered footprint reaches past the channel's cells. An agent that stops at the success distance
+from what it sees stops outside the region by as much: an object rendered as its cells'
+minimum-area rectangle covers cells the channel does not hold.
 """
 
 from __future__ import annotations
@@ -35,6 +41,8 @@ VISIBLE_FRACTION = 0.005
 """Below this share of the frame an instance counts as not visible (0.5%: 1,536 px at 640 x 480)."""
 SMALL_FRACTION = 0.02
 DEFAULT_SUCCESS_DISTANCE_M = 1.0
+OVERHANG_REPORT_M = 0.15
+"""An instance whose footprint reaches more than this past its goal channel (three cells) is listed."""
 LEAK_DEPTH_M = 0.3
 LEAK_MIN_FRACTION = 0.001
 """An instance leaks in a frame when this share of the frame sees it through a wall."""
@@ -51,6 +59,8 @@ class AuditGrids:
     stand: BoolGrid  # (H, W) cells the agent can stand on
     open_space: BoolGrid  # (H, W) free floor or an object's footprint: not a wall
     success_distance_m: float = DEFAULT_SUCCESS_DISTANCE_M
+    goal_channels: dict[str, BoolGrid] | None = None
+    """Per goal category, the (H, W) cells the task's success region grows from (Gibson), if any."""
 
 
 @dataclass
@@ -64,6 +74,8 @@ class InstanceVisibility:
     views: int
     best_fraction: float
     best_pose: tuple[float, float, float, float] | None  # x_m, y_m, yaw_rad, tilt_rad
+    overhang_m: float | None = None
+    """How far its rendered footprint reaches past its category's goal channel (None: no channel)."""
 
     @property
     def visible(self) -> bool:
@@ -82,9 +94,14 @@ class SceneAudit:
     def never_visible(self) -> list[InstanceVisibility]:
         return [i for i in self.instances if i.stand_cells > 0 and not i.visible]
 
+    @property
+    def overhanging(self) -> list[InstanceVisibility]:
+        return [i for i in self.instances if i.overhang_m is not None and i.overhang_m > OVERHANG_REPORT_M]
+
     def to_json(self) -> dict[str, Any]:
         out = asdict(self)
         out["never_visible"] = [asdict(i) for i in self.never_visible]
+        out["overhanging"] = [asdict(i) for i in self.overhanging]
         out["leak_fraction"] = self.leak_frames / self.frames if self.frames else 0.0
         return out
 
@@ -109,14 +126,30 @@ def success_region(obj: SceneObject, frame: GridFrame, distance_m: float) -> Boo
     return np.asarray(ndimage.distance_transform_edt(~footprint) * frame.cell_size_m <= distance_m)
 
 
+def overhang_m(obj: SceneObject, frame: GridFrame, channel: BoolGrid) -> float:
+    """The farthest cell of the object's footprint (cell centres inside its box) from the channel's
+    cells, in metres (0: the footprint lies on the channel)."""
+    footprint = footprint_cells(obj, frame)
+    if not footprint.any() or not channel.any():
+        return 0.0 if channel.any() else math.inf
+    distance = ndimage.distance_transform_edt(~channel, return_distances=True) * frame.cell_size_m
+    return round(float(np.asarray(distance)[footprint].max()), 3)
+
+
 def grids_of(scene: Scene, nav: NavGrid) -> AuditGrids:
-    """Stand cells (where the agent may be), open space (the grid's free floor or a footprint) and the
-    success distance of a scene (its task's, or 1 m)."""
+    """Stand cells (where the agent may be), open space (the grid's free floor or a footprint), the
+    success distance of a scene (its task's, or 1 m) and its task's goal channels (Gibson's)."""
     open_space = nav.free.copy()
     for obj in scene.objects:
         open_space |= footprint_cells(obj, nav.frame, FOOTPRINT_MARGIN_M)
     success_m = scene.task.success_distance_m if scene.task is not None else DEFAULT_SUCCESS_DISTANCE_M
-    return AuditGrids(nav.frame, np.asarray(nav.navigable, bool), open_space, success_m)
+    channels = None
+    task_grids = getattr(scene.task, "grids", None)
+    if task_grids is not None and task_grids.frame == nav.frame:
+        from services.sim.gibson.build import OBJNAV_NAMES  # only scenes of the Gibson protocol
+
+        channels = {c: np.asarray(task_grids.objects[OBJNAV_NAMES.index(c)], bool) for c in GOAL_CATEGORIES}
+    return AuditGrids(nav.frame, np.asarray(nav.navigable, bool), open_space, success_m, channels)
 
 
 def spread_cells(cells: npt.NDArray[np.int64], first: int, count: int) -> list[int]:
@@ -235,6 +268,8 @@ def audit_scene(
         result = InstanceVisibility(
             scene_id, obj.instance_id, obj.category, cx, cy, stand, len(poses), 0.0, None
         )
+        if grids.goal_channels is not None and obj.category in grids.goal_channels:
+            result.overhang_m = overhang_m(obj, grids.frame, grids.goal_channels[obj.category])
         if stand == 0:
             audit.warnings.append(
                 f"{scene_id}: {obj.category} #{obj.instance_id} at ({cx:.2f}, {cy:.2f}) has no cell the "

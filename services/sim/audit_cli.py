@@ -30,7 +30,7 @@ def _write_atomic(path: Path, text: str) -> None:
 
 
 def summary(audits: list[Any]) -> dict[str, Any]:
-    from services.sim.audit import SMALL_FRACTION
+    from services.sim.audit import OVERHANG_REPORT_M, SMALL_FRACTION
 
     instances = [i for a in audits for i in a.instances]
     standable = [i for i in instances if i.stand_cells > 0]
@@ -47,6 +47,8 @@ def summary(audits: list[Any]) -> dict[str, Any]:
         "instances_without_stand_cell": len(instances) - len(standable),
         "never_visible": sum(len(a.never_visible) for a in audits),
         "small": sum(1 for i in standable if i.visible and i.best_fraction < SMALL_FRACTION),
+        f"overhang_over_{OVERHANG_REPORT_M:g}_m": sum(len(a.overhanging) for a in audits),
+        "overhang_max_m": max((i.overhang_m for i in instances if i.overhang_m is not None), default=None),
         "frames": frames,
         "leak_frames": leaks,
         "leak_fraction": leaks / frames if frames else 0.0,
@@ -74,7 +76,11 @@ def audit(args: argparse.Namespace) -> int:
                 loaded = world.scene(scene_id)
                 grids = grids_of(loaded.scene, loaded.nav)
                 result = audit_scene(
-                    scene_id, loaded.scene.objects, grids, loaded.render, world.camera,
+                    scene_id,
+                    loaded.scene.objects,
+                    grids,
+                    loaded.render,
+                    world.camera,
                     VIEWS_PER_INSTANCE if args.views is None else args.views,
                 )
             except ObjnavError as exc:
@@ -105,9 +111,11 @@ def _print_scene(result: Any) -> None:
     hidden = ", ".join(
         f"{i.category} #{i.instance_id} ({i.x_m:.2f}, {i.y_m:.2f})" for i in result.never_visible
     )
+    over = ", ".join(f"{i.category} #{i.instance_id} {i.overhang_m:.2f} m" for i in result.overhanging)
     print(
         f"{result.scene}: {len(result.instances)} goal instances, never visible {len(result.never_visible)}"
-        f"{': ' + hidden if hidden else ''}; leak frames {result.leak_frames}/{result.frames}",
+        f"{': ' + hidden if hidden else ''}; leak frames {result.leak_frames}/{result.frames}"
+        f"{'; rendered past their goal channel: ' + over if over else ''}",
         flush=True,
     )
     for warning in result.warnings:

@@ -1,5 +1,6 @@
 """The visibility audit on literal Gibson maps: an object against a wall is seen from its success
-region, and a partition between two rooms hides what stands behind it (no leak)."""
+region, a partition between two rooms hides what stands behind it (no leak), and an object rendered
+past its goal channel is reported with how far."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import pytest
 
 from objnav.contracts.common import Camera
 from objnav.contracts.gibson import SEMEXP_CATEGORIES
-from services.sim.audit import VISIBLE_FRACTION, audit_scene, grids_of
+from services.sim.audit import OVERHANG_REPORT_M, VISIBLE_FRACTION, audit_scene, grids_of, overhang_m
 from services.sim.core.assets import export_assets
 from services.sim.core.render_worker import IsolatedRenderer
 from services.sim.gibson.build import build_scene, padded_grids
@@ -84,3 +85,25 @@ def test_a_partition_hides_the_room_behind_it(audit_house: object) -> None:
 def test_a_partition_without_its_wall_is_reported_as_a_leak(audit_house: object) -> None:
     result = audit_house(_two_rooms(), open_cols=slice(44, 54))  # type: ignore[operator]
     assert result.leak_frames >= 1
+
+
+def test_an_object_rendered_past_its_goal_channel_is_reported_with_its_overhang() -> None:
+    # an L of chair cells: its minimum-area rectangle covers the L's empty corner, which the goal
+    # channel (and so Gibson's success region) does not hold; a square toilet's box is its cells
+    nav = np.zeros((H, W), bool)
+    nav[5:55, 5:95] = True
+    objects = np.zeros((15, H, W), bool)
+    objects[CH["chair"], 20:36, 20:24] = True
+    objects[CH["chair"], 32:36, 20:36] = True
+    objects[CH["toilet"], 20:28, 60:68] = True
+    house = HouseMap("Overhang", 0, 0.0, (100, -200), nav & ~objects.any(axis=0), objects)
+    grids = padded_grids(house)
+    scene = build_scene(house, grids)
+    scene.task = GibsonTask(grids)
+    audit_grids = grids_of(scene, scene.task.navgrid)
+    assert audit_grids.goal_channels is not None
+    by_category = {o.category: o for o in scene.objects}
+    chair = overhang_m(by_category["chair"], audit_grids.frame, audit_grids.goal_channels["chair"])
+    toilet = overhang_m(by_category["toilet"], audit_grids.frame, audit_grids.goal_channels["toilet"])
+    assert chair > OVERHANG_REPORT_M  # the L's corner, 0.6 m from its arms
+    assert toilet <= 0.05
