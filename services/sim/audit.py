@@ -92,7 +92,7 @@ class SceneAudit:
 
     @property
     def never_visible(self) -> list[InstanceVisibility]:
-        return [i for i in self.instances if i.stand_cells > 0 and not i.visible]
+        return [i for i in self.instances if i.stand_cells > 0 and i.views > 0 and not i.visible]
 
     @property
     def overhanging(self) -> list[InstanceVisibility]:
@@ -172,8 +172,8 @@ def view_poses(
     each looking at the instance's centre (tilt: the agent's nearest tilt step)."""
     region = success_region(obj, grids.frame, grids.success_distance_m) & grids.stand
     cells = np.argwhere(region)
-    if len(cells) == 0:
-        return 0, []
+    if len(cells) == 0 or count <= 0:
+        return len(cells), []
     cx, cy = obj.box.center_xy
     xy = np.array([grids.frame.xy_of(r, c) for r, c in cells])
     first = int(np.argmin(np.hypot(xy[:, 0] - cx, xy[:, 1] - cy)))

@@ -40,7 +40,7 @@ def summary(audits: list[Any]) -> dict[str, Any]:
     for inst in standable:
         row = by_category.setdefault(inst.category, {"instances": 0, "never_visible": 0})
         row["instances"] += 1
-        row["never_visible"] += int(not inst.visible)
+        row["never_visible"] += int(inst.views > 0 and not inst.visible)
     return {
         "scenes": len(audits),
         "instances": len(instances),
@@ -122,6 +122,13 @@ def _print_scene(result: Any) -> None:
         print(f"  warning: {warning}", flush=True)
 
 
+def _views(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {value}")
+    return value
+
+
 def register(sim_subparsers: Any) -> None:
     from services.sim.cli import _seed_range
 
@@ -132,7 +139,12 @@ def register(sim_subparsers: Any) -> None:
     a.add_argument("--seeds", type=_seed_range, help="procedural house seeds A-B")
     # No default from services.sim.audit here: importing it loads scipy, trimesh and the sim core
     # into every objnav command (`objnav serve mapper` included: +65 MB resident per service).
-    a.add_argument("--views", type=int, default=None, help="views per instance (default: 6)")
+    a.add_argument(
+        "--views",
+        type=_views,
+        default=None,
+        help="views per instance (default: 6; 0: render nothing, overhangs and stand cells only)",
+    )
     a.add_argument("--json", action="store_true", help="print the whole report as JSON")
     a.add_argument("--out", help="also write the whole report (JSON) to this file")
     a.set_defaults(handler=audit)

@@ -107,3 +107,24 @@ def test_an_object_rendered_past_its_goal_channel_is_reported_with_its_overhang(
     toilet = overhang_m(by_category["toilet"], audit_grids.frame, audit_grids.goal_channels["toilet"])
     assert chair > OVERHANG_REPORT_M  # the L's corner, 0.6 m from its arms
     assert toilet <= 0.05
+
+
+def test_no_views_renders_nothing_and_calls_nothing_never_visible() -> None:
+    nav = np.zeros((H, W), bool)
+    nav[5:55, 5:95] = True
+    objects = np.zeros((15, H, W), bool)
+    objects[CH["toilet"], 20:28, 60:68] = True
+    house = HouseMap("NoViews", 0, 0.0, (100, -200), nav & ~objects.any(axis=0), objects)
+    grids = padded_grids(house)
+    scene = build_scene(house, grids)
+    scene.task = GibsonTask(grids)
+
+    def render(_: object) -> object:
+        raise AssertionError("no view was asked for")
+
+    result = audit_scene(
+        "NoViews", scene.objects, grids_of(scene, scene.task.navgrid), render, Camera(), views=0
+    )  # type: ignore[arg-type]
+    (toilet,) = [i for i in result.instances if i.category == "toilet"]
+    assert toilet.stand_cells > 0 and toilet.views == 0 and toilet.overhang_m is not None
+    assert result.frames == 0 and result.never_visible == []
