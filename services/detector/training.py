@@ -57,6 +57,20 @@ def epochs_done(run_dir: Path) -> int:
     return max(0, len([r for r in results.read_text().splitlines() if r.strip()]) - 1)
 
 
+def _initial_model(ultralytics: Any, task: str, initial_weights: Path | None) -> tuple[Any, bool | str]:
+    """(model, ultralytics' ``pretrained``): the task's definition with random weights, the given
+    weights to fine-tune, or (weights of another task, e.g. box weights for a segmentation model) the
+    definition with every layer of theirs of the same name and shape."""
+    if task not in MODEL_DEFINITIONS:
+        raise ValueError(f"task {task!r}: one of {', '.join(MODEL_DEFINITIONS)}")
+    if initial_weights is None:
+        return ultralytics.YOLO(MODEL_DEFINITIONS[task], task=task), False
+    model = ultralytics.YOLO(str(initial_weights))
+    if model.task != task:
+        return ultralytics.YOLO(MODEL_DEFINITIONS[task], task=task), str(initial_weights)
+    return model, True
+
+
 def train(
     data: Path | Sequence[Path],
     epochs: int,
@@ -103,17 +117,7 @@ def train(
             None if vals is None else [load_dataset(v) for v in vals],
             run_dir.parent / f"{run_dir.name}.yaml",
         )
-        if task not in MODEL_DEFINITIONS:
-            raise ValueError(f"task {task!r}: one of {', '.join(MODEL_DEFINITIONS)}")
-        # From the model definition (random weights), fine-tuning given weights, or (given weights of
-        # another task) the definition with every layer of theirs that fits.
-        pretrained: bool | str = initial_weights is not None
-        if initial_weights is None:
-            model = ultralytics.YOLO(MODEL_DEFINITIONS[task], task=task)
-        else:
-            model = ultralytics.YOLO(str(initial_weights))
-            if model.task != task:
-                model, pretrained = ultralytics.YOLO(MODEL_DEFINITIONS[task], task=task), str(initial_weights)
+        model, pretrained = _initial_model(ultralytics, task, initial_weights)
         use_cpu_threads(model, threads)
         model.train(
             data=str(yaml_path),
