@@ -50,7 +50,7 @@ def at_goal(
         *_where(state, geometry),
         collided=state.step.collided,
     )
-    record_check(trajectory, state.step.step, decision, instance)
+    record_check(trajectory, state, decision, instance)
     if decision.verdict == Verdict.STOP:
         state.stop_reason = StopReason.VERIFIED_GOAL
     if decision.verdict == Verdict.DROP:
@@ -71,7 +71,7 @@ def at_blocked_goal(
     )
     if decision is None:
         return None
-    record_check(trajectory, state.step.step, decision, instance, blocked=True)
+    record_check(trajectory, state, decision, instance, blocked=True)
     if decision.verdict == Verdict.STOP:
         state.stop_reason = StopReason.BLOCKED_GOAL
     return decision.action
@@ -83,16 +83,33 @@ def _where(state: LoopState, geometry: MapGeometry) -> tuple[Pose, float, tuple[
 
 
 def record_check(
-    trajectory: Trajectory, step: int, decision: Decision, instance: ObjectInstance, blocked: bool = False
+    trajectory: Trajectory,
+    state: LoopState,
+    decision: Decision,
+    instance: ObjectInstance,
+    blocked: bool = False,
 ) -> None:
+    """One verification step in ``trajectory.goal_checks``, with the frame's detections of the goal
+    category as the mapper localised them (what the decision read: confidence, cells, range)."""
+    seen = [
+        {
+            "confidence": d.confidence,
+            "cells": d.cells,
+            "range_m": d.nearest_range_m,
+            "xy_m": list(d.nearest_xy_m),
+        }
+        for d in state.localised
+        if d.category == state.spec.goal
+    ]
     trajectory.goal_checks.append(
         {
-            "step": step,
+            "step": state.step.step,
             "verdict": decision.verdict.value,
             "action": decision.action.value if decision.action else None,
             "why": decision.why,
             "instance_cell": list(instance.nearest_cell),
             "blocked": blocked,
+            "detections": seen,
         }
     )
 

@@ -352,6 +352,9 @@ def test_a_real_goal_is_stopped_at_once_re_detected_within_the_success_distance(
     assert state.stop_reason == StopReason.VERIFIED_GOAL
     assert world.couch_in_view() is not None and world.couch_in_view() <= 1.0  # type: ignore[operator]
     assert trajectory.goal_checks[-1]["verdict"] == "stop"
+    # what the stop read is recorded with it: the frame's couch detections as the mapper ranged them
+    (seen,) = trajectory.goal_checks[-1]["detections"]
+    assert seen["range_m"] == round(world.couch_in_view(), 3) and seen["confidence"] == 0.8  # type: ignore[arg-type]
 
 
 def test_the_planner_rule_stops_at_the_ghost_as_before_issue_19() -> None:
