@@ -59,8 +59,9 @@ class AuditGrids:
     stand: BoolGrid  # (H, W) cells the agent can stand on
     open_space: BoolGrid  # (H, W) free floor or an object's footprint: not a wall
     success_distance_m: float = DEFAULT_SUCCESS_DISTANCE_M
-    goal_channels: dict[str, BoolGrid] | None = None
-    """Per goal category, the (H, W) cells the task's success region grows from (Gibson), if any."""
+    goal_channel_distance_m: dict[str, npt.NDArray[np.float64]] | None = None
+    """Per goal category, each cell's distance to the cells the task's success region grows from
+    (Gibson's channel), if the task has them: one distance transform per category and scene."""
 
 
 @dataclass
@@ -126,14 +127,20 @@ def success_region(obj: SceneObject, frame: GridFrame, distance_m: float) -> Boo
     return np.asarray(ndimage.distance_transform_edt(~footprint) * frame.cell_size_m <= distance_m)
 
 
-def overhang_m(obj: SceneObject, frame: GridFrame, channel: BoolGrid) -> float:
-    """The farthest cell of the object's footprint (cell centres inside its box) from the channel's
-    cells, in metres (0: the footprint lies on the channel)."""
+def channel_distance_m(channel: BoolGrid, frame: GridFrame) -> npt.NDArray[np.float64]:
+    """Each cell's distance to the nearest cell of ``channel``, in metres (inf: an empty channel)."""
+    if not channel.any():
+        return np.full(channel.shape, math.inf)
+    return np.asarray(ndimage.distance_transform_edt(~channel)) * frame.cell_size_m
+
+
+def overhang_m(obj: SceneObject, frame: GridFrame, distance_m: npt.NDArray[np.float64]) -> float:
+    """The farthest cell of the object's footprint (cell centres inside its box) from its goal
+    channel, given the channel's :func:`channel_distance_m` (0: the footprint lies on the channel)."""
     footprint = footprint_cells(obj, frame)
-    if not footprint.any() or not channel.any():
-        return 0.0 if channel.any() else math.inf
-    distance = ndimage.distance_transform_edt(~channel, return_distances=True) * frame.cell_size_m
-    return round(float(np.asarray(distance)[footprint].max()), 3)
+    if not footprint.any():
+        return 0.0 if np.isfinite(distance_m).any() else math.inf
+    return round(float(distance_m[footprint].max()), 3)
 
 
 def grids_of(scene: Scene, nav: NavGrid) -> AuditGrids:
@@ -148,7 +155,10 @@ def grids_of(scene: Scene, nav: NavGrid) -> AuditGrids:
     if task_grids is not None and task_grids.frame == nav.frame:
         from services.sim.gibson.build import OBJNAV_NAMES  # only scenes of the Gibson protocol
 
-        channels = {c: np.asarray(task_grids.objects[OBJNAV_NAMES.index(c)], bool) for c in GOAL_CATEGORIES}
+        channels = {
+            c: channel_distance_m(np.asarray(task_grids.objects[OBJNAV_NAMES.index(c)], bool), nav.frame)
+            for c in GOAL_CATEGORIES
+        }
     return AuditGrids(nav.frame, np.asarray(nav.navigable, bool), open_space, success_m, channels)
 
 
@@ -268,8 +278,8 @@ def audit_scene(
         result = InstanceVisibility(
             scene_id, obj.instance_id, obj.category, cx, cy, stand, len(poses), 0.0, None
         )
-        if grids.goal_channels is not None and obj.category in grids.goal_channels:
-            result.overhang_m = overhang_m(obj, grids.frame, grids.goal_channels[obj.category])
+        if grids.goal_channel_distance_m is not None and obj.category in grids.goal_channel_distance_m:
+            result.overhang_m = overhang_m(obj, grids.frame, grids.goal_channel_distance_m[obj.category])
         if stand == 0:
             audit.warnings.append(
                 f"{scene_id}: {obj.category} #{obj.instance_id} at ({cx:.2f}, {cy:.2f}) has no cell the "

@@ -101,10 +101,11 @@ def test_an_object_rendered_past_its_goal_channel_is_reported_with_its_overhang(
     scene = build_scene(house, grids)
     scene.task = GibsonTask(grids)
     audit_grids = grids_of(scene, scene.task.navgrid)
-    assert audit_grids.goal_channels is not None
+    distances = audit_grids.goal_channel_distance_m
+    assert distances is not None
     by_category = {o.category: o for o in scene.objects}
-    chair = overhang_m(by_category["chair"], audit_grids.frame, audit_grids.goal_channels["chair"])
-    toilet = overhang_m(by_category["toilet"], audit_grids.frame, audit_grids.goal_channels["toilet"])
+    chair = overhang_m(by_category["chair"], audit_grids.frame, distances["chair"])
+    toilet = overhang_m(by_category["toilet"], audit_grids.frame, distances["toilet"])
     assert chair > OVERHANG_REPORT_M  # the L's corner, 0.6 m from its arms
     assert toilet <= 0.05
 
