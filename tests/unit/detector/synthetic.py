@@ -34,6 +34,21 @@ def draw(index: int, seed_offset: int = 0) -> tuple[np.ndarray, int, tuple[int, 
     return rgb, cls, (x, y, x + w, y + h)
 
 
+def _splits(root: Path, n_train: int, n_val: int) -> list[tuple[str, int, int]]:
+    """(split, image count, drawing seed offset) of a YOLO folder, its images/ and labels/ made."""
+    splits = [("train", n_train, 0), ("val", n_val, 1000)]
+    for split, _, _ in splits:
+        (root / "images" / split).mkdir(parents=True, exist_ok=True)
+        (root / "labels" / split).mkdir(parents=True, exist_ok=True)
+    return splits
+
+
+def _write_data_yaml(root: Path) -> Path:
+    data = {"path": ".", "train": "images/train", "val": "images/val", "names": dict(enumerate(NAMES))}
+    (root / "data.yaml").write_text(yaml.safe_dump(data))
+    return root
+
+
 def write_dataset(
     root: Path,
     n_train: int = 48,
@@ -48,9 +63,7 @@ def write_dataset(
     ``swap_labels`` labels red as ``sofa`` and blue as ``chair`` (a source the model gets wrong);
     ``offset`` shifts the random drawings (other images).
     """
-    for split, count, split_offset in (("train", n_train, 0), ("val", n_val, 1000)):
-        (root / "images" / split).mkdir(parents=True, exist_ok=True)
-        (root / "labels" / split).mkdir(parents=True, exist_ok=True)
+    for split, count, split_offset in _splits(root, n_train, n_val):
         for i in range(count):
             rgb, cls, (x1, y1, x2, y2) = draw(i, split_offset + offset)
             cls = 1 - cls if swap_labels else cls
@@ -59,9 +72,7 @@ def write_dataset(
             w, h = (x2 - x1) / SIDE_PX, (y2 - y1) / SIDE_PX
             label = f"{cls} {cx:.6f} {cy:.6f} {w:.6f} {h:.6f}\n"
             (root / "labels" / split / f"{prefix}{i:03d}.txt").write_text(label)
-    data = {"path": ".", "train": "images/train", "val": "images/val", "names": dict(enumerate(NAMES))}
-    (root / "data.yaml").write_text(yaml.safe_dump(data))
-    return root
+    return _write_data_yaml(root)
 
 
 def trained_weights(cache_dir: Path, epochs: int = 40) -> Path:
@@ -109,9 +120,7 @@ def write_segment_dataset(root: Path, n_train: int = 64, n_val: int = 8) -> Path
     (normalised x y pairs), as ``objnav sim dataset --task segment`` writes."""
     import cv2
 
-    for split, count, split_offset in (("train", n_train, 0), ("val", n_val, 1000)):
-        (root / "images" / split).mkdir(parents=True, exist_ok=True)
-        (root / "labels" / split).mkdir(parents=True, exist_ok=True)
+    for split, count, split_offset in _splits(root, n_train, n_val):
         for i in range(count):
             rgb, cls, mask = draw_disc(i, split_offset)
             Image.fromarray(rgb).save(root / "images" / split / f"{i:03d}.png")
@@ -119,9 +128,7 @@ def write_segment_dataset(root: Path, n_train: int = 64, n_val: int = 8) -> Path
             points = max(contours, key=len).reshape(-1, 2) / SIDE_PX
             coords = " ".join(f"{x:.6f} {y:.6f}" for x, y in points)
             (root / "labels" / split / f"{i:03d}.txt").write_text(f"{cls} {coords}\n")
-    data = {"path": ".", "train": "images/train", "val": "images/val", "names": dict(enumerate(NAMES))}
-    (root / "data.yaml").write_text(yaml.safe_dump(data))
-    return root
+    return _write_data_yaml(root)
 
 
 def trained_segment_weights(cache_dir: Path, box_weights: Path | None = None, epochs: int = 60) -> Path:
