@@ -44,18 +44,22 @@ class Box:
 
     def yolo_segment_line(self, semantic: npt.NDArray[np.int32]) -> str | None:
         """The YOLO segmentation label of this instance: its class and the outline of its visible
-        pixels (occluded parts are absent from ``semantic``), normalised x y pairs. Only the largest
-        connected part is outlined (a part cut off by an occluder is left out); None when no outline
-        of 3 points or more exists."""
-        import cv2  # the sim imports OpenCV only where it writes images
+        pixels (occluded parts are absent from ``semantic``), normalised x y pairs. An instance seen
+        in several parts (a chair's back above a table, a toilet's tank behind its bowl) has every
+        part outlined, joined into one polygon by zero-width bridges between the parts' nearest
+        points (ultralytics' own rule for COCO instances of several polygons), so the polygon spans
+        what the instance's box spans; None when the outline has fewer than 3 points."""
+        import cv2  # the sim imports OpenCV and ultralytics only where it writes labels
+        from ultralytics.data.converter import merge_multi_segment
 
         height_px, width_px = semantic.shape
         x1, y1, x2, y2 = self.xyxy_px
         mask = (semantic[y1:y2, x1:x2] == self.instance_id).astype(np.uint8)
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-        if not contours:
+        parts = [c.reshape(-1, 2) for c in sorted(contours, key=cv2.contourArea, reverse=True)]
+        if not parts:
             return None
-        outline = max(contours, key=cv2.contourArea).reshape(-1, 2)
+        outline = parts[0] if len(parts) == 1 else np.concatenate(merge_multi_segment(parts), axis=0)
         if len(outline) < 3:
             return None
         xs = (outline[:, 0] + x1 + 0.5) / width_px

@@ -67,6 +67,33 @@ def test_a_segmentation_label_outlines_only_the_visible_pixels_of_the_instance()
     assert cv2.pointPolygonTest(polygon, (315.0, 125.0), False) > 0
 
 
+def test_a_segmentation_label_outlines_every_part_of_an_instance_seen_in_pieces() -> None:
+    import cv2
+
+    camera = Camera()
+    semantic = np.zeros((480, 640), np.int32)
+    semantic[100:200, 300:360] = 1  # the chair
+    semantic[140:160, 280:380] = 2  # a bed's edge across it: back above, seat below
+    semantic[150:200, 352:360] = 0  # and a gap beside the seat: a leg apart on the right
+    semantic[150:200, 356:358] = 1
+    state = AgentState(0.0, 0.0, 0.0)
+    chair = next(b for b in boxes_from_mask(semantic, _scene(), state, camera) if b.instance_id == 1)
+    line = chair.yolo_segment_line(semantic)
+    assert line is not None
+    class_id, *coords = line.split()
+    assert int(class_id) == CLASS_NAMES.index("chair")
+    xy = np.array(coords, float).reshape(-1, 2) * [640, 480]
+    # the polygon spans what the box spans (ultralytics takes a polygon's box as its extent)
+    assert xy[:, 0].min() == pytest.approx(300.5) and xy[:, 0].max() == pytest.approx(359.5)
+    assert xy[:, 1].min() == pytest.approx(100.5) and xy[:, 1].max() == pytest.approx(199.5)
+    # filled as ultralytics fills it for training, it covers the three parts and not the bed between
+    filled = np.zeros((480, 640), np.uint8)
+    cv2.fillPoly(filled, [np.round(xy - 0.5).astype(np.int32)], 1)
+    chair_px, bed_px = semantic == 1, semantic == 2
+    assert (filled.astype(bool) & chair_px).sum() >= 0.95 * chair_px.sum()
+    assert (filled.astype(bool) & bed_px).sum() <= 0.05 * bed_px[140:160, 300:360].sum()
+
+
 def test_truncated_but_mostly_inside_box_is_kept() -> None:
     camera = Camera()
     semantic = np.zeros((480, 640), np.int32)
