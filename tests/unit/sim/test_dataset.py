@@ -43,19 +43,23 @@ def test_boxes_from_mask() -> None:
     assert (cx, cy, w, h) == pytest.approx((330 / 640, 150 / 480, 60 / 640, 100 / 480), abs=1e-6)
 
 
-def test_a_segmentation_label_outlines_only_the_visible_pixels_of_the_instance() -> None:
-    camera = Camera()
-    semantic = np.zeros((480, 640), np.int32)
-    semantic[100:200, 300:360] = 1  # the chair
-    semantic[150:200, 330:360] = 2  # a bed in front hides its lower right quarter: an L is left
-    semantic[190:200, 300:305] = 0
+def _chair_outline_px(semantic: np.ndarray) -> np.ndarray:
+    """The segmentation label of instance 1 (a chair) in ``semantic``, as (N, 2) pixel x y points."""
     state = AgentState(0.0, 0.0, 0.0)
-    chair = next(b for b in boxes_from_mask(semantic, _scene(), state, camera) if b.instance_id == 1)
+    chair = next(b for b in boxes_from_mask(semantic, _scene(), state, Camera()) if b.instance_id == 1)
     line = chair.yolo_segment_line(semantic)
     assert line is not None
     class_id, *coords = line.split()
     assert int(class_id) == CLASS_NAMES.index("chair")
-    xy = np.array(coords, float).reshape(-1, 2) * [640, 480]
+    return np.array(coords, float).reshape(-1, 2) * [640, 480]
+
+
+def test_a_segmentation_label_outlines_only_the_visible_pixels_of_the_instance() -> None:
+    semantic = np.zeros((480, 640), np.int32)
+    semantic[100:200, 300:360] = 1  # the chair
+    semantic[150:200, 330:360] = 2  # a bed in front hides its lower right quarter: an L is left
+    semantic[190:200, 300:305] = 0
+    xy = _chair_outline_px(semantic)
     assert len(xy) >= 6  # an L has six corners, a box four
     assert xy[:, 0].min() == pytest.approx(300.5) and xy[:, 0].max() == pytest.approx(359.5)
     assert xy[:, 1].min() == pytest.approx(100.5) and xy[:, 1].max() == pytest.approx(199.5)
@@ -70,19 +74,12 @@ def test_a_segmentation_label_outlines_only_the_visible_pixels_of_the_instance()
 def test_a_segmentation_label_outlines_every_part_of_an_instance_seen_in_pieces() -> None:
     import cv2
 
-    camera = Camera()
     semantic = np.zeros((480, 640), np.int32)
     semantic[100:200, 300:360] = 1  # the chair
     semantic[140:160, 280:380] = 2  # a bed's edge across it: back above, seat below
     semantic[150:200, 352:360] = 0  # and a gap beside the seat: a leg apart on the right
     semantic[150:200, 356:358] = 1
-    state = AgentState(0.0, 0.0, 0.0)
-    chair = next(b for b in boxes_from_mask(semantic, _scene(), state, camera) if b.instance_id == 1)
-    line = chair.yolo_segment_line(semantic)
-    assert line is not None
-    class_id, *coords = line.split()
-    assert int(class_id) == CLASS_NAMES.index("chair")
-    xy = np.array(coords, float).reshape(-1, 2) * [640, 480]
+    xy = _chair_outline_px(semantic)
     # the polygon spans what the box spans (ultralytics takes a polygon's box as its extent)
     assert xy[:, 0].min() == pytest.approx(300.5) and xy[:, 0].max() == pytest.approx(359.5)
     assert xy[:, 1].min() == pytest.approx(100.5) and xy[:, 1].max() == pytest.approx(199.5)
