@@ -91,6 +91,11 @@ class Camera(BaseModel):
         return (self.width_px / 2.0) / math.tan(math.radians(self.hfov_deg) / 2.0)
 
 
+GROUND_TRUTH_SOURCE = "ground-truth"
+"""``Detection.source`` of the simulator's ground-truth detector: its masks are the instances' exact
+visible pixels (a model's masks are predictions; the mapper tests those against depth)."""
+
+
 class Detection(BaseModel):
     """One detected object in an image. ``box_xyxy_px``: x1, y1, x2, y2 (pixels, x = column)."""
 

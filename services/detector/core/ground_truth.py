@@ -13,14 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from objnav.contracts.common import Detection
+from objnav.contracts.common import GROUND_TRUTH_SOURCE, Detection
 from objnav.contracts.detector import DetectorError
 from objnav.errors import ObjnavError
 from objnav.masks import rle_from_indices
 from services.detector.core.backend import FrameData
 from services.detector.core.vocabulary import to_category
 
-GROUND_TRUTH = "ground-truth"
+GROUND_TRUTH = GROUND_TRUTH_SOURCE
 INSTANCE_CATEGORIES = "instance_categories"
 
 

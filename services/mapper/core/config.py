@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from objnav.contracts.common import AGENT_RADIUS_M, FORWARD_STEP_M
+from objnav.contracts.common import AGENT_RADIUS_M, FORWARD_STEP_M, GROUND_TRUTH_SOURCE
 from objnav.geometry import MapGeometry
 
 
@@ -82,6 +82,10 @@ class MapperConfig:
     margins hold what stands around or in front of the object (door jambs, other furniture)."""
     object_max_pixels: int = 4096
     """Box pixels are subsampled to at most about this many before projection."""
+    exact_mask_sources: tuple[str, ...] = (GROUND_TRUTH_SOURCE,)
+    """Detection sources whose masks are exact (the simulator's instance pixels): projected whole.
+    Other masks are a model's predictions, which spill onto the floor, the wall behind and what
+    stands in front; their pixels pass the box rule's depth tests (floor, background, occluder)."""
 
     @property
     def cell_size_m(self) -> float:

@@ -64,13 +64,21 @@ def _core_of_box(
 
 
 def mask_cells(
-    depth_m: FloatArray, mask: MaskRLE, pose: Pose, camera: Camera, config: MapperConfig
+    depth_m: FloatArray,
+    mask: MaskRLE,
+    pose: Pose,
+    camera: Camera,
+    config: MapperConfig,
+    exact: bool = True,
 ) -> npt.NDArray[np.int64]:
     """Flat map indices of the cells under a mask's pixels that have a depth reading.
 
-    The mask holds the object's own visible pixels, so no floor or occluder test is needed: every
-    pixel with a reading in ``[min_depth_m, max_depth_m)`` is projected (subsampled evenly to at
-    most ``object_max_pixels``). The mask must fit ``depth_m`` (the edge checks it).
+    An ``exact`` mask (the simulator's own instance pixels) holds only the object, so every pixel
+    with a reading in ``[min_depth_m, max_depth_m)`` is projected. A predicted mask (a segmentation
+    model's) spills past the object's outline: onto the floor around it, the wall behind, and a
+    coffee table in front of a couch. Its pixels pass the box rule's depth tests
+    (:func:`object_pixels`). Pixels are subsampled evenly to at most ``object_max_pixels``; the
+    mask must fit ``depth_m`` (the edge checks it).
     """
     geo = config.geometry
     flat_px = mask_indices(mask)
@@ -80,14 +88,31 @@ def mask_cells(
     valid = (d >= max(camera.min_depth_m, 1e-6)) & (d < camera.max_depth_m)
     if not valid.any():
         return np.zeros(0, np.int64)
+    d = d[valid]
     rows_px, cols_px = np.divmod(flat_px[valid], depth_m.shape[1])
-    x_m, y_m, _ = project_pixels(
-        d[valid], rows_px.astype(np.float32), cols_px.astype(np.float32), pose, camera
-    )
+    x_m, y_m, z_m = project_pixels(d, rows_px.astype(np.float32), cols_px.astype(np.float32), pose, camera)
+    if not exact:
+        keep = object_pixels(d, z_m, config)
+        x_m, y_m = x_m[keep], y_m[keep]
     rows, cols = geo.cells_of(x_m, y_m)
     inside = (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
     flat: npt.NDArray[np.int64] = rows[inside] * geo.size_cells + cols[inside]
     return flat
+
+
+def object_pixels(depth_m: FloatArray, z_m: FloatArray, config: MapperConfig) -> npt.NDArray[np.bool_]:
+    """Which of a detection's pixels (their depth readings and heights above the floor) are the
+    object: those lower than ``object_min_height_m`` are floor; of the rest, those more than
+    ``object_depth_band_m`` behind their median depth are background seen past the object's
+    outline, and those more than ``object_depth_near_m`` in front of it are an occluder."""
+    above_floor = z_m >= config.object_min_height_m
+    if not above_floor.any():
+        return above_floor
+    offset_m = depth_m - np.median(depth_m[above_floor])
+    keep: npt.NDArray[np.bool_] = (
+        above_floor & (offset_m <= config.object_depth_band_m) & (offset_m >= -config.object_depth_near_m)
+    )
+    return keep
 
 
 def detection_cells(
@@ -95,16 +120,18 @@ def detection_cells(
 ) -> npt.NDArray[np.int64]:
     """Flat map indices of the cells the detected object occupies (empty if no usable depth).
 
-    With a mask, only its pixels (:func:`mask_cells`). Without one, the box rule: only the
+    With a mask, only its pixels (:func:`mask_cells`; tested like a box's unless its source is in
+    ``exact_mask_sources``). Without one, the box rule: only the
     box's central part (``object_box_core``) is used. Its pixels with a reading
     are subsampled to at most ``object_max_pixels``; those lower than
     ``object_min_height_m`` are floor inside the box; of the rest, those more than
     ``object_depth_band_m`` behind their median depth are background seen past the object's
     outline, and those more than ``object_depth_near_m`` in front of it are an occluder
-    (furniture between the camera and the object): all are dropped.
+    (furniture between the camera and the object): all are dropped (:func:`object_pixels`).
     """
     if detection.mask is not None:
-        return mask_cells(depth_m, detection.mask, pose, camera, config)
+        exact = detection.source in config.exact_mask_sources
+        return mask_cells(depth_m, detection.mask, pose, camera, config, exact=exact)
     geo = config.geometry
     height, width = depth_m.shape
     x1, y1, x2, y2 = _core_of_box(detection.box_xyxy_px, config.object_box_core)
@@ -122,11 +149,7 @@ def detection_cells(
     x_m, y_m, z_m = project_pixels(
         d, rows_px[valid].astype(np.float32), cols_px[valid].astype(np.float32), pose, camera
     )
-    above_floor = z_m >= config.object_min_height_m
-    if not above_floor.any():
-        return np.zeros(0, np.int64)
-    offset_m = d - np.median(d[above_floor])
-    keep = above_floor & (offset_m <= config.object_depth_band_m) & (offset_m >= -config.object_depth_near_m)
+    keep = object_pixels(d, z_m, config)
     rows, cols = geo.cells_of(x_m[keep], y_m[keep])
     inside = (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
     flat: npt.NDArray[np.int64] = rows[inside] * geo.size_cells + cols[inside]

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from objnav.contracts.common import Camera, Detection, Pose
+from objnav.contracts.common import GROUND_TRUTH_SOURCE, Camera, Detection, Pose
 from objnav.geometry import MapGeometry
 from objnav.masks import rle_from_bool
 from services.mapper.core.config import MapperConfig
@@ -171,6 +171,39 @@ def test_a_mask_puts_the_couch_behind_the_coffee_table_on_the_couch() -> None:
     assert len(found) == 1 and found[0].nearest_cell[1] == COUCH_COL
     # the couch is 140 px wide at 3 m: about 1.1 m, i.e. 21-22 cells across
     assert 20 <= rows.max() - rows.min() + 1 <= 23
+
+
+def test_a_predicted_mask_that_spills_onto_the_coffee_table_still_lands_on_the_couch() -> None:
+    """A segmentation model's couch mask with a blob on the table in front (seen in procgen:100005):
+    the blob's pixels are nearer than the couch's by more than ``object_depth_near_m``."""
+    depth, couch, detection = couch_behind_a_table()
+    spilled = couch.copy()
+    spilled[240:300, 290:340] = True  # part of the table's top, inside the mask
+    predicted = detection.model_copy(update={"mask": rle_from_bool(spilled), "source": "yolov8n-seg"})
+    flat = detection_cells(depth, predicted, Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG)
+    _, cols = np.divmod(flat, GEO.size_cells)
+    assert len(flat) and set(cols.tolist()) == {COUCH_COL}
+    # the ground-truth detector's masks are exact, so the same pixels from it are all projected
+    exact = predicted.model_copy(update={"source": GROUND_TRUTH_SOURCE})
+    flat = detection_cells(depth, exact, Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG)
+    assert TABLE_COL in set(np.divmod(flat, GEO.size_cells)[1].tolist())
+
+
+def test_a_predicted_mask_that_spills_onto_the_floor_and_wall_lands_on_the_object() -> None:
+    depth = wall_depth(CAMERA, 4.0)
+    rows_px = np.arange(480, dtype=np.float32)[:, None]
+    cy = (CAMERA.height_px - 1) / 2.0
+    floor_m = CAMERA.sensor_height_m * CAMERA.focal_px / np.maximum(rows_px - cy, 1e-3)
+    depth[:] = np.where((rows_px > cy) & (floor_m < 4.0), floor_m, depth).astype(np.float32)
+    depth[150:330, 280:360] = 2.0  # an object 2 m ahead, in front of the wall, above the floor
+    mask = np.zeros(depth.shape, bool)
+    mask[140:400, 270:370] = True  # ten pixels too wide each side, down onto the floor in front
+    predicted = box("chair", 270, 140, 370, 400).model_copy(
+        update={"mask": rle_from_bool(mask), "source": "yolov8n-seg"}
+    )
+    flat = detection_cells(depth, predicted, Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG)
+    _, cols = np.divmod(flat, GEO.size_cells)
+    assert len(flat) and set(cols.tolist()) == {480 + 40}  # neither floor nor wall
 
 
 def test_mask_pixels_without_depth_add_nothing_and_say_so() -> None:
