@@ -12,8 +12,8 @@ detection of the goal category: its box, confidence, the map cells it lands on (
 10th, 25th and 50th percentile). A detector whose nearest range is well under ground truth's put
 the goal on something in front of it; both under the success distance with the agent outside the
 region means the scene renders the object past its goal channel (``objnav sim audit``, overhang).
-``--png`` writes the stop frame beside a copy with the detector's boxes (red) and ground truth's
-mask outlines (green).
+``--png`` writes the stop frame beside a copy with the detector's detections (red) and ground
+truth's (green): mask outlines, or boxes for a box-only model.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def draw(path: Path, rgb: np.ndarray, found: dict[str, list[Detection]], goal: s
             if det.category != goal:
                 continue
             x1, y1, x2, y2 = (int(v) for v in det.box_xyxy_px)
-            if det.mask is not None and name == "ground truth":
+            if det.mask is not None:
                 edge = np.zeros(rgb.shape[:2], np.uint8)
                 edge.reshape(-1)[mask_indices(det.mask)] = 255
                 contours, _ = cv2.findContours(edge, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
