@@ -77,7 +77,8 @@ def mask_cells(
     with a reading in ``[min_depth_m, max_depth_m)`` is projected. A predicted mask (a segmentation
     model's) spills past the object's outline: onto the floor around it, the wall behind, and a
     coffee table in front of a couch. Its pixels pass the box rule's depth tests
-    (:func:`object_pixels`). Pixels are subsampled evenly to at most ``object_max_pixels``; the
+    (:func:`object_pixels`), and only the connected group of cells most of them land on is kept
+    (:func:`largest_cluster`). Pixels are subsampled evenly to at most ``object_max_pixels``; the
     mask must fit ``depth_m`` (the edge checks it).
     """
     geo = config.geometry
@@ -97,7 +98,7 @@ def mask_cells(
     rows, cols = geo.cells_of(x_m, y_m)
     inside = (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
     flat: npt.NDArray[np.int64] = rows[inside] * geo.size_cells + cols[inside]
-    return flat
+    return flat if exact else largest_cluster(flat, geo)
 
 
 def object_pixels(depth_m: FloatArray, z_m: FloatArray, config: MapperConfig) -> npt.NDArray[np.bool_]:
@@ -184,12 +185,10 @@ def outline_cells(rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64]) -> l
     return [(int(a) + top, int(b) + left) for a, b in zip(r, c, strict=True)]
 
 
-def _labels(
-    seen: ObjectCells, geo: MapGeometry, link_cells: int
-) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int32]]:
-    """Flat cells, rows, cols and the instance label of each (8-connected, gaps bridged)."""
-    flat = np.fromiter(seen.confidence, np.int64)
-    rows, cols = np.divmod(flat, geo.size_cells)
+def _cluster_labels(
+    rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64], link_cells: int
+) -> npt.NDArray[np.int32]:
+    """The connected group of each cell (8-connected, gaps of ``link_cells`` bridged)."""
     top, left = int(rows.min()) - link_cells, int(cols.min()) - link_cells
     grid = np.zeros(
         (int(rows.max()) - top + link_cells + 1, int(cols.max()) - left + link_cells + 1), np.uint8
@@ -197,7 +196,31 @@ def _labels(
     grid[rows - top, cols - left] = 1
     kernel = np.ones((2 * link_cells + 1, 2 * link_cells + 1), np.uint8)
     _, labels = cv2.connectedComponents(cv2.dilate(grid, kernel), connectivity=8)
-    return flat, rows, cols, labels[rows - top, cols - left]
+    cell_labels: npt.NDArray[np.int32] = labels[rows - top, cols - left].astype(np.int32)
+    return cell_labels
+
+
+def _labels(
+    seen: ObjectCells, geo: MapGeometry, link_cells: int
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int32]]:
+    """Flat cells, rows, cols and the instance label of each (8-connected, gaps bridged)."""
+    flat = np.fromiter(seen.confidence, np.int64)
+    rows, cols = np.divmod(flat, geo.size_cells)
+    return flat, rows, cols, _cluster_labels(rows, cols, link_cells)
+
+
+def largest_cluster(
+    flat_cells: npt.NDArray[np.int64], geo: MapGeometry, link_cells: int = 1
+) -> npt.NDArray[np.int64]:
+    """The pixels' cells (one entry per projected pixel) of the connected group that most pixels
+    fall in: a predicted mask's spill onto a separate piece of furniture (a blob on the coffee
+    table in front of a couch) lands on cells apart from the object's and is dropped."""
+    if flat_cells.size == 0:
+        return flat_cells
+    rows, cols = np.divmod(flat_cells, geo.size_cells)
+    labels = _cluster_labels(rows, cols, link_cells)
+    kept: npt.NDArray[np.int64] = flat_cells[labels == np.bincount(labels).argmax()]
+    return kept
 
 
 def instances(

@@ -189,6 +189,22 @@ def test_a_predicted_mask_that_spills_onto_the_coffee_table_still_lands_on_the_c
     assert TABLE_COL in set(np.divmod(flat, GEO.size_cells)[1].tolist())
 
 
+def test_a_predicted_mask_blob_on_furniture_just_in_front_is_not_the_object() -> None:
+    """A blob on a low table only 0.25 m in front of the couch (within the occluder band): its
+    cells are apart from the couch's, and fewer pixels land on them, so they are dropped."""
+    depth = wall_depth(CAMERA, 4.0)
+    depth[150:300, 250:390] = 3.0  # the couch
+    depth[300:330, 250:390] = 2.75  # a low table just in front of it
+    mask = np.zeros(depth.shape, bool)
+    mask[150:300, 250:390] = True
+    mask[305:325, 300:340] = True  # the spill: a blob on the table, apart from the couch's pixels
+    predicted = box("couch", 250, 150, 390, 325).model_copy(
+        update={"mask": rle_from_bool(mask), "source": "yolov8n-seg"}
+    )
+    flat = detection_cells(depth, predicted, Pose(x_m=0, y_m=0, heading_rad=0), CAMERA, CONFIG)
+    assert len(flat) and set(np.divmod(flat, GEO.size_cells)[1].tolist()) == {COUCH_COL}
+
+
 def test_a_predicted_mask_that_spills_onto_the_floor_and_wall_lands_on_the_object() -> None:
     depth = wall_depth(CAMERA, 4.0)
     rows_px = np.arange(480, dtype=np.float32)[:, None]
