@@ -20,7 +20,6 @@ from objnav.masks import rle_from_indices
 from services.detector.core.backend import FrameData
 from services.detector.core.vocabulary import to_category
 
-GROUND_TRUTH = GROUND_TRUTH_SOURCE
 INSTANCE_CATEGORIES = "instance_categories"
 
 
@@ -111,15 +110,15 @@ class GroundTruthBackend:
     boxes only, as before masks existed (same cache entries as then).
     """
 
-    kind = GROUND_TRUTH
-    model = GROUND_TRUTH
+    kind = GROUND_TRUTH_SOURCE
+    model = GROUND_TRUTH_SOURCE
     channels: tuple[str, ...] = ("semantic",)
 
     def __init__(self, aliases: Mapping[str, str], min_pixels: int = 1, masks: bool = True) -> None:
         self.aliases = dict(aliases)
         self.min_pixels = min_pixels
         self.masks = masks
-        self.cache_id = f"{GROUND_TRUTH}:min_px={min_pixels}" + (":masks" if masks else "")
+        self.cache_id = f"{GROUND_TRUTH_SOURCE}:min_px={min_pixels}" + (":masks" if masks else "")
 
     def load(self) -> None:
         return None
@@ -148,7 +147,7 @@ class GroundTruthBackend:
                 category=categories[instance_id],
                 confidence=1.0,
                 box_xyxy_px=seen.box_xyxy_px,
-                source=GROUND_TRUTH,
+                source=GROUND_TRUTH_SOURCE,
                 instance_id=instance_id,
                 mask=rle_from_indices(seen.flat_px, height, width) if self.masks else None,
             )
