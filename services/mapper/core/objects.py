@@ -95,10 +95,16 @@ def mask_cells(
     if not exact:
         keep = object_pixels(d, z_m, config)
         x_m, y_m = x_m[keep], y_m[keep]
+    flat = _flat_cells(geo, x_m, y_m)
+    return flat if exact else largest_cluster(flat, geo)
+
+
+def _flat_cells(geo: MapGeometry, x_m: FloatArray, y_m: FloatArray) -> npt.NDArray[np.int64]:
+    """Flat map indices of the points (m, map frame) that fall on the map."""
     rows, cols = geo.cells_of(x_m, y_m)
     inside = (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
     flat: npt.NDArray[np.int64] = rows[inside] * geo.size_cells + cols[inside]
-    return flat if exact else largest_cluster(flat, geo)
+    return flat
 
 
 def object_pixels(depth_m: FloatArray, z_m: FloatArray, config: MapperConfig) -> npt.NDArray[np.bool_]:
@@ -151,10 +157,7 @@ def detection_cells(
         d, rows_px[valid].astype(np.float32), cols_px[valid].astype(np.float32), pose, camera
     )
     keep = object_pixels(d, z_m, config)
-    rows, cols = geo.cells_of(x_m[keep], y_m[keep])
-    inside = (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
-    flat: npt.NDArray[np.int64] = rows[inside] * geo.size_cells + cols[inside]
-    return flat
+    return _flat_cells(geo, x_m[keep], y_m[keep])
 
 
 @dataclass(frozen=True)
