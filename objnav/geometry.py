@@ -50,6 +50,12 @@ class MapGeometry:
     def contains(self, row: int, col: int) -> bool:
         return 0 <= row < self.size_cells and 0 <= col < self.size_cells
 
+    def contains_cells(
+        self, rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64]
+    ) -> npt.NDArray[np.bool_]:
+        """Element-wise :meth:`contains` of cell arrays."""
+        return (rows >= 0) & (rows < self.size_cells) & (cols >= 0) & (cols < self.size_cells)
+
 
 def grid_heading_rad(d_row: float, d_col: float) -> float:
     """Episode-frame heading of a step of (d_row, d_col) cells."""

@@ -54,7 +54,7 @@ def check_pose(pose: Pose, previous: Pose | None, teleport: bool, config: Mapper
 
 
 def _in_grid(geo: MapGeometry, rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64]) -> Cells:
-    inside = _inside_mask(geo, rows, cols)
+    inside = geo.contains_cells(rows, cols)
     return rows[inside], cols[inside]
 
 
@@ -140,7 +140,7 @@ def integrate_observation(
     agent_cell = geo.cell_of(pose.x_m, pose.y_m)
     points = depth_to_points(clean.depth_m, pose, camera, config.mapping_width_px, config.vision_range_m)
     all_rows, all_cols = geo.cells_of(points.x_m, points.y_m)
-    inside = _inside_mask(geo, all_rows, all_cols)
+    inside = geo.contains_cells(all_rows, all_cols)
     rows, cols, z_m = all_rows[inside], all_cols[inside], points.z_m[inside]
     top_m = camera.sensor_height_m + config.obstacle_above_camera_m
     is_obstacle = (z_m >= config.obstacle_min_height_m) & (z_m <= top_m)
@@ -162,12 +162,6 @@ def integrate_observation(
         invalid_depth_px=clean.nonfinite_px + clean.negative_px,
         collision_cells=marked,
     )
-
-
-def _inside_mask(
-    geo: MapGeometry, rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64]
-) -> npt.NDArray[np.bool_]:
-    return (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
 
 
 def _set_cells(grid: npt.NDArray[np.bool_], rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64]) -> int:

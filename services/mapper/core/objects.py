@@ -102,7 +102,7 @@ def mask_cells(
 def _flat_cells(geo: MapGeometry, x_m: FloatArray, y_m: FloatArray) -> npt.NDArray[np.int64]:
     """Flat map indices of the points (m, map frame) that fall on the map."""
     rows, cols = geo.cells_of(x_m, y_m)
-    inside = (rows >= 0) & (rows < geo.size_cells) & (cols >= 0) & (cols < geo.size_cells)
+    inside = geo.contains_cells(rows, cols)
     flat: npt.NDArray[np.int64] = rows[inside] * geo.size_cells + cols[inside]
     return flat
 
