@@ -2,14 +2,16 @@
 
 One call of :meth:`Planner.plan`:
 
-1. update the episode's stuck state (a failed forward move marks collision cells);
+1. update the episode's stuck state (a failed forward move marks collision cells, and is
+   remembered: the same move from the same pose is never planned again);
 2. choose the window (agent and goal bounding box plus a margin; the whole map as fallback);
 3. traversable = not(obstacles dilated by the agent's radius) and not(collision cells);
    goal region = goal cells dilated (thesis: disk of 10 cells);
 4. the FMM distance field from the goal region (reused from the cache when that gives the
    same plan, see :mod:`services.planner.core.cache`);
 5. short-term goal = the least-distance cell within ``step_cells`` of the agent; turn toward
-   it or move forward; reached within ``reach_m`` of the goal region.
+   it or move forward; reached within ``reach_m`` of the goal region. Where a forward move
+   toward it already failed from this pose, head the nearest way that has not failed instead.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import numpy.typing as npt
 from objnav.contracts.common import Action, Pose
 from objnav.contracts.planner import GoalKind, PlannerError, PlanOptions, PlanStatus
 from objnav.errors import ObjnavError
-from objnav.geometry import MapGeometry
+from objnav.geometry import MapGeometry, grid_heading_rad, wrap_angle_rad
 from objnav.grids import BoolGrid, Float32Grid
 from services.planner.core.cache import FieldCache, FieldEntry, field_still_valid
 from services.planner.core.field import distance_field
@@ -35,7 +37,15 @@ from services.planner.core.grid import (
     nearest_cell,
 )
 from services.planner.core.policy import action_toward, path_waypoints, short_term_goal
-from services.planner.core.stuck import EpisodeState, forward_failed, mark_collision
+from services.planner.core.stuck import (
+    SAME_HEADING_RAD,
+    EpisodeState,
+    blocked_headings,
+    forward_failed,
+    free_heading,
+    mark_collision,
+    remember_blocked_move,
+)
 from services.planner.core.window import (
     Window,
     argmin_where,
@@ -197,6 +207,7 @@ class Planner:
         plan.notes[:0] = notes
         plan.collision_cells_marked = len(marked)
         _apply_stuck_limits(plan, work, options, count_progress=not repeat)
+        _avoid_blocked_move(plan, work, pose, grids.geometry, options)
         plan.failed_moves = work.failed_moves
         work.last_pose = (pose.x_m, pose.y_m, pose.heading_rad)
         work.last_action = plan.action.value if plan.action else None
@@ -249,6 +260,7 @@ def _stuck_update(
     if repeat or not forward_failed(state, pose, collided, options.collision_threshold_m):
         return [], []
     marked = mark_collision(state, pose, geometry)
+    remember_blocked_move(state)
     state.failed_moves += 1
     return marked, [f"forward move failed: marked {len(marked)} collision cell(s), replanning"]
 
@@ -268,6 +280,42 @@ def _apply_stuck_limits(plan: Plan, state: EpisodeState, options: PlanOptions, c
     if why:
         plan.status, plan.action = PlanStatus.UNREACHABLE, None
         plan.notes.append(f"goal unreachable: {why}")
+
+
+def _avoid_blocked_move(
+    plan: Plan, state: EpisodeState, pose: Pose, geometry: MapGeometry, options: PlanOptions
+) -> None:
+    """Where a forward move toward the short-term goal already failed from this pose (the agent
+    pressed against something the map does not hold, e.g. planning from the nearest free cell
+    with the agent inside an obstacle), turn to the nearest heading that has not failed and move
+    that way, instead of trying the same move again (it fails again: the world has not changed)."""
+    if plan.status != PlanStatus.MOVING or plan.action is None or plan.short_term_goal is None:
+        return
+    blocked = blocked_headings(state, pose)
+    if not blocked:
+        return
+    row, col = _fractional_cell(geometry, pose)
+    d_row, d_col = plan.short_term_goal[0] - row, plan.short_term_goal[1] - col
+    desired = grid_heading_rad(d_row, d_col) if (d_row, d_col) != (0, 0) else pose.heading_rad
+    turn_rad = math.radians(options.turn_angle_deg)
+    planned = free_heading(pose.heading_rad, desired, [], turn_rad)
+    assert planned is not None
+    if not any(abs(wrap_angle_rad(planned - b)) < SAME_HEADING_RAD for b in blocked):
+        return
+    heading = free_heading(pose.heading_rad, desired, blocked, turn_rad)
+    if heading is None:
+        plan.status, plan.action = PlanStatus.UNREACHABLE, None
+        plan.notes.append("goal unreachable: a forward move failed from here in every heading")
+        return
+    turn = wrap_angle_rad(heading - pose.heading_rad)
+    if abs(turn) < SAME_HEADING_RAD:
+        plan.action = Action.MOVE_FORWARD
+    else:
+        plan.action = Action.TURN_LEFT if turn > 0 else Action.TURN_RIGHT
+    plan.notes.append(
+        f"a forward move heading {math.degrees(planned):.0f} deg failed here: "
+        f"heading {math.degrees(heading):.0f} deg instead"
+    )
 
 
 def _usable_entry(inputs: PlanInputs, entry: FieldEntry | None) -> FieldEntry | None:

@@ -1,4 +1,5 @@
-"""Per-episode stuck state: failed forward moves become collision cells; bounded replans per goal.
+"""Per-episode stuck state: failed forward moves become collision cells and are not tried again
+from the same pose; bounded replans per goal.
 
 Kept small and JSON-serialisable, because the service stores it in Redis after every
 plan (any replica can serve the next step of any episode).
@@ -11,7 +12,7 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from objnav.contracts.common import Action, Pose
-from objnav.geometry import MapGeometry
+from objnav.geometry import MapGeometry, wrap_angle_rad
 
 MAX_COLLISION_CELLS = 5000
 """Collision cells kept per episode (oldest dropped first): bounds the state's size."""
@@ -22,6 +23,10 @@ REPEAT_POSITION_M = 0.05
 BAND_BUF_CELLS = 4
 BAND_LENGTH_CELLS = 2
 BAND_MAX_WIDTH_CELLS = 5
+MAX_BLOCKED_MOVES = 64
+"""Failed forward moves remembered per episode (oldest dropped first)."""
+SAME_HEADING_RAD = 1e-3
+"""Headings this close are one (turns are whole multiples of the turn angle)."""
 
 
 @dataclass
@@ -36,6 +41,9 @@ class EpisodeState:
     collisions_marked: int = 0
     """Cells ever marked (the list drops the oldest): tells cached fields the cells changed."""
     failed_moves: int = 0
+    blocked_moves: list[tuple[float, float, float]] = field(default_factory=list)
+    """(x_m, y_m, heading_rad) of forward moves that failed: the same move from the same pose fails
+    again, so it is not planned again (:func:`free_heading`)."""
     best_remaining_m: float | None = None
     plans_without_progress: int = 0
     steps: int = 0
@@ -50,11 +58,14 @@ class EpisodeState:
         state = cls(**{k: v for k, v in value.items() if k in cls.__dataclass_fields__})
         state.last_pose = tuple(state.last_pose) if state.last_pose else None  # type: ignore[assignment]
         state.collision_cells = [(int(r), int(c)) for r, c in state.collision_cells]
+        state.blocked_moves = [(float(x), float(y), float(h)) for x, y, h in state.blocked_moves]
         return state
 
     def copy(self) -> EpisodeState:
-        """A working copy: changing it (its collision cells included) leaves this one as it is."""
-        return replace(self, collision_cells=list(self.collision_cells))
+        """A working copy: changing it (its cell and move lists included) leaves this one as it is."""
+        return replace(
+            self, collision_cells=list(self.collision_cells), blocked_moves=list(self.blocked_moves)
+        )
 
     def update_from(self, other: EpisodeState) -> None:
         """Take every field of ``other`` (a working copy that succeeded), in place."""
@@ -85,9 +96,7 @@ class EpisodeState:
             self.plans_without_progress += 1
 
 
-def forward_failed(
-    state: EpisodeState, pose: Pose, collided: bool, collision_threshold_m: float
-) -> bool:
+def forward_failed(state: EpisodeState, pose: Pose, collided: bool, collision_threshold_m: float) -> bool:
     """Whether the previous action was a forward move that did not move the agent."""
     if state.last_action != Action.MOVE_FORWARD or state.last_pose is None:
         return False
@@ -124,3 +133,40 @@ def mark_collision(state: EpisodeState, pose: Pose, geometry: MapGeometry) -> li
     state.collisions_marked += len(new)
     del state.collision_cells[:-MAX_COLLISION_CELLS]
     return new
+
+
+def remember_blocked_move(state: EpisodeState) -> None:
+    """Note that the forward move from ``state.last_pose`` failed."""
+    assert state.last_pose is not None
+    if state.last_pose not in state.blocked_moves:
+        state.blocked_moves.append(state.last_pose)
+    del state.blocked_moves[:-MAX_BLOCKED_MOVES]
+
+
+def blocked_headings(state: EpisodeState, pose: Pose) -> list[float]:
+    """Headings in which a forward move already failed from where ``pose`` stands."""
+    return [
+        h
+        for x, y, h in state.blocked_moves
+        if abs(pose.x_m - x) < REPEAT_POSITION_M and abs(pose.y_m - y) < REPEAT_POSITION_M
+    ]
+
+
+def free_heading(
+    heading_rad: float, desired_rad: float, blocked_rad: list[float], turn_angle_rad: float
+) -> float | None:
+    """Of the headings the agent can turn to (its own plus whole turns), the one nearest
+    ``desired_rad`` in which no forward move failed; ties go to the smaller turn, then left.
+    None when every heading is blocked."""
+    turns = max(round(2.0 * math.pi / turn_angle_rad), 1)
+    best: tuple[float, float, float] | None = None
+    chosen = None
+    for k in range(turns):
+        candidate = wrap_angle_rad(heading_rad + k * turn_angle_rad)
+        if any(abs(wrap_angle_rad(candidate - b)) < SAME_HEADING_RAD for b in blocked_rad):
+            continue
+        turn = wrap_angle_rad(candidate - heading_rad)
+        key = (round(abs(wrap_angle_rad(candidate - desired_rad)), 6), round(abs(turn), 6), -turn)
+        if best is None or key < best:
+            best, chosen = key, candidate
+    return chosen

@@ -236,6 +236,36 @@ def test_windowed_and_cached_fields_give_the_whole_map_answer() -> None:
     assert blocked.recomputed
 
 
+def test_a_forward_move_that_failed_is_not_tried_again_from_the_same_pose() -> None:
+    # The agent stands inside a mapped blob (clutter it squeezed into); the nearest free cell that
+    # reaches the goal lies east, behind a wall the blob hides. Heading east fails every time: the
+    # band of collision cells it marks lies short of that free cell, so each plan heads east again
+    # (Gibson episodes pushed one wall like this for 200 steps).
+    obstacle = np.zeros((SIZE, SIZE), bool)
+    obstacle[CENTRE - 15 : CENTRE + 16, CENTRE - 14 : CENTRE + 7] = True
+    world = np.zeros((SIZE, SIZE), bool)
+    world[CENTRE - 3 : CENTRE + 4, CENTRE + 8] = True  # a short wall straight ahead, 0.40 m away
+    pose = Pose(x_m=0.0, y_m=0.0, heading_rad=0.0)
+    actions, plans, end, _ = run_episode(
+        Planner(FieldCache()), obstacle, world, pose, np.array([[CENTRE, CENTRE + 40]]), max_steps=60
+    )
+    tried: list[tuple[float, float, float]] = []
+    moved, at = False, pose
+    for action in actions:
+        if action == Action.MOVE_FORWARD:
+            tried.append(
+                (round(at.x_m, 3), round(at.y_m, 3), round(math.remainder(at.heading_rad, 2 * math.pi), 3))
+            )
+        at, collided = (
+            step(world, GEO, at, action) if action is not None and action != Action.STOP else (at, False)
+        )
+        moved |= action == Action.MOVE_FORWARD and not collided
+    assert len(tried) == len(set(tried)), "the same forward move was planned twice from one pose"
+    assert moved and math.hypot(end.x_m, end.y_m) > 0.2, "the agent got off the spot"
+    assert any("failed here" in note for plan in plans for note in plan.notes)
+    assert actions[-1] == Action.STOP, "and reached the goal around the wall"
+
+
 def test_agent_standing_in_an_obstacle_plans_from_the_nearest_free_cell() -> None:
     obstacle = corridor()
     obstacle[CENTRE, CENTRE] = True  # mapping noise under the agent
