@@ -1,0 +1,55 @@
+"""How often the agent pushed against something: runs of forward moves that left it where it was.
+
+    .venv/bin/python benchmarks/blocked_moves.py RUN_OUT [RUN_OUT ...] [--min-run 20]
+
+RUN_OUT is an ``objnav eval --out`` folder (``episodes/<key>/result.json`` and ``trajectory.json``).
+A blocked forward move is a ``move_forward`` after which the recorded pose is the same as before it.
+Per run: episodes, failures, episodes with a run of at least ``--min-run`` blocked forward moves in a
+row (and how many of them failed), and all blocked forward moves in those episodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def longest_blocked_run(actions: list[str], poses: list[object]) -> tuple[int, int]:
+    """(longest run of blocked forward moves in a row, blocked forward moves in all)."""
+    run = longest = total = 0
+    for i in range(1, min(len(actions), len(poses))):
+        blocked = actions[i - 1] == "move_forward" and poses[i] == poses[i - 1]
+        run = run + 1 if blocked else 0
+        longest = max(longest, run)
+        total += blocked
+    return longest, total
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--min-run", type=int, default=20)
+    args = parser.parse_args()
+    print(
+        "| run | episodes | failures | episodes with a blocked run | of them failed | blocked moves in them |"
+    )
+    print("|---|---|---|---|---|---|")
+    for run in args.runs:
+        episodes = failures = stuck = stuck_failed = stuck_moves = 0
+        for result_path in sorted(run.glob("episodes/*/result.json")):
+            result = json.loads(result_path.read_text())
+            trajectory = json.loads((result_path.parent / "trajectory.json").read_text())
+            longest, total = longest_blocked_run(trajectory["actions"], trajectory["poses"])
+            episodes += 1
+            failures += not result["success"]
+            if longest >= args.min_run:
+                stuck += 1
+                stuck_failed += not result["success"]
+                stuck_moves += total
+        print(f"| {run} | {episodes} | {failures} | {stuck} | {stuck_failed} | {stuck_moves} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
