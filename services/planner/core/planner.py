@@ -43,6 +43,7 @@ from services.planner.core.stuck import (
     blocked_headings,
     forward_failed,
     free_heading,
+    heading_blocked,
     mark_collision,
     remember_blocked_move,
 )
@@ -300,7 +301,7 @@ def _avoid_blocked_move(
     turn_rad = math.radians(options.turn_angle_deg)
     planned = free_heading(pose.heading_rad, desired, [], turn_rad)
     assert planned is not None
-    if not any(abs(wrap_angle_rad(planned - b)) < SAME_HEADING_RAD for b in blocked):
+    if not heading_blocked(planned, blocked):
         return
     heading = free_heading(pose.heading_rad, desired, blocked, turn_rad)
     if heading is None:

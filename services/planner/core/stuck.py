@@ -109,7 +109,7 @@ def mark_collision(state: EpisodeState, pose: Pose, geometry: MapGeometry) -> li
     assert state.last_pose is not None
     x0, y0, heading0 = state.last_pose
     buf, length = BAND_BUF_CELLS, BAND_LENGTH_CELLS
-    if abs(pose.x_m - x0) < REPEAT_POSITION_M and abs(pose.y_m - y0) < REPEAT_POSITION_M:
+    if _same_position(pose, x0, y0):
         state.band_width_cells += 2
         if state.band_width_cells > BAND_MAX_WIDTH_CELLS:
             # Still stuck with the widest band: mark deeper, starting closer.
@@ -145,11 +145,16 @@ def remember_blocked_move(state: EpisodeState) -> None:
 
 def blocked_headings(state: EpisodeState, pose: Pose) -> list[float]:
     """Headings in which a forward move already failed from where ``pose`` stands."""
-    return [
-        h
-        for x, y, h in state.blocked_moves
-        if abs(pose.x_m - x) < REPEAT_POSITION_M and abs(pose.y_m - y) < REPEAT_POSITION_M
-    ]
+    return [h for x, y, h in state.blocked_moves if _same_position(pose, x, y)]
+
+
+def _same_position(pose: Pose, x_m: float, y_m: float) -> bool:
+    return abs(pose.x_m - x_m) < REPEAT_POSITION_M and abs(pose.y_m - y_m) < REPEAT_POSITION_M
+
+
+def heading_blocked(heading_rad: float, blocked_rad: list[float]) -> bool:
+    """Whether ``heading_rad`` is one of ``blocked_rad``."""
+    return any(abs(wrap_angle_rad(heading_rad - b)) < SAME_HEADING_RAD for b in blocked_rad)
 
 
 def free_heading(
@@ -163,7 +168,7 @@ def free_heading(
     chosen = None
     for k in range(turns):
         candidate = wrap_angle_rad(heading_rad + k * turn_angle_rad)
-        if any(abs(wrap_angle_rad(candidate - b)) < SAME_HEADING_RAD for b in blocked_rad):
+        if heading_blocked(candidate, blocked_rad):
             continue
         turn = wrap_angle_rad(candidate - heading_rad)
         key = (round(abs(wrap_angle_rad(candidate - desired_rad)), 6), round(abs(turn), 6), -turn)
