@@ -45,6 +45,7 @@ from services.planner.core.stuck import (
     free_heading,
     heading_blocked,
     mark_collision,
+    record_walk,
     remember_blocked_move,
 )
 from services.planner.core.window import (
@@ -151,6 +152,8 @@ class WindowView:
     traversable: BoolGrid
     agent: Cell
     """The agent's cell in window coordinates."""
+    walked_only: BoolGrid
+    """Traversable cells only the agent's walked path opens (the dilated obstacles cover them)."""
 
     def to_map(self, cell: Cell) -> Cell:
         return cell[0] + self.window[0], cell[1] + self.window[1]
@@ -208,7 +211,7 @@ class Planner:
         plan.notes[:0] = notes
         plan.collision_cells_marked = len(marked)
         _apply_stuck_limits(plan, work, options, count_progress=not repeat)
-        _avoid_blocked_move(plan, work, pose, grids.geometry, options)
+        avoid_blocked_move(plan, work, pose, grids.geometry, options)
         plan.failed_moves = work.failed_moves
         work.last_pose = (pose.x_m, pose.y_m, pose.heading_rad)
         work.last_action = plan.action.value if plan.action else None
@@ -257,8 +260,12 @@ class Planner:
 def _stuck_update(
     state: EpisodeState, pose: Pose, geometry: MapGeometry, collided: bool, options: PlanOptions, repeat: bool
 ) -> tuple[list[Cell], list[str]]:
-    """A forward move that did not move the agent marks collision cells ahead of it."""
-    if repeat or not forward_failed(state, pose, collided, options.collision_threshold_m):
+    """A forward move that did not move the agent marks collision cells ahead of it; any other
+    step adds the way the agent walked since the last plan to its visited path."""
+    if repeat:
+        return [], []
+    if not forward_failed(state, pose, collided, options.collision_threshold_m):
+        record_walk(state, pose, geometry)
         return [], []
     marked = mark_collision(state, pose, geometry)
     remember_blocked_move(state)
@@ -283,13 +290,17 @@ def _apply_stuck_limits(plan: Plan, state: EpisodeState, options: PlanOptions, c
         plan.notes.append(f"goal unreachable: {why}")
 
 
-def _avoid_blocked_move(
+def avoid_blocked_move(
     plan: Plan, state: EpisodeState, pose: Pose, geometry: MapGeometry, options: PlanOptions
 ) -> None:
-    """Where a forward move toward the short-term goal already failed from this pose (the agent
-    pressed against something the map does not hold, e.g. planning from the nearest free cell
-    with the agent inside an obstacle), turn to the nearest heading that has not failed and move
-    that way, instead of trying the same move again (it fails again: the world has not changed)."""
+    """Where a forward move already failed from this pose (the agent pressed against something the
+    map does not hold, e.g. planning from the nearest free cell with the agent inside an obstacle),
+    this rule, not the planner's, turns the agent: to the heading nearest the short-term goal's in
+    which no move failed here, then forward, instead of trying the same move again (it fails again:
+    the world has not changed). It decides every action at such a pose, not only those into a failed
+    move: its target stays put while the agent turns on the spot, where the planner's shorter way
+    round (or its reading of a goal half-way between two headings) turns back into the failed move,
+    and the two rules taking turns would turn the agent to and fro."""
     if plan.status != PlanStatus.MOVING or plan.action is None or plan.short_term_goal is None:
         return
     blocked = blocked_headings(state, pose)
@@ -299,10 +310,6 @@ def _avoid_blocked_move(
     d_row, d_col = plan.short_term_goal[0] - row, plan.short_term_goal[1] - col
     desired = grid_heading_rad(d_row, d_col) if (d_row, d_col) != (0, 0) else pose.heading_rad
     turn_rad = math.radians(options.turn_angle_deg)
-    planned = free_heading(pose.heading_rad, desired, [], turn_rad)
-    assert planned is not None
-    if not heading_blocked(planned, blocked):
-        return
     heading = free_heading(pose.heading_rad, desired, blocked, turn_rad)
     if heading is None:
         plan.status, plan.action = PlanStatus.UNREACHABLE, None
@@ -313,9 +320,9 @@ def _avoid_blocked_move(
         plan.action = Action.MOVE_FORWARD
     else:
         plan.action = Action.TURN_LEFT if turn > 0 else Action.TURN_RIGHT
+    failed = ", ".join(f"{math.degrees(b):.0f}" for b in sorted(blocked))
     plan.notes.append(
-        f"a forward move heading {math.degrees(planned):.0f} deg failed here: "
-        f"heading {math.degrees(heading):.0f} deg instead"
+        f"forward moves failed here heading {failed} deg: heading {math.degrees(heading):.0f} deg"
     )
 
 
@@ -346,19 +353,20 @@ def _window_view(inputs: PlanInputs, window: Window) -> WindowView | None:
     """The window's traversable cells; None if it has none (the whole map then raises)."""
     grids, size = inputs.grids, inputs.grids.geometry.size_cells
     whole = window == (0, 0, size, size)
-    trav = traversable_in_window(
+    trav, walked_only = traversable_in_window(
         grids.obstacle,
         grids.collision,
         inputs.state.collision_cells,
         window,
         inputs.options.obstacle_dilation_cells,
+        inputs.state.visited_cells,
     )
     if not trav.any():
         if whole:
             raise ObjnavError(PlannerError.NO_TRAVERSABLE_AREA, "no traversable cell in the map")
         return None
     agent_w = (inputs.agent[0] - window[0], inputs.agent[1] - window[1])
-    return WindowView(window, whole, trav, agent_w)
+    return WindowView(window, whole, trav, agent_w, walked_only)
 
 
 def _start_cell(inputs: PlanInputs, view: WindowView) -> tuple[Cell, list[str]]:
@@ -424,16 +432,22 @@ def _fresh_field(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[
             f"{goal_distance[cell] * cell_m:.2f} m from the goal region"
         )
     fld = distance_field(trav, seeds)
-    if not np.isfinite(fld[start]) and start != view.agent:
-        # The nearest free cell is cut off (a pocket behind the noise): try the nearest
-        # free cell that does reach the goal.
+    in_obstacle = start != view.agent or bool(view.walked_only[view.agent])
+    if not np.isfinite(fld[start]) and in_obstacle:
+        # The nearest free cell is cut off (a pocket behind the noise), or the agent stands on a
+        # walked path inside the dilated obstacles that does not lead out: try the nearest free
+        # cell that does reach the goal.
         near = nearest_cell(np.isfinite(fld), view.agent)
         if near is not None and math.dist(near, view.agent) <= ESCAPE_CELLS:
             start = near
-            notes[-1] = (
+            note = (
                 f"agent in obstacle: used nearest free cell that reaches the goal {list(view.to_map(start))} "
                 f"({math.dist(near, view.agent) * cell_m:.2f} m away)"
             )
+            if notes and notes[-1].startswith("agent in obstacle"):
+                notes[-1] = note
+            else:
+                notes.append(note)
     if not np.isfinite(fld[start]):
         if not view.whole:
             return None

@@ -1,5 +1,5 @@
 """Per-episode stuck state: failed forward moves become collision cells and are not tried again
-from the same pose; bounded replans per goal.
+from the same pose; the path the agent walked stays traversable; bounded replans per goal.
 
 Kept small and JSON-serialisable, because the service stores it in Redis after every
 plan (any replica can serve the next step of any episode).
@@ -25,6 +25,11 @@ BAND_LENGTH_CELLS = 2
 BAND_MAX_WIDTH_CELLS = 5
 MAX_BLOCKED_MOVES = 64
 """Failed forward moves remembered per episode (oldest dropped first)."""
+MAX_VISITED_CELLS = 3000
+"""Cells of the walked path kept per episode (oldest dropped first; 500 steps of 0.25 m are 2,500)."""
+MAX_WALKED_SEGMENT_M = 1.0
+"""A pose further than this from the last one jumped (a new start, a relocalised robot): no path
+is drawn between them."""
 SAME_HEADING_RAD = 1e-3
 """Headings this close are one (turns are whole multiples of the turn angle)."""
 
@@ -44,6 +49,10 @@ class EpisodeState:
     blocked_moves: list[tuple[float, float, float]] = field(default_factory=list)
     """(x_m, y_m, heading_rad) of forward moves that failed: the same move from the same pose fails
     again, so it is not planned again (:func:`free_heading`)."""
+    visited_cells: list[tuple[int, int]] = field(default_factory=list)
+    """Cells the agent's centre passed through (the segments between its planned poses): it fitted
+    there, so they stay traversable where the obstacle dilation closes a gap the map draws too
+    narrow (SemExp's and L3MVN's visited map), unless a failed move marked them."""
     best_remaining_m: float | None = None
     plans_without_progress: int = 0
     steps: int = 0
@@ -59,12 +68,16 @@ class EpisodeState:
         state.last_pose = tuple(state.last_pose) if state.last_pose else None  # type: ignore[assignment]
         state.collision_cells = [(int(r), int(c)) for r, c in state.collision_cells]
         state.blocked_moves = [(float(x), float(y), float(h)) for x, y, h in state.blocked_moves]
+        state.visited_cells = [(int(r), int(c)) for r, c in state.visited_cells]
         return state
 
     def copy(self) -> EpisodeState:
         """A working copy: changing it (its cell and move lists included) leaves this one as it is."""
         return replace(
-            self, collision_cells=list(self.collision_cells), blocked_moves=list(self.blocked_moves)
+            self,
+            collision_cells=list(self.collision_cells),
+            blocked_moves=list(self.blocked_moves),
+            visited_cells=list(self.visited_cells),
         )
 
     def update_from(self, other: EpisodeState) -> None:
@@ -133,6 +146,25 @@ def mark_collision(state: EpisodeState, pose: Pose, geometry: MapGeometry) -> li
     state.collisions_marked += len(new)
     del state.collision_cells[:-MAX_COLLISION_CELLS]
     return new
+
+
+def record_walk(state: EpisodeState, pose: Pose, geometry: MapGeometry) -> None:
+    """Add the cells of the straight walk from the last planned pose to ``pose`` to the visited
+    path (nothing for a turn, the first plan, or a jump)."""
+    if state.last_pose is None:
+        return
+    x0, y0, _ = state.last_pose
+    length_m = math.hypot(pose.x_m - x0, pose.y_m - y0)
+    if length_m < REPEAT_POSITION_M or length_m > MAX_WALKED_SEGMENT_M:
+        return
+    n = math.ceil(length_m / (geometry.cell_size_m / 2))
+    known = set(state.visited_cells)
+    for i in range(n + 1):
+        cell = geometry.cell_of(x0 + (pose.x_m - x0) * i / n, y0 + (pose.y_m - y0) * i / n)
+        if cell not in known and geometry.contains(*cell):
+            known.add(cell)
+            state.visited_cells.append(cell)
+    del state.visited_cells[:-MAX_VISITED_CELLS]
 
 
 def remember_blocked_move(state: EpisodeState) -> None:

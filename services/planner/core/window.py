@@ -43,20 +43,36 @@ def traversable_in_window(
     collision_cells: list[tuple[int, int]],
     window: Window,
     dilation: int,
-) -> BoolGrid:
-    """Traversable cells of ``window``: map obstacles dilated, map and planner collision cells."""
+    visited_cells: list[tuple[int, int]] | None = None,
+) -> tuple[BoolGrid, BoolGrid]:
+    """Traversable cells of ``window``: not the map obstacles dilated, except the cells the agent
+    walked (``visited_cells``), and never the map's and the planner's collision cells. Also the
+    walked cells that only the walk opens (the dilated obstacles cover them)."""
     r0, c0, r1, c1 = window
     size = obstacle.shape[0]
     # Dilate on a window grown by the radius, so obstacles just outside still count.
     pr0, pc0 = max(r0 - dilation, 0), max(c0 - dilation, 0)
     pr1, pc1 = min(r1 + dilation, size), min(c1 + dilation, size)
     blocked = collision[pr0:pr1, pc0:pc1].copy()
-    if collision_cells:
-        cells = np.asarray(collision_cells, np.int64)
-        keep = (cells[:, 0] >= pr0) & (cells[:, 0] < pr1) & (cells[:, 1] >= pc0) & (cells[:, 1] < pc1)
-        blocked[cells[keep, 0] - pr0, cells[keep, 1] - pc0] = True
+    _set_cells(blocked, collision_cells, (pr0, pc0, pr1, pc1))
     trav = traversable_mask(obstacle[pr0:pr1, pc0:pc1], blocked, dilation)
-    return np.ascontiguousarray(trav[r0 - pr0 : r1 - pr0, c0 - pc0 : c1 - pc0])
+    opened = np.zeros_like(trav)
+    if visited_cells:
+        _set_cells(opened, visited_cells, (pr0, pc0, pr1, pc1))
+        opened &= ~trav & ~blocked
+        trav |= opened
+    inner = (slice(r0 - pr0, r1 - pr0), slice(c0 - pc0, c1 - pc0))
+    return np.ascontiguousarray(trav[inner]), np.ascontiguousarray(opened[inner])
+
+
+def _set_cells(grid: BoolGrid, cells: list[tuple[int, int]], window: Window) -> None:
+    """Set the map ``cells`` that fall in ``window`` (``grid`` covers it) to True."""
+    if not cells:
+        return
+    r0, c0, r1, c1 = window
+    rc = np.asarray(cells, np.int64)
+    keep = (rc[:, 0] >= r0) & (rc[:, 0] < r1) & (rc[:, 1] >= c0) & (rc[:, 1] < c1)
+    grid[rc[keep, 0] - r0, rc[keep, 1] - c0] = True
 
 
 def argmin_where(values: Float32Grid, where: BoolGrid) -> Cell:

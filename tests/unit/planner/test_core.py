@@ -15,9 +15,9 @@ from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
 from services.planner.core.cache import FieldCache
 from services.planner.core.grid import dilate, traversable_mask
-from services.planner.core.planner import MapGrids, Planner
-from services.planner.core.policy import short_term_goal
-from services.planner.core.stuck import EpisodeState
+from services.planner.core.planner import MapGrids, Plan, Planner, avoid_blocked_move
+from services.planner.core.policy import action_toward, short_term_goal
+from services.planner.core.stuck import EpisodeState, record_walk
 from tests.unit.planner.kinematics import step
 
 SIZE = 120
@@ -264,6 +264,116 @@ def test_a_forward_move_that_failed_is_not_tried_again_from_the_same_pose() -> N
     assert moved and math.hypot(end.x_m, end.y_m) > 0.2, "the agent got off the spot"
     assert any("failed here" in note for plan in plans for note in plan.notes)
     assert actions[-1] == Action.STOP, "and reached the goal around the wall"
+
+
+def turns_until_forward(blocked_deg: list[float], goal: tuple[int, int], heading_deg: float) -> list[float]:
+    """Headings the agent turns through, on one spot, before it moves forward: each step the
+    planner turns the short way towards ``goal`` (its own rule), then the blocked-move rule
+    has its say; the last heading is the one it moves in (at most 24 steps)."""
+    state = EpisodeState(blocked_moves=[(0.0, 0.0, math.radians(b)) for b in blocked_deg])
+    headings = [heading_deg]
+    for _ in range(24):
+        pose = Pose(x_m=0.0, y_m=0.0, heading_rad=math.radians(headings[-1]))
+        action = action_toward((CENTRE, CENTRE), pose.heading_rad, goal, PlanOptions().turn_angle_deg)
+        plan = Plan(
+            action,
+            PlanStatus.MOVING,
+            goal,
+            [goal],
+            0.7,
+            (CENTRE, CENTRE),
+            (CENTRE, CENTRE),
+            1,
+            0,
+            0,
+            False,
+            (0, 0, SIZE, SIZE),
+        )
+        avoid_blocked_move(plan, state, pose, GEO, PlanOptions())
+        if plan.action == Action.MOVE_FORWARD:
+            return headings
+        turn = PlanOptions().turn_angle_deg * (1 if plan.action == Action.TURN_LEFT else -1)
+        headings.append(math.remainder(headings[-1] + turn, 360.0))
+    raise AssertionError(f"no forward move after 24 turns: {headings}")
+
+
+def test_an_agent_whose_forward_move_failed_turns_one_way_to_a_free_heading() -> None:
+    # Where forward moves failed, the rule turns the agent to the free heading nearest the
+    # short-term goal's and moves on; the planner's own turns, taken the short way (or read off a
+    # goal half-way between two headings), must not turn it back (Gibson episodes turned left and
+    # right on one spot for 100 steps). Goal at 45 deg, half-way between 30 and 60; 30 failed:
+    assert turns_until_forward([30], (CENTRE - 10, CENTRE + 10), 30) == [30, 60]
+    # Goal at 132 deg; every heading from 120 to -150 failed: the free heading nearest it is
+    # 90 deg, and the agent at -120 turns there one way, though the planner would turn right.
+    goal_132 = (CENTRE - 9, CENTRE - 8)
+    headings = turns_until_forward([120, 150, 180, -150], goal_132, -120)
+    assert headings[-1] == 90 and len(headings) == len(set(headings)), headings
+    assert turns_until_forward([], goal_132, 120) == [120], "no failed move here: the planner decides"
+
+
+def walled_room_with_a_narrow_door() -> np.ndarray:
+    """A wall across the map at col CENTRE + 10 with a door 5 cells (0.25 m) wide: the 3-cell
+    obstacle dilation closes it, though the agent's body (0.36 m across, mapped walls 0.05 m
+    thick) passes the real door, wider than the map draws it."""
+    obstacle = np.zeros((SIZE, SIZE), bool)
+    obstacle[:, CENTRE + 10] = True
+    obstacle[CENTRE - 2 : CENTRE + 3, CENTRE + 10] = False
+    return obstacle
+
+
+def walk_through_the_door(planner: Planner, state: EpisodeState, obstacle: np.ndarray) -> Pose:
+    """Plan at each pose of a walk east through the door (as the loop does every step)."""
+    pose = Pose(x_m=0.0, y_m=0.0, heading_rad=0.0)
+    for i in range(9):  # 0 .. 2.0 m east, through the door at 0.5 m
+        pose = Pose(x_m=0.25 * i, y_m=0.0, heading_rad=0.0)
+        planner.plan(
+            grids_of(obstacle), pose, GoalKind.POINT, np.array([[CENTRE, CENTRE + 50]]), PlanOptions(), state
+        )
+    return pose
+
+
+def test_the_way_the_agent_walked_stays_traversable() -> None:
+    # The agent came through a door that its map draws narrower than the dilation allows; planning
+    # back to the west, it goes the way it came (SemExp's visited map), where without the walked
+    # path the door is closed and the west is unreachable.
+    obstacle = walled_room_with_a_narrow_door()
+    west = np.array([[CENTRE, CENTRE - 20]])
+    state = EpisodeState()
+    pose = walk_through_the_door(Planner(), state, obstacle)
+    plan = Planner().plan(grids_of(obstacle), pose, GoalKind.POINT, west, PlanOptions(), state)
+    assert plan.status == PlanStatus.MOVING and not any("unreachable" in n for n in plan.notes), plan.notes
+    assert any(c[1] == CENTRE + 10 and abs(c[0] - CENTRE) <= 2 for c in plan.path), "through the door"
+    assert plan.remaining_m == pytest.approx(2.0 + 1.0 - 0.5, abs=0.3)  # back to the goal region
+    fresh = Planner().plan(grids_of(obstacle), pose, GoalKind.POINT, west, PlanOptions(), EpisodeState())
+    assert any("unreachable" in n for n in fresh.notes), "the door is closed without the walked path"
+
+
+def test_a_failed_move_closes_the_walked_path() -> None:
+    # Collision cells (a move that failed there) win over the walked path: the door is shut.
+    obstacle = walled_room_with_a_narrow_door()
+    state = EpisodeState()
+    pose = walk_through_the_door(Planner(), state, obstacle)
+    collision = np.zeros_like(obstacle)
+    collision[:, CENTRE + 10] = True
+    plan = Planner().plan(
+        grids_of(obstacle, collision),
+        pose,
+        GoalKind.POINT,
+        np.array([[CENTRE, CENTRE - 20]]),
+        PlanOptions(),
+        state,
+    )
+    assert any("unreachable" in n for n in plan.notes)
+
+
+def test_a_pose_jump_draws_no_walked_path() -> None:
+    geometry = MapGeometry(SIZE, 0.05)
+    state = EpisodeState(last_pose=(0.0, 0.0, 0.0))
+    record_walk(state, Pose(x_m=3.0, y_m=0.0, heading_rad=0.0), geometry)
+    assert state.visited_cells == [], "a jump of 3 m: no walk"
+    state = EpisodeState(last_pose=(0.0, 0.0, 0.0))
+    record_walk(state, Pose(x_m=0.25, y_m=0.0, heading_rad=0.0), geometry)
+    assert state.visited_cells == [(CENTRE, CENTRE + i) for i in range(6)]
 
 
 def test_agent_standing_in_an_obstacle_plans_from_the_nearest_free_cell() -> None:
