@@ -43,7 +43,6 @@ from services.planner.core.stuck import (
     blocked_headings,
     forward_failed,
     free_heading,
-    heading_blocked,
     mark_collision,
     record_walk,
     remember_blocked_move,
