@@ -6,9 +6,10 @@ the goal on the furniture in front of it. Before the agent stops, the current fr
 detection of the goal category that lands on that instance (its cells within
 :data:`MATCH_RADIUS_M` of the instance's) at a range, measured by depth (that of the most
 confident such detection), within :data:`STOP_RANGE_M`: the success distance less a margin. Beyond
-it, the agent moves closer (at most :data:`MAX_APPROACH_MOVES` times); within the success distance
-itself it stops once closer is not to be had (the last move failed, or the moves are used up),
-beyond it the instance is dropped then. Not re-detected, the agent turns
+it, the agent moves closer while its moves bring the range down (at most :data:`MAX_APPROACH_MOVES`
+forward moves without :data:`APPROACH_PROGRESS_M` of progress; turns towards it do not count);
+within the success distance itself it stops once closer is not to be had (the last move failed, or
+the moves are used up), beyond it the instance is dropped then. Not re-detected, the agent turns
 towards the instance; facing it and still not re-detecting it, it looks down once (a low object
 close by can lie below a level camera's view); not re-detected then either, the instance has
 vanished on approach and is dropped (the agent looks up again if it looked down). Misses are
@@ -55,7 +56,14 @@ FACING_HALF_ANGLE_DEG = 25.0
 MAX_VERIFY_TURNS = 12
 """A full turn: an instance still not faced by then (the pose jumps) is dropped."""
 MAX_APPROACH_MOVES = 3
-"""Forward moves towards an instance re-detected beyond the success distance before it is dropped."""
+"""Forward moves towards an instance re-detected beyond the stop range that bring its range down
+by less than :data:`APPROACH_PROGRESS_M` before it is dropped (or, within the success distance,
+stopped at)."""
+APPROACH_PROGRESS_M = 0.1
+"""A move closer that brings the range down by this much (a forward move is 0.25 m) is progress:
+the count of moves closer starts again. On the 125 Gibson training episodes with yolo (cac3eb7), 6
+of the 37 drops were instances re-detected at about 1.8 m "after 3 moves closer": the count took in
+the turns towards the instance, and three moves of 0.25 m cannot cover 0.9 m."""
 
 
 class Verdict(StrEnum):
@@ -74,6 +82,9 @@ class GoalCheck:
     turns: int = 0
     looked_down: bool = False
     approach_moves: int = 0
+    """Forward moves closer since the range last fell by :data:`APPROACH_PROGRESS_M`."""
+    approach_range_m: float | None = None
+    """The range when the count of moves closer last started again."""
     log: list[dict[str, object]] = field(default_factory=list)
 
     def follow(self, instance: ObjectInstance) -> None:
@@ -81,6 +92,7 @@ class GoalCheck:
         xy = (instance.x_m, instance.y_m)
         if self.target_xy_m is None or math.dist(self.target_xy_m, xy) > MATCH_RADIUS_M:
             self.target_xy_m, self.turns, self.looked_down, self.approach_moves = xy, 0, False, 0
+            self.approach_range_m = None
 
 
 @dataclass(frozen=True)
@@ -128,13 +140,18 @@ def check_stop(
     if nearest is not None:
         if nearest <= STOP_RANGE_M:
             return Decision(Verdict.STOP, Action.STOP, f"re-detected at {nearest:.2f} m by depth")
+        if check.approach_range_m is None or nearest <= check.approach_range_m - APPROACH_PROGRESS_M:
+            check.approach_range_m, check.approach_moves = nearest, 0  # closer: count afresh
         if nearest <= SUCCESS_DISTANCE_M and (collided or check.approach_moves >= MAX_APPROACH_MOVES):
             # within the success distance and no closer to be had: the margin asks only for a try
             tried = "the last move failed" if collided else f"after {check.approach_moves} moves closer"
             return Decision(Verdict.STOP, Action.STOP, f"re-detected at {nearest:.2f} m by depth, {tried}")
         if check.approach_moves < MAX_APPROACH_MOVES:
-            check.approach_moves += 1
-            return _towards(pose, points[0], f"re-detected at {nearest:.2f} m: closer", Action.MOVE_FORWARD)
+            decision = _towards(
+                pose, points[0], f"re-detected at {nearest:.2f} m: closer", Action.MOVE_FORWARD
+            )
+            check.approach_moves += decision.action == Action.MOVE_FORWARD  # a turn towards it is no move
+            return decision
         return _drop(pose, f"re-detected at {nearest:.2f} m after {MAX_APPROACH_MOVES} moves closer")
     bearing = bearing_rad(pose, points[0])
     if abs(bearing) > math.radians(FACING_HALF_ANGLE_DEG):

@@ -135,6 +135,36 @@ def test_too_far_by_depth_moves_closer_then_gives_up() -> None:
     assert actions[3].verdict == Verdict.DROP
 
 
+def test_a_goal_re_detected_far_is_approached_while_the_range_falls() -> None:
+    # Re-detected at 1.8 m where the planner would stop (its cells put the couch nearer): each
+    # move closer brings the range down by a step, so the agent keeps going and stops in range,
+    # where three moves would have left it at 1.05 m and dropped a real couch.
+    pose, check = Pose(x_m=1.2, y_m=0.0, heading_rad=0.0), GoalCheck()
+    decisions = [
+        check_stop(check, COUCH, [landed(r)], "couch", pose, 0.05, (480, 480))
+        for r in (1.8, 1.55, 1.3, 1.05, 0.85)
+    ]
+    assert [d.action for d in decisions[:4]] == [Action.MOVE_FORWARD] * 4
+    assert decisions[4].verdict == Verdict.STOP
+
+
+def test_turns_towards_a_goal_re_detected_far_are_not_moves_closer() -> None:
+    # The couch lies 40 deg to the left: the agent turns once before it moves; the three moves
+    # closer are forward moves.
+    pose, check = Pose(x_m=1.5, y_m=-1.26, heading_rad=0.0), GoalCheck()
+    decisions = []
+    for _ in range(6):
+        decision = check_stop(check, COUCH, [landed(1.5)], "couch", pose, 0.05, (480, 480))
+        decisions.append(decision)
+        if decision.action == Action.TURN_LEFT:
+            pose = pose.model_copy(update={"heading_rad": pose.heading_rad + math.radians(30)})
+    actions = [d.action for d in decisions]
+    assert actions[:4] == [Action.TURN_LEFT, Action.MOVE_FORWARD, Action.MOVE_FORWARD, Action.MOVE_FORWARD], (
+        actions
+    )
+    assert decisions[4].verdict == Verdict.DROP, "no closer after three moves: dropped"
+
+
 def test_a_goal_behind_the_agent_is_turned_to_by_the_shorter_side() -> None:
     facing_north = Pose(x_m=2.2, y_m=0.0, heading_rad=math.pi / 2)  # the couch is to the right
     decision = check_stop(GoalCheck(), COUCH, [], "couch", facing_north, 0.05, (480, 480))
