@@ -61,8 +61,8 @@ by less than :data:`APPROACH_PROGRESS_M` before it is dropped (or, within the su
 stopped at)."""
 APPROACH_PROGRESS_M = 0.1
 """A move closer that brings the range down by this much (a forward move is 0.25 m) is progress:
-the count of moves closer starts again. On the 125 Gibson training episodes with yolo (cac3eb7), 6
-of the 37 drops were instances re-detected at about 1.8 m "after 3 moves closer": the count took in
+the count of moves closer starts again. On the 125 Gibson training episodes with yolo (acaae8f), 6
+of the 34 drops were instances re-detected at about 1.8 m "after 3 moves closer": the count took in
 the turns towards the instance, and three moves of 0.25 m cannot cover 0.9 m."""
 
 
