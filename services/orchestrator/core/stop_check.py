@@ -62,8 +62,8 @@ stopped at)."""
 APPROACH_PROGRESS_M = 0.1
 """A move closer that brings the range down by this much (a forward move is 0.25 m) is progress:
 the count of moves closer starts again. On the 125 Gibson training episodes with yolo (acaae8f), 6
-of the 34 drops were instances re-detected at about 1.8 m "after 3 moves closer": the count took in
-the turns towards the instance, and three moves of 0.25 m cannot cover 0.9 m."""
+of the 34 drops were instances re-detected at about 1.8 m "after 3 moves closer": three moves of
+0.25 m cannot cover the 0.9 m to the stop range, and the count then took in turns as well."""
 
 
 class Verdict(StrEnum):
