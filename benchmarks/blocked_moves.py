@@ -5,7 +5,9 @@
 RUN_OUT is an ``objnav eval --out`` folder (``episodes/<key>/result.json`` and ``trajectory.json``).
 A blocked forward move is a ``move_forward`` after which the recorded pose is the same as before it.
 Per run: episodes, failures, episodes with a run of at least ``--min-run`` blocked forward moves in a
-row (and how many of them failed), and all blocked forward moves in those episodes.
+row (and how many of them failed), and all blocked forward moves in those episodes. A to-and-fro run is
+turns that alternate left, right, left, ... (the agent dithering in place); episodes with one of at least
+``--min-run`` turns are counted the same way.
 """
 
 from __future__ import annotations
@@ -26,17 +28,32 @@ def longest_blocked_run(actions: list[str], poses: list[object]) -> tuple[int, i
     return longest, total
 
 
+def longest_to_and_fro(actions: list[str]) -> int:
+    """Longest run of turns in which each turns the other way from the one before."""
+    run = longest = 0
+    previous = ""
+    for action in actions:
+        if action in ("turn_left", "turn_right"):
+            run = run + 1 if previous and action != previous else 1
+            previous = action
+        else:
+            run, previous = 0, ""
+        longest = max(longest, run)
+    return longest
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--min-run", type=int, default=20)
     args = parser.parse_args()
     print(
-        "| run | episodes | failures | episodes with a blocked run | of them failed | blocked moves in them |"
+        "| run | episodes | failures | episodes with a blocked run | of them failed | blocked moves in them"
+        " | episodes with a to-and-fro run | of them failed |"
     )
-    print("|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for run in args.runs:
-        episodes = failures = stuck = stuck_failed = stuck_moves = 0
+        episodes = failures = stuck = stuck_failed = stuck_moves = dither = dither_failed = 0
         for result_path in sorted(run.glob("episodes/*/result.json")):
             result = json.loads(result_path.read_text())
             trajectory = json.loads((result_path.parent / "trajectory.json").read_text())
@@ -47,7 +64,13 @@ def main() -> int:
                 stuck += 1
                 stuck_failed += not result["success"]
                 stuck_moves += total
-        print(f"| {run} | {episodes} | {failures} | {stuck} | {stuck_failed} | {stuck_moves} |")
+            if longest_to_and_fro(trajectory["actions"]) >= args.min_run:
+                dither += 1
+                dither_failed += not result["success"]
+        print(
+            f"| {run} | {episodes} | {failures} | {stuck} | {stuck_failed} | {stuck_moves}"
+            f" | {dither} | {dither_failed} |"
+        )
     return 0
 
 
