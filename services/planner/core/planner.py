@@ -431,8 +431,8 @@ def _fresh_field(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[
             f"{goal_distance[cell] * cell_m:.2f} m from the goal region"
         )
     fld = distance_field(trav, seeds)
-    in_obstacle = start != view.agent or bool(view.walked_only[view.agent])
-    if not np.isfinite(fld[start]) and in_obstacle:
+    moved_start = start != view.agent  # :func:`_start_cell` noted the nearest free cell
+    if not np.isfinite(fld[start]) and (moved_start or bool(view.walked_only[view.agent])):
         # The nearest free cell is cut off (a pocket behind the noise), or the agent stands on a
         # walked path inside the dilated obstacles that does not lead out: try the nearest free
         # cell that does reach the goal.
@@ -443,7 +443,7 @@ def _fresh_field(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[
                 f"agent in obstacle: used nearest free cell that reaches the goal {list(view.to_map(start))} "
                 f"({math.dist(near, view.agent) * cell_m:.2f} m away)"
             )
-            if notes and notes[-1].startswith("agent in obstacle"):
+            if moved_start:
                 notes[-1] = note
             else:
                 notes.append(note)

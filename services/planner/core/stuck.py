@@ -133,18 +133,31 @@ def mark_collision(state: EpisodeState, pose: Pose, geometry: MapGeometry) -> li
     width = state.band_width_cells
     cos_h, sin_h = math.cos(heading0), math.sin(heading0)
     cs = geometry.cell_size_m
-    known = set(state.collision_cells)
-    new: list[tuple[int, int]] = []
+    band: list[tuple[int, int]] = []
     for i in range(length):
         for j in range(width):
             ahead, side = (i + buf) * cs, (j - width // 2) * cs
-            cell = geometry.cell_of(x0 + ahead * cos_h + side * sin_h, y0 + ahead * sin_h - side * cos_h)
-            if geometry.contains(*cell) and cell not in known:
-                known.add(cell)
-                new.append(cell)
-    state.collision_cells.extend(new)
+            band.append(
+                geometry.cell_of(x0 + ahead * cos_h + side * sin_h, y0 + ahead * sin_h - side * cos_h)
+            )
+    new = _add_cells(state.collision_cells, band, geometry, MAX_COLLISION_CELLS)
     state.collisions_marked += len(new)
-    del state.collision_cells[:-MAX_COLLISION_CELLS]
+    return new
+
+
+def _add_cells(
+    kept: list[tuple[int, int]], cells: list[tuple[int, int]], geometry: MapGeometry, max_cells: int
+) -> list[tuple[int, int]]:
+    """Append to ``kept`` the ``cells`` on the grid it does not hold yet (in order, once each), drop
+    its oldest beyond ``max_cells``; return the cells added."""
+    known = set(kept)
+    new: list[tuple[int, int]] = []
+    for cell in cells:
+        if geometry.contains(*cell) and cell not in known:
+            known.add(cell)
+            new.append(cell)
+    kept.extend(new)
+    del kept[:-max_cells]
     return new
 
 
@@ -158,13 +171,10 @@ def record_walk(state: EpisodeState, pose: Pose, geometry: MapGeometry) -> None:
     if length_m < REPEAT_POSITION_M or length_m > MAX_WALKED_SEGMENT_M:
         return
     n = math.ceil(length_m / (geometry.cell_size_m / 2))
-    known = set(state.visited_cells)
-    for i in range(n + 1):
-        cell = geometry.cell_of(x0 + (pose.x_m - x0) * i / n, y0 + (pose.y_m - y0) * i / n)
-        if cell not in known and geometry.contains(*cell):
-            known.add(cell)
-            state.visited_cells.append(cell)
-    del state.visited_cells[:-MAX_VISITED_CELLS]
+    walk = [
+        geometry.cell_of(x0 + (pose.x_m - x0) * i / n, y0 + (pose.y_m - y0) * i / n) for i in range(n + 1)
+    ]
+    _add_cells(state.visited_cells, walk, geometry, MAX_VISITED_CELLS)
 
 
 def remember_blocked_move(state: EpisodeState) -> None:
