@@ -29,7 +29,7 @@ from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry, grid_heading_rad, wrap_angle_rad
 from objnav.grids import BoolGrid, Float32Grid
 from services.planner.core.cache import FieldCache, FieldEntry, field_still_valid
-from services.planner.core.field import distance_field
+from services.planner.core.field import component_labels, distance_field_over, reached_by
 from services.planner.core.grid import (
     Cell,
     dilate,
@@ -51,7 +51,6 @@ from services.planner.core.window import (
     Window,
     argmin_where,
     keeps_agent_inside,
-    nearest_reachable,
     plan_window,
     traversable_in_window,
 )
@@ -417,7 +416,10 @@ def _single_seed(like: BoolGrid, cell: Cell) -> BoolGrid:
 
 def _fresh_field(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[str]) -> FieldChoice | None:
     """The FMM field from the goal region (or a substitute goal: the nearest traversable cell
-    to it, or the nearest cell the agent can reach); None if the goal is cut off in the window."""
+    to it, or the nearest cell the agent can reach); None if the goal is cut off in the window.
+
+    Which cells a field reaches is known from the components before any FMM run (see
+    :mod:`services.planner.core.field`): one field is computed, over the box it reaches."""
     trav, cell_m = view.traversable, inputs.grids.geometry.cell_size_m
     region = _goal_region(inputs, view)
     seeds = region & trav
@@ -430,13 +432,14 @@ def _fresh_field(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[
             f"goal region has no traversable cell: planning to the nearest one {list(view.to_map(cell))}, "
             f"{goal_distance[cell] * cell_m:.2f} m from the goal region"
         )
-    fld = distance_field(trav, seeds)
+    labels = component_labels(trav)
+    reach = reached_by(labels, seeds)
     moved_start = start != view.agent  # :func:`_start_cell` noted the nearest free cell
-    if not np.isfinite(fld[start]) and (moved_start or bool(view.walked_only[view.agent])):
+    if not reach[start] and (moved_start or bool(view.walked_only[view.agent])):
         # The nearest free cell is cut off (a pocket behind the noise), or the agent stands on a
         # walked path inside the dilated obstacles that does not lead out: try the nearest free
         # cell that does reach the goal.
-        near = nearest_cell(np.isfinite(fld), view.agent)
+        near = nearest_cell(reach, view.agent)
         if near is not None and math.dist(near, view.agent) <= ESCAPE_CELLS:
             start = near
             note = (
@@ -447,17 +450,18 @@ def _fresh_field(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[
                 notes[-1] = note
             else:
                 notes.append(note)
-    if not np.isfinite(fld[start]):
+    if not reach[start]:
         if not view.whole:
             return None
-        cell = nearest_reachable(trav, start, goal_distance)
+        reach = labels == labels[start]
+        cell = argmin_where(goal_distance, reach)
         seeds = _single_seed(trav, cell)
-        fld = distance_field(trav, seeds)
         substitute = (
             "goal unreachable from the agent: planning to the nearest reachable cell "
             f"{list(view.to_map(cell))}, "
             f"{goal_distance[cell] * cell_m:.2f} m from the goal region"
         )
+    fld = distance_field_over(trav, seeds, reach)
     grids, options, state = inputs.grids, inputs.options, inputs.state
     # A substituted goal is not the goal: its field is never reused for a later step.
     entry = FieldEntry(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -80,9 +79,3 @@ def argmin_where(values: Float32Grid, where: BoolGrid) -> Cell:
     masked = np.where(where, values, np.inf)
     flat = int(np.argmin(masked))
     return int(flat // values.shape[1]), int(flat % values.shape[1])
-
-
-def nearest_reachable(trav: BoolGrid, start: Cell, goal_distance: Float32Grid) -> Cell:
-    """The cell of the start's 4-connected component nearest (Euclidean) to the goal region."""
-    _, labels = cv2.connectedComponents(trav.view(np.uint8), connectivity=4)
-    return argmin_where(goal_distance, labels == labels[start])
