@@ -41,6 +41,8 @@ class FieldEntry:
     collision_count: int
     """``EpisodeState.collisions_marked`` when computed."""
     whole_map_fallback: bool = False
+    substitute_cell: tuple[int, int] | None = None
+    """Window cell the field was computed from instead of the goal (see ``Target``), or None."""
 
 
 class FieldCache:

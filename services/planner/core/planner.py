@@ -221,13 +221,20 @@ class Planner:
     # -- the window and the field ---------------------------------------------------
     def _plan_field(self, inputs: PlanInputs, cache_key: str | None) -> Plan:
         """Plan in the window (the cached field's, if it still holds the agent); the whole map
-        decides when the goal is not reachable inside it."""
+        decides when the goal is not reachable inside it. A field cached from the whole map is
+        reused there while it holds; once it does not, planning starts over in the window, as
+        it would with no cache."""
         options, size = inputs.options, inputs.grids.geometry.size_cells
         use_cache = self.cache is not None and bool(cache_key) and options.use_cache
         entry = self.cache.get(cache_key) if (self.cache and cache_key and use_cache) else None
         entry = _usable_entry(inputs, entry)
-        window = entry.window if entry is not None else _window_for(inputs)
-        result = self._plan_in_window(inputs, entry, window)
+        result = None
+        if entry is not None and entry.whole_map_fallback:
+            result = self._plan_in_window(inputs, entry, entry.window, fresh=False)
+            entry = None
+        if result is None:
+            window = entry.window if entry is not None else _window_for(inputs)
+            result = self._plan_in_window(inputs, entry, window)
         if result is None:  # not reachable inside the window: the whole map decides
             result = self._plan_in_window(inputs, None, (0, 0, size, size))
             assert result is not None
@@ -237,18 +244,27 @@ class Planner:
         return plan
 
     def _plan_in_window(
-        self, inputs: PlanInputs, entry: FieldEntry | None, window: Window
+        self, inputs: PlanInputs, entry: FieldEntry | None, window: Window, fresh: bool = True
     ) -> tuple[Plan, FieldEntry | None] | None:
-        """The plan and the field entry it computed (None if reused); None if unreachable here."""
+        """The plan and the field entry it computed (None if reused); None if unreachable here
+        (or, with ``fresh`` False, if the cached field does not give this step's plan)."""
         view = _window_view(inputs, window)
         if view is None:
             return None
         start, notes = _start_cell(inputs, view)
-        choice = _reused_field(inputs, view, start, entry) if entry is not None else None
+        choice = None
+        if entry is not None and entry.substitute_cell is None:
+            choice = _reused_field(inputs, view, start, entry)
         if choice is None:
-            choice = _fresh_field(inputs, view, start, notes)
-        if choice is None:
-            return None
+            target = _target(inputs, view, start, notes)
+            if target is None:
+                return None
+            if entry is not None and target.cell is not None and entry.substitute_cell == target.cell:
+                choice = _reused_field(inputs, view, target.start, entry, target.substitute)
+            if choice is None and not fresh:
+                return None
+            if choice is None:
+                choice = _fresh_field(inputs, view, target)
         if choice.substitute:
             notes.append(choice.substitute)
         return _plan_on_field(inputs, view, choice, notes), choice.entry
@@ -378,13 +394,16 @@ def _start_cell(inputs: PlanInputs, view: WindowView) -> tuple[Cell, list[str]]:
     return start, [note]
 
 
-def _reused_field(inputs: PlanInputs, view: WindowView, start: Cell, entry: FieldEntry) -> FieldChoice | None:
-    """The cached field, if it still gives this step's plan (see :func:`_reuse`)."""
+def _reused_field(
+    inputs: PlanInputs, view: WindowView, start: Cell, entry: FieldEntry, substitute: str | None = None
+) -> FieldChoice | None:
+    """The cached field, if it still gives this step's plan (see :func:`_reuse`). A field of a
+    substitute cell is offered only when this step's :class:`Target` is that same cell."""
     path = _reuse(entry, view.traversable, start, inputs)
     if path is None:
         return None
     seeds_count = int(((entry.field == 0) & entry.traversable).sum())
-    return FieldChoice(entry.field, entry.traversable, seeds_count, start, reused_path=path)
+    return FieldChoice(entry.field, entry.traversable, seeds_count, start, substitute, reused_path=path)
 
 
 def _reuse(entry: FieldEntry, trav: BoolGrid, start: Cell, inputs: PlanInputs) -> list[Cell] | None:
@@ -414,17 +433,32 @@ def _single_seed(like: BoolGrid, cell: Cell) -> BoolGrid:
     return seeds
 
 
-def _fresh_field(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[str]) -> FieldChoice | None:
-    """The FMM field from the goal region (or a substitute goal: the nearest traversable cell
-    to it, or the nearest cell the agent can reach); None if the goal is cut off in the window.
+@dataclass(frozen=True)
+class Target:
+    """What a fresh field is computed towards, decided before any FMM run (see
+    :mod:`services.planner.core.field`): the seeds, the start cell, the cells the field will
+    reach, and, for a substitute goal, its cell and the note that says why."""
 
-    Which cells a field reaches is known from the components before any FMM run (see
-    :mod:`services.planner.core.field`): one field is computed, over the box it reaches."""
+    seeds: BoolGrid
+    start: Cell
+    reach: BoolGrid
+    goal_distance: Float32Grid
+    """Euclidean distance (cells) to the goal region: the cache's lower bound."""
+    substitute: str | None = None
+    cell: Cell | None = None
+    """The substitute cell (window cells), or None when the seeds are the goal region's."""
+
+
+def _target(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[str]) -> Target | None:
+    """The goal region's traversable cells, or a substitute goal (the nearest traversable cell
+    to the region, or the nearest cell the agent can reach); None if the goal is cut off in the
+    window. From connected components only: no FMM runs here."""
     trav, cell_m = view.traversable, inputs.grids.geometry.cell_size_m
     region = _goal_region(inputs, view)
     seeds = region & trav
     goal_distance = distance_to_mask_cells(region)
     substitute: str | None = None
+    cell: Cell | None = None
     if not seeds.any():
         cell = argmin_where(goal_distance, trav)
         seeds = _single_seed(trav, cell)
@@ -461,21 +495,30 @@ def _fresh_field(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[
             f"{list(view.to_map(cell))}, "
             f"{goal_distance[cell] * cell_m:.2f} m from the goal region"
         )
-    fld = distance_field_over(trav, seeds, reach)
+    return Target(seeds, start, reach, goal_distance, substitute, cell)
+
+
+def _fresh_field(inputs: PlanInputs, view: WindowView, target: Target) -> FieldChoice:
+    """The FMM field towards ``target``, over the box it reaches, and its cache entry."""
+    trav = view.traversable
+    fld = distance_field_over(trav, target.seeds, target.reach)
     grids, options, state = inputs.grids, inputs.options, inputs.state
-    # A substituted goal is not the goal: its field is never reused for a later step.
+    # A substitute cell's field is reused only while the substitute stays that cell; its
+    # shortcut test's lower bound is the distance to that cell.
+    lower_bound = target.goal_distance if target.cell is None else distance_to_mask_cells(target.seeds)
     entry = FieldEntry(
-        inputs.field_key if substitute is None else f"{inputs.field_key}:substitute",
+        inputs.field_key,
         view.window,
         trav,
         fld,
-        goal_distance,
+        lower_bound,
         grids.version,
         grids.geometry,
         state.collisions_marked,
         whole_map_fallback=view.whole and options.window_margin_cells > 0,
+        substitute_cell=target.cell,
     )
-    return FieldChoice(fld, trav, int(seeds.sum()), start, substitute, entry)
+    return FieldChoice(fld, trav, int(target.seeds.sum()), target.start, target.substitute, entry)
 
 
 def _plan_on_field(inputs: PlanInputs, view: WindowView, choice: FieldChoice, notes: list[str]) -> Plan:

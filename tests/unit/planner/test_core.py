@@ -418,6 +418,37 @@ def test_disconnected_goal_heads_to_the_nearest_reachable_cell_then_reports_unre
     assert pose.x_m > 0.5  # it walked up to the wall first
 
 
+def test_a_cut_off_goal_reuses_the_field_of_its_nearest_reachable_cell_and_plans_as_without_cache() -> None:
+    obstacle = np.zeros((SIZE, SIZE), bool)
+    obstacle[:, CENTRE + 20] = True  # a wall through the whole map
+    goal = np.array([[CENTRE, CENTRE + 40]])
+    start = Pose(x_m=0.0, y_m=0.0, heading_rad=math.pi / 2)  # turns first, then walks to the wall
+    cached = run_episode(Planner(FieldCache()), obstacle, obstacle, start, goal)
+    uncached = run_episode(Planner(), obstacle, obstacle, start, goal)
+    assert cached[0] == uncached[0]  # the same actions
+    assert [p.notes for p in cached[1]] == [p.notes for p in uncached[1]]
+    assert all("goal unreachable from the agent" in " ".join(p.notes) for p in cached[1])
+    assert cached[1][-1].status == PlanStatus.UNREACHABLE
+    recomputed = sum(p.recomputed for p in cached[1])
+    assert recomputed == 1 and len(cached[1]) > 5  # one field for the whole walk to the wall
+    assert all(p.recomputed for p in uncached[1])
+
+
+def test_a_cut_off_goal_that_becomes_reachable_is_planned_to_again() -> None:
+    obstacle = np.zeros((SIZE, SIZE), bool)
+    obstacle[:, CENTRE + 20] = True
+    goal = np.array([[CENTRE, CENTRE + 40]])
+    cache, state, pose = FieldCache(), EpisodeState(), Pose(x_m=0.0, y_m=0.0, heading_rad=0.0)
+    planner, options = Planner(cache), PlanOptions()
+    first = planner.plan(grids_of(obstacle), pose, GoalKind.OBJECT, goal, options, state, cache_key="e")
+    assert first.status == PlanStatus.MOVING and "goal unreachable" in " ".join(first.notes)
+    opened = obstacle.copy()
+    opened[CENTRE - 8 : CENTRE + 9, CENTRE + 20] = False  # a door in the wall, on the way
+    second = planner.plan(grids_of(opened), pose, GoalKind.OBJECT, goal, options, state, cache_key="e")
+    assert second.recomputed and not any("unreachable" in note for note in second.notes)
+    assert second.remaining_m is not None and second.remaining_m < 2.0  # through the door, 40 cells
+
+
 def test_reaching_a_frontier_reports_reached_without_stopping() -> None:
     obstacle = corridor()
     plan = Planner().plan(
