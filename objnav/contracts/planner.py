@@ -111,6 +111,15 @@ class PlanOptions(BaseModel):
     model_config = ConfigDict(frozen=True)
 
     obstacle_dilation_cells: int = Field(3, ge=0, le=20, description="Agent radius as a disk, cells.")
+    narrow_dilation_cells: int = Field(
+        1,
+        ge=0,
+        le=20,
+        description=(
+            "A goal cut off at the agent radius but reachable around obstacles grown by this disk is "
+            "planned to through the narrow passage, whose cells cost 4x (>= obstacle_dilation_cells: off)."
+        ),
+    )
     goal_dilation_cells: int = Field(10, ge=0, le=50, description="Goal region = goal dilated, cells.")
     step_cells: int = Field(5, ge=1, le=20, description="Short-term goal distance along the field.")
     reach_m: float = Field(0.25, gt=0.0, le=5.0, description="Reached within this of the goal region.")

@@ -51,6 +51,13 @@ class MapperConfig:
     planner walks. Before, obstacles grew by one cell only: a frontier behind a gap the planner cannot
     pass was offered at 4.8 m while the planner's way to it was 17.7 m (Gibson's Woodbine), and the
     agent turned back every 10 steps for 100 steps."""
+    frontier_narrow_radius_cells: int = 1
+    """When no frontier at all (in range or beyond) can be reached around obstacles grown by
+    ``frontier_path_obstacle_radius_cells``, the beyond-range query measures paths around obstacles
+    grown by this disk instead: a doorway that the map draws a few cells too narrow (depth noise on
+    its jambs) no longer shuts the agent in its first room for the rest of the episode (Gibson's
+    Newfields: a 0.4-0.5 m door, 476 steps of random points). The planner squeezes through the same
+    way (``PlanOptions.narrow_dilation_cells``); failed moves close a gap that is not passable."""
     frontier_path_goal_radius_cells: int = 10
     """The last stretch to the candidate cell may cross grown obstacles up to this far (the planner's
     goal region, ``PlanOptions.goal_dilation_cells``): a candidate next to a wall stays reachable."""

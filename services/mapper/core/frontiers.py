@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import cv2
 import numpy as np
@@ -158,7 +159,9 @@ def find_frontiers(
     ``beyond_range``: instead, the ``frontier_count`` nearest of those the thesis's rule leaves out
     for being ``frontier_max_distance_m`` or more away (any path within the window), nearest first,
     utility = size: where the agent goes when nothing in range is left (the orchestrator's
-    fallback, docs/mapper.md)."""
+    fallback, docs/mapper.md). If no frontier at all can be reached around the agent-radius
+    obstacles, the nearest ones around obstacles grown by ``frontier_narrow_radius_cells`` (a door
+    the map draws too narrow)."""
     size = layout.geometry.size_cells
     local = min(config.local_size_cells, size)
     top, left = local_window(size, local, agent_cell)
@@ -170,33 +173,22 @@ def find_frontiers(
     if not big:
         return []
     cell_m = config.cell_size_m
-    # The planner's traversable cells: obstacles grown by the agent's radius, collision cells.
-    blocked = dilate(layout.obstacle[window], config.frontier_path_obstacle_radius_cells)
-    blocked |= layout.collision[window]
-    start = agent_start(blocked, (agent_cell[0] - top, agent_cell[1] - left))
-    if start is None:
-        return []
-    max_cells = config.frontier_max_distance_m / cell_m
-    solve_cells = 2.0 * local if beyond_range else max_cells  # beyond range: the whole window
-    distance = path_distance_cells(blocked, start[0], solve_cells - start[1]) + start[1]
-    candidates = []
-    for label in big:
-        x, y, w, h = (int(v) for v in stats[label, :4])
-        rows, cols = np.nonzero(labels[y : y + h, x : x + w] == label)
-        rows, cols = rows + y, cols + x
-        centroid = (float(rows.mean()), float(cols.mean()))
-        nearest = int(np.argmin((rows - centroid[0]) ** 2 + (cols - centroid[1]) ** 2))
-        cell = (int(rows[nearest]), int(cols[nearest]))
-        d_m = candidate_distance_cells(distance, cell, config.frontier_path_goal_radius_cells) * cell_m
-        if beyond_range:
-            if not config.frontier_max_distance_m <= d_m < np.inf:
-                continue
-            utility = float(len(rows))
-        elif not config.frontier_min_distance_m < d_m < config.frontier_max_distance_m:
-            continue
-        else:
-            utility = len(rows) + (config.frontier_near_bonus if d_m < config.frontier_near_m else 0.0)
-        candidates.append((utility, d_m, cell, centroid, rows, cols))
+    solve_cells = 2.0 * local if beyond_range else config.frontier_max_distance_m / cell_m
+    radii = [config.frontier_path_obstacle_radius_cells]
+    if beyond_range and config.frontier_narrow_radius_cells < radii[0]:
+        radii.append(config.frontier_narrow_radius_cells)  # only if nothing is reachable otherwise
+    candidates: list[Candidate] = []
+    agent = (agent_cell[0] - top, agent_cell[1] - left)
+    for radius in radii:
+        distance = _path_distance(layout, window, agent, radius, solve_cells)
+        if distance is None:
+            return []
+        # Through a narrow passage, any frontier counts, however near: nothing else is reachable.
+        narrow = radius != radii[0]
+        found = (_candidate(labels, stats, label, distance, config, beyond_range, narrow) for label in big)
+        candidates = [c for c in found if c is not None]
+        if candidates:
+            break
     candidates.sort(key=(lambda c: (c[1], -c[0])) if beyond_range else (lambda c: (-c[0], c[1])))
     return [
         FrontierChain(
@@ -210,3 +202,56 @@ def find_frontiers(
         )
         for rank, (utility, d_m, cell, centroid, rows, cols) in enumerate(candidates[: config.frontier_count])
     ]
+
+
+Cells = npt.NDArray[np.intp]
+Candidate = tuple[float, float, tuple[int, int], tuple[float, float], Cells, Cells]
+"""utility, path distance (m), candidate cell, centroid, chain rows, chain cols (window cells)."""
+
+
+def _path_distance(
+    layout: LayoutMap,
+    window: tuple[slice, slice],
+    agent: tuple[int, int],
+    radius_cells: int,
+    solve_cells: float,
+) -> npt.NDArray[np.float64] | None:
+    """Path distance (cells) from the agent over the window, around obstacles grown by
+    ``radius_cells`` and collision cells (the planner's traversable cells); None if the agent
+    has no free cell to start from."""
+    blocked = dilate(layout.obstacle[window], radius_cells)
+    blocked |= layout.collision[window]
+    start = agent_start(blocked, agent)
+    if start is None:
+        return None
+    return path_distance_cells(blocked, start[0], solve_cells - start[1]) + start[1]
+
+
+def _candidate(
+    labels: npt.NDArray[Any],
+    stats: npt.NDArray[Any],
+    label: int,
+    distance: npt.NDArray[np.float64],
+    config: MapperConfig,
+    beyond_range: bool,
+    narrow: bool = False,
+) -> Candidate | None:
+    """The chain ``label``'s candidate, or None if its distance is out of the query's range
+    (``narrow``: any distance over ``frontier_min_distance_m``)."""
+    x, y, w, h = (int(v) for v in stats[label, :4])
+    rows, cols = np.nonzero(labels[y : y + h, x : x + w] == label)
+    rows, cols = rows + y, cols + x
+    centroid = (float(rows.mean()), float(cols.mean()))
+    nearest = int(np.argmin((rows - centroid[0]) ** 2 + (cols - centroid[1]) ** 2))
+    cell = (int(rows[nearest]), int(cols[nearest]))
+    d_cells = candidate_distance_cells(distance, cell, config.frontier_path_goal_radius_cells)
+    d_m = d_cells * config.cell_size_m
+    if beyond_range:
+        lowest_m = config.frontier_min_distance_m if narrow else config.frontier_max_distance_m
+        if not lowest_m <= d_m < np.inf:
+            return None
+        return float(len(rows)), d_m, cell, centroid, rows, cols
+    if not config.frontier_min_distance_m < d_m < config.frontier_max_distance_m:
+        return None
+    utility = len(rows) + (config.frontier_near_bonus if d_m < config.frontier_near_m else 0.0)
+    return utility, d_m, cell, centroid, rows, cols

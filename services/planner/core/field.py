@@ -21,7 +21,11 @@ Labels = npt.NDArray[np.int32]
 """4-connected component of each cell, shape (H, W); 0 where not traversable."""
 
 
-def distance_field(traversable: BoolGrid, goal: BoolGrid) -> Float32Grid:
+SLOW_COST = 4.0
+"""A cell of ``slow`` (a narrow passage) costs this many cells of travel."""
+
+
+def distance_field(traversable: BoolGrid, goal: BoolGrid, slow: BoolGrid | None = None) -> Float32Grid:
     """FMM distance (cells) from ``goal`` to every traversable cell; ``inf`` where not reachable.
 
     Parameters
@@ -29,6 +33,9 @@ def distance_field(traversable: BoolGrid, goal: BoolGrid) -> Float32Grid:
     traversable : ndarray of shape (H, W), bool
     goal : ndarray of shape (H, W), bool
         Goal cells; only the traversable ones seed the front. At least one must be traversable.
+    slow : ndarray of shape (H, W), bool, optional
+        Cells crossed at 1 / ``SLOW_COST`` speed (the field is then a travel cost, in cells):
+        a path takes them only where it must.
 
     Returns
     -------
@@ -41,7 +48,10 @@ def distance_field(traversable: BoolGrid, goal: BoolGrid) -> Float32Grid:
     phi[seeds] = 0.0
     if seeds.all() or traversable.sum() == seeds.sum():
         return np.where(seeds, 0.0, np.inf).astype(np.float32)
-    dist = skfmm.distance(phi, dx=1.0)
+    if slow is not None and slow.any():
+        dist = skfmm.travel_time(phi, np.where(slow, 1.0 / SLOW_COST, 1.0), dx=1.0)
+    else:
+        dist = skfmm.distance(phi, dx=1.0)
     out: Float32Grid = ma.filled(dist, np.inf).astype(np.float32)
     out[seeds] = 0.0
     return out
@@ -62,7 +72,9 @@ def reached_by(labels: Labels, seeds: BoolGrid) -> BoolGrid:
     return reach
 
 
-def distance_field_over(traversable: BoolGrid, seeds: BoolGrid, reach: BoolGrid) -> Float32Grid:
+def distance_field_over(
+    traversable: BoolGrid, seeds: BoolGrid, reach: BoolGrid, slow: BoolGrid | None = None
+) -> Float32Grid:
     """:func:`distance_field`, run only over the bounding box of ``reach`` (which must hold
     every component with a seed, e.g. :func:`reached_by`'s answer); ``inf`` outside it."""
     rows = np.flatnonzero(reach.any(axis=1))
@@ -73,7 +85,8 @@ def distance_field_over(traversable: BoolGrid, seeds: BoolGrid, reach: BoolGrid)
     r0, r1 = max(int(rows[0]) - 1, 0), min(int(rows[-1]) + 2, height)
     c0, c1 = max(int(cols[0]) - 1, 0), min(int(cols[-1]) + 2, width)
     if (r0, c0, r1, c1) == (0, 0, height, width):
-        return distance_field(traversable, seeds)
+        return distance_field(traversable, seeds, slow)
+    box = np.s_[r0:r1, c0:c1]
     out: Float32Grid = np.full(reach.shape, np.inf, np.float32)
-    out[r0:r1, c0:c1] = distance_field(traversable[r0:r1, c0:c1], seeds[r0:r1, c0:c1])
+    out[box] = distance_field(traversable[box], seeds[box], None if slow is None else slow[box])
     return out

@@ -447,6 +447,11 @@ class Target:
     substitute: str | None = None
     cell: Cell | None = None
     """The substitute cell (window cells), or None when the seeds are the goal region's."""
+    narrow: BoolGrid | None = None
+    """Through a narrow passage: the traversable cells around obstacles grown by
+    ``narrow_dilation_cells`` (replacing the view's), or None."""
+    slow: BoolGrid | None = None
+    """Of ``narrow``, the cells the agent-radius obstacles cover: crossed at a cost."""
 
 
 def _target(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[str]) -> Target | None:
@@ -487,6 +492,9 @@ def _target(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[str])
     if not reach[start]:
         if not view.whole:
             return None
+        narrow = _narrow_target(inputs, view, region, goal_distance, notes)
+        if narrow is not None:
+            return narrow
         reach = labels == labels[start]
         cell = argmin_where(goal_distance, reach)
         seeds = _single_seed(trav, cell)
@@ -498,8 +506,44 @@ def _target(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[str])
     return Target(seeds, start, reach, goal_distance, substitute, cell)
 
 
+def _narrow_target(
+    inputs: PlanInputs, view: WindowView, region: BoolGrid, goal_distance: Float32Grid, notes: list[str]
+) -> Target | None:
+    """The goal through a narrow passage: reachable around obstacles grown by
+    ``narrow_dilation_cells`` (a door the map draws too narrow), else None. The cells only that
+    opens cost :data:`SLOW_COST` each, so the path keeps the agent's margin wherever it can."""
+    options, grids, state = inputs.options, inputs.grids, inputs.state
+    if options.narrow_dilation_cells >= options.obstacle_dilation_cells:
+        return None
+    trav, _ = traversable_in_window(
+        grids.obstacle,
+        grids.collision,
+        state.collision_cells,
+        view.window,
+        options.narrow_dilation_cells,
+        state.visited_cells,
+    )
+    start = view.agent if trav[view.agent] else nearest_cell(trav, view.agent)
+    seeds = region & trav
+    if start is None or not seeds.any() or math.dist(start, view.agent) > ESCAPE_CELLS:
+        return None
+    reach = reached_by(component_labels(trav), seeds)
+    if not reach[start]:
+        return None
+    notes[:] = [note for note in notes if not note.startswith("agent in obstacle")]
+    margin_m = options.narrow_dilation_cells * inputs.grids.geometry.cell_size_m
+    notes.append(
+        f"goal reachable only through a narrow passage: planning around obstacles grown by {margin_m:.2f} m"
+    )
+    return Target(seeds, start, reach, goal_distance, narrow=trav, slow=trav & ~view.traversable)
+
+
 def _fresh_field(inputs: PlanInputs, view: WindowView, target: Target) -> FieldChoice:
-    """The FMM field towards ``target``, over the box it reaches, and its cache entry."""
+    """The FMM field towards ``target``, over the box it reaches, and its cache entry (none
+    through a narrow passage: that field is computed afresh at each step)."""
+    if target.narrow is not None:
+        fld = distance_field_over(target.narrow, target.seeds, target.reach, target.slow)
+        return FieldChoice(fld, target.narrow, int(target.seeds.sum()), target.start)
     trav = view.traversable
     fld = distance_field_over(trav, target.seeds, target.reach)
     grids, options, state = inputs.grids, inputs.options, inputs.state
@@ -540,7 +584,7 @@ def _plan_on_field(inputs: PlanInputs, view: WindowView, choice: FieldChoice, no
         goal_cells_used=choice.seeds_count,
         failed_moves=0,
         collision_cells_marked=0,
-        recomputed=choice.entry is not None,
+        recomputed=choice.reused_path is None,
         window=view.window,
         notes=notes,
         field=fld,

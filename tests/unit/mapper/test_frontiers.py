@@ -159,3 +159,31 @@ def test_beyond_range_gives_the_nearest_frontiers_the_range_leaves_out() -> None
     near = find_frontiers(layout, (480, 500), CONFIG)
     assert [f.cell for f in near] == [(480, 590)]
     assert [f.cell for f in find_frontiers(layout, (480, 500), CONFIG, beyond_range=True)] == [(370, 410)]
+
+
+def room_seen_through_a_narrow_door() -> LayoutMap:
+    """A room whose east door the map draws 5 cells (0.25 m) wide, and the explored area the agent
+    saw through it: shut around obstacles grown by the agent's radius, open around one cell."""
+    layout = walled_room(440, 440, 520, 520)
+    layout.obstacle[478:483, 520] = False
+    layout.explored[478:483, 520:541] = True
+    layout.explored[455:506, 541:571] = True
+    return layout
+
+
+def test_a_door_drawn_too_narrow_is_offered_beyond_range_when_nothing_else_is_reachable() -> None:
+    layout = room_seen_through_a_narrow_door()
+    agent = (480, 480)
+    assert find_frontiers(layout, agent, CONFIG) == []  # at the agent's radius, nothing reachable
+    far = find_frontiers(layout, agent, CONFIG, beyond_range=True)
+    assert far, "the frontiers behind the door, through it"
+    assert all(f.cell[1] > 520 for f in far) and far[0].distance_m < 5.0  # nearer than the range
+    assert far == sorted(far, key=lambda f: f.distance_m)
+    off = MapperConfig(frontier_narrow_radius_cells=CONFIG.frontier_path_obstacle_radius_cells)
+    assert find_frontiers(layout, agent, off, beyond_range=True) == []
+
+
+def test_a_door_shut_by_collisions_is_not_offered() -> None:
+    layout = room_seen_through_a_narrow_door()
+    layout.collision[478:483, 519] = True  # forward moves failed in the doorway
+    assert find_frontiers(layout, (480, 480), CONFIG, beyond_range=True) == []

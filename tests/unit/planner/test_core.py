@@ -344,8 +344,44 @@ def test_the_way_the_agent_walked_stays_traversable() -> None:
     assert plan.status == PlanStatus.MOVING and not any("unreachable" in n for n in plan.notes), plan.notes
     assert any(c[1] == CENTRE + 10 and abs(c[0] - CENTRE) <= 2 for c in plan.path), "through the door"
     assert plan.remaining_m == pytest.approx(2.0 + 1.0 - 0.5, abs=0.3)  # back to the goal region
-    fresh = Planner().plan(grids_of(obstacle), pose, GoalKind.POINT, west, PlanOptions(), EpisodeState())
+    no_squeeze = PlanOptions(narrow_dilation_cells=3)  # the narrow-passage fallback off
+    fresh = Planner().plan(grids_of(obstacle), pose, GoalKind.POINT, west, no_squeeze, EpisodeState())
     assert any("unreachable" in n for n in fresh.notes), "the door is closed without the walked path"
+
+
+def test_a_door_the_map_draws_too_narrow_is_squeezed_through_keeping_the_margin_elsewhere() -> None:
+    # No walked path yet: at the agent's radius the door is shut, around obstacles grown by one
+    # cell it is open. The plan goes through it (a note says so) and keeps its 3-cell margin from
+    # the wall everywhere but in the doorway.
+    obstacle = walled_room_with_a_narrow_door()
+    goal = np.array([[CENTRE, CENTRE + 40]])
+    pose = Pose(x_m=0.0, y_m=-1.0, heading_rad=0.0)  # 20 cells south of the door's line
+    plan = Planner().plan(grids_of(obstacle), pose, GoalKind.OBJECT, goal, PlanOptions(), EpisodeState())
+    assert plan.status == PlanStatus.MOVING and any("narrow passage" in n for n in plan.notes), plan.notes
+    assert not any("unreachable" in n for n in plan.notes)
+    assert any(c[1] == CENTRE + 10 and abs(c[0] - CENTRE) <= 2 for c in plan.path), "through the door"
+    away = [c for c in plan.path if abs(c[1] - (CENTRE + 10)) > 4]
+    assert away and all(abs(c[1] - (CENTRE + 10)) > 3 for c in away)
+    off = Planner().plan(
+        grids_of(obstacle), pose, GoalKind.OBJECT, goal, PlanOptions(narrow_dilation_cells=3), EpisodeState()
+    )
+    assert any("goal unreachable from the agent" in n for n in off.notes)
+
+
+def test_a_door_that_failed_moves_shut_is_not_squeezed_through() -> None:
+    obstacle = walled_room_with_a_narrow_door()
+    collision = np.zeros_like(obstacle)
+    collision[CENTRE - 2 : CENTRE + 3, CENTRE + 9] = True  # forward moves failed in the doorway
+    plan = Planner().plan(
+        grids_of(obstacle, collision),
+        Pose(x_m=0.0, y_m=0.0, heading_rad=0.0),
+        GoalKind.OBJECT,
+        np.array([[CENTRE, CENTRE + 40]]),
+        PlanOptions(),
+        EpisodeState(),
+    )
+    assert any("goal unreachable from the agent" in n for n in plan.notes)
+    assert not any("narrow passage" in n for n in plan.notes)
 
 
 def test_a_failed_move_closes_the_walked_path() -> None:
