@@ -181,8 +181,8 @@ def find_frontiers(
     agent = (agent_cell[0] - top, agent_cell[1] - left)
     for radius in radii:
         distance = _path_distance(layout, window, agent, radius, solve_cells)
-        if distance is None:
-            return []
+        if distance is None:  # no free cell to start from: perhaps around the smaller dilation
+            continue
         # Through a narrow passage, any frontier counts, however near: nothing else is reachable.
         narrow = radius != radii[0]
         found = (_candidate(labels, stats, label, distance, config, beyond_range, narrow) for label in big)

@@ -187,3 +187,17 @@ def test_a_door_shut_by_collisions_is_not_offered() -> None:
     layout = room_seen_through_a_narrow_door()
     layout.collision[478:483, 519] = True  # forward moves failed in the doorway
     assert find_frontiers(layout, (480, 480), CONFIG, beyond_range=True) == []
+
+
+def test_an_agent_in_a_passage_too_narrow_for_its_radius_gets_the_frontiers_through_it() -> None:
+    # A 5-cell corridor in a solid block: around obstacles grown by the agent's radius there is no
+    # free cell within 1 m of the agent to start from; around one cell there is, and the way out.
+    layout = LayoutMap.empty()
+    layout.obstacle[440:521, 430:511] = True
+    layout.obstacle[478:483, 440:511] = False
+    layout.explored[478:483, 440:511] = True
+    layout.explored[460:501, 511:541] = True
+    agent = (480, 460)
+    assert find_frontiers(layout, agent, CONFIG) == []
+    far = find_frontiers(layout, agent, CONFIG, beyond_range=True)
+    assert far and all(f.cell[1] > 510 for f in far)
