@@ -179,13 +179,14 @@ def find_frontiers(
         radii.append(config.frontier_narrow_radius_cells)  # only if nothing is reachable otherwise
     candidates: list[Candidate] = []
     agent = (agent_cell[0] - top, agent_cell[1] - left)
+    chains = [_chain(labels, stats, label) for label in big]
     for radius in radii:
         distance = _path_distance(layout, window, agent, radius, solve_cells)
         if distance is None:  # no free cell to start from: perhaps around the smaller dilation
             continue
         # Through a narrow passage, any frontier counts, however near: nothing else is reachable.
         narrow = radius != radii[0]
-        found = (_candidate(labels, stats, label, distance, config, beyond_range, narrow) for label in big)
+        found = (_candidate(chain, distance, config, beyond_range, narrow) for chain in chains)
         candidates = [c for c in found if c is not None]
         if candidates:
             break
@@ -227,23 +228,30 @@ def _path_distance(
     return path_distance_cells(blocked, start[0], solve_cells - start[1]) + start[1]
 
 
-def _candidate(
-    labels: npt.NDArray[Any],
-    stats: npt.NDArray[Any],
-    label: int,
-    distance: npt.NDArray[np.float64],
-    config: MapperConfig,
-    beyond_range: bool,
-    narrow: bool = False,
-) -> Candidate | None:
-    """The chain ``label``'s candidate, or None if its distance is out of the query's range
-    (``narrow``: any distance over ``frontier_min_distance_m``)."""
+Chain = tuple[tuple[int, int], tuple[float, float], Cells, Cells]
+"""A chain's candidate cell, centroid, rows and cols (window cells)."""
+
+
+def _chain(labels: npt.NDArray[Any], stats: npt.NDArray[Any], label: int) -> Chain:
+    """The cells of chain ``label`` and its candidate: the chain cell nearest its centroid."""
     x, y, w, h = (int(v) for v in stats[label, :4])
     rows, cols = np.nonzero(labels[y : y + h, x : x + w] == label)
     rows, cols = rows + y, cols + x
     centroid = (float(rows.mean()), float(cols.mean()))
     nearest = int(np.argmin((rows - centroid[0]) ** 2 + (cols - centroid[1]) ** 2))
-    cell = (int(rows[nearest]), int(cols[nearest]))
+    return (int(rows[nearest]), int(cols[nearest])), centroid, rows, cols
+
+
+def _candidate(
+    chain: Chain,
+    distance: npt.NDArray[np.float64],
+    config: MapperConfig,
+    beyond_range: bool,
+    narrow: bool = False,
+) -> Candidate | None:
+    """The chain's candidate, or None if its distance is out of the query's range
+    (``narrow``: any distance over ``frontier_min_distance_m``)."""
+    cell, centroid, rows, cols = chain
     d_cells = candidate_distance_cells(distance, cell, config.frontier_path_goal_radius_cells)
     d_m = d_cells * config.cell_size_m
     if beyond_range:
