@@ -22,7 +22,7 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from objnav.contracts.common import TURN_ANGLE_DEG, Action, Identifier, Pose, PositionM
+from objnav.contracts.common import FORWARD_STEP_M, TURN_ANGLE_DEG, Action, Identifier, Pose, PositionM
 from objnav.errors import register_codes
 
 PLANNER_STATE_PART = "planner-state"
@@ -124,6 +124,15 @@ class PlanOptions(BaseModel):
     step_cells: int = Field(5, ge=1, le=20, description="Short-term goal distance along the field.")
     reach_m: float = Field(0.25, gt=0.0, le=5.0, description="Reached within this of the goal region.")
     turn_angle_deg: float = Field(TURN_ANGLE_DEG, gt=0.0, le=180.0, description="One turn action.")
+    forward_step_m: float = Field(
+        FORWARD_STEP_M,
+        gt=0.0,
+        le=1.0,
+        description=(
+            "One forward move, m; where the move toward the short-term goal lands no nearer, "
+            "another heading is taken."
+        ),
+    )
     collision_threshold_m: float = Field(
         0.10, ge=0.0, le=0.25, description="A forward move that moved less than this failed."
     )

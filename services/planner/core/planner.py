@@ -36,6 +36,7 @@ from services.planner.core.grid import (
     distance_to_mask_cells,
     nearest_cell,
 )
+from services.planner.core.motion import best_progress_heading, heading_toward, progresses
 from services.planner.core.policy import action_toward, path_waypoints, short_term_goal
 from services.planner.core.stuck import (
     SAME_HEADING_RAD,
@@ -602,10 +603,50 @@ def _plan_on_field(inputs: PlanInputs, view: WindowView, choice: FieldChoice, no
     plan.short_term_goal = view.to_map(stg)
     r0, c0 = view.window[:2]
     agent_rc = _fractional_cell(inputs.grids.geometry, pose)
-    plan.action = action_toward(
-        (agent_rc[0] - r0, agent_rc[1] - c0), pose.heading_rad, stg, options.turn_angle_deg
-    )
+    agent_local = (agent_rc[0] - r0, agent_rc[1] - c0)
+    plan.action = action_toward(agent_local, pose.heading_rad, stg, options.turn_angle_deg)
+    if stg != start:
+        _head_where_a_move_progresses(inputs, view, plan, fld, start, stg, agent_local)
     return plan
+
+
+def _head_where_a_move_progresses(
+    inputs: PlanInputs,
+    view: WindowView,
+    plan: Plan,
+    fld: Float32Grid,
+    start: Cell,
+    stg: Cell,
+    agent_local: tuple[float, float],
+) -> None:
+    """Where the forward move toward the short-term goal would land no nearer the goal (it
+    overshoots a gap the short-term goal lies in), turn to, and move in, the heading whose forward
+    move lands nearest instead (:mod:`services.planner.core.motion`). The test reads only the
+    agent's position and its heading lattice, so turning on the spot keeps the same answer."""
+    options, pose = inputs.options, inputs.pose
+    turn_rad = math.radians(options.turn_angle_deg)
+    forward_cells = options.forward_step_m / inputs.grids.geometry.cell_size_m
+    direction = grid_heading_rad(stg[0] - agent_local[0], stg[1] - agent_local[1])
+    toward = heading_toward(pose.heading_rad, direction, turn_rad)
+    here = float(fld[start])
+    if progresses(fld, agent_local, toward, here, forward_cells):
+        return
+    grids, state = inputs.grids, inputs.state
+    dilation = min(options.narrow_dilation_cells, options.obstacle_dilation_cells)
+    free, _ = traversable_in_window(
+        grids.obstacle, grids.collision, state.collision_cells, view.window, dilation, state.visited_cells
+    )
+    heading = best_progress_heading(fld, free, agent_local, pose.heading_rad, here, forward_cells, turn_rad)
+    if heading is None:
+        return
+    turn = wrap_angle_rad(heading - pose.heading_rad)
+    if abs(turn) < SAME_HEADING_RAD:
+        plan.action = Action.MOVE_FORWARD
+    else:
+        plan.action = Action.TURN_LEFT if turn > 0 else Action.TURN_RIGHT
+    plan.notes.append(
+        f"a forward move toward the short-term goal lands no nearer: heading {math.degrees(heading):.0f} deg"
+    )
 
 
 def _fractional_cell(geometry: MapGeometry, pose: Pose) -> tuple[float, float]:
