@@ -7,7 +7,9 @@ A blocked forward move is a ``move_forward`` after which the recorded pose is th
 Per run: episodes, failures, episodes with a run of at least ``--min-run`` blocked forward moves in a
 row (and how many of them failed), and all blocked forward moves in those episodes. A to-and-fro run is
 turns that alternate left, right, left, ... (the agent dithering in place); episodes with one of at least
-``--min-run`` turns are counted the same way.
+``--min-run`` turns are counted the same way. A move back is a forward move that took the agent to
+where it stood two forward moves before (to and fro between two cells, e.g. overshooting a gap);
+episodes with at least ``--min-back`` of them are counted the same way.
 """
 
 from __future__ import annotations
@@ -42,18 +44,35 @@ def longest_to_and_fro(actions: list[str]) -> int:
     return longest
 
 
+def moves_back(actions: list[str], poses: list[dict[str, float]]) -> int:
+    """Forward moves that ended where the agent stood two (moving) forward moves before, to 1 cm."""
+    places: list[tuple[float, float]] = []
+    back = 0
+    for i in range(1, min(len(actions), len(poses))):
+        before = (round(poses[i - 1]["x_m"], 2), round(poses[i - 1]["y_m"], 2))
+        after = (round(poses[i]["x_m"], 2), round(poses[i]["y_m"], 2))
+        if actions[i - 1] != "move_forward" or after == before:
+            continue
+        back += len(places) >= 2 and places[-2] == after
+        places.append(after)
+    return back
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--min-run", type=int, default=20)
+    parser.add_argument("--min-back", type=int, default=10)
     args = parser.parse_args()
     print(
         "| run | episodes | failures | episodes with a blocked run | of them failed | blocked moves in them"
-        " | episodes with a to-and-fro run | of them failed |"
+        " | episodes with a to-and-fro run | of them failed"
+        f" | episodes with >= {args.min_back} moves back | of them failed | moves back in all |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for run in args.runs:
         episodes = failures = stuck = stuck_failed = stuck_moves = dither = dither_failed = 0
+        back_eps = back_failed = back_all = 0
         for result_path in sorted(run.glob("episodes/*/result.json")):
             result = json.loads(result_path.read_text())
             trajectory = json.loads((result_path.parent / "trajectory.json").read_text())
@@ -67,9 +86,14 @@ def main() -> int:
             if longest_to_and_fro(trajectory["actions"]) >= args.min_run:
                 dither += 1
                 dither_failed += not result["success"]
+            back = moves_back(trajectory["actions"], trajectory["poses"])
+            back_all += back
+            if back >= args.min_back:
+                back_eps += 1
+                back_failed += not result["success"]
         print(
             f"| {run} | {episodes} | {failures} | {stuck} | {stuck_failed} | {stuck_moves}"
-            f" | {dither} | {dither_failed} |"
+            f" | {dither} | {dither_failed} | {back_eps} | {back_failed} | {back_all} |"
         )
     return 0
 
