@@ -330,15 +330,19 @@ def avoid_blocked_move(
         plan.status, plan.action = PlanStatus.UNREACHABLE, None
         plan.notes.append("goal unreachable: a forward move failed from here in every heading")
         return
-    turn = wrap_angle_rad(heading - pose.heading_rad)
-    if abs(turn) < SAME_HEADING_RAD:
-        plan.action = Action.MOVE_FORWARD
-    else:
-        plan.action = Action.TURN_LEFT if turn > 0 else Action.TURN_RIGHT
+    plan.action = action_to_heading(pose.heading_rad, heading)
     failed = ", ".join(f"{math.degrees(b):.0f}" for b in sorted(blocked))
     plan.notes.append(
         f"forward moves failed here heading {failed} deg: heading {math.degrees(heading):.0f} deg"
     )
+
+
+def action_to_heading(heading_rad: float, target_rad: float) -> Action:
+    """Forward if ``target_rad`` is the present heading, else one turn the shorter way toward it."""
+    turn = wrap_angle_rad(target_rad - heading_rad)
+    if abs(turn) < SAME_HEADING_RAD:
+        return Action.MOVE_FORWARD
+    return Action.TURN_LEFT if turn > 0 else Action.TURN_RIGHT
 
 
 def _usable_entry(inputs: PlanInputs, entry: FieldEntry | None) -> FieldEntry | None:
@@ -639,11 +643,7 @@ def _head_where_a_move_progresses(
     heading = best_progress_heading(fld, free, agent_local, pose.heading_rad, here, forward_cells, turn_rad)
     if heading is None:
         return
-    turn = wrap_angle_rad(heading - pose.heading_rad)
-    if abs(turn) < SAME_HEADING_RAD:
-        plan.action = Action.MOVE_FORWARD
-    else:
-        plan.action = Action.TURN_LEFT if turn > 0 else Action.TURN_RIGHT
+    plan.action = action_to_heading(pose.heading_rad, heading)
     plan.notes.append(
         f"a forward move toward the short-term goal lands no nearer: heading {math.degrees(heading):.0f} deg"
     )
