@@ -467,6 +467,13 @@ def _target(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[str])
     region = _goal_region(inputs, view)
     seeds = region & trav
     goal_distance = distance_to_mask_cells(region)
+    if start != view.agent:
+        # Inside the obstacles grown by the agent's radius: where the agent's own cell is free around
+        # obstacles grown less, plan from it through the narrow cells (at a cost), not from a
+        # substitute cell that may lie behind a wall.
+        from_agent = _narrow_target(inputs, view, region, goal_distance, notes, from_agent=True)
+        if from_agent is not None:
+            return from_agent
     substitute: str | None = None
     cell: Cell | None = None
     if not seeds.any():
@@ -512,11 +519,17 @@ def _target(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[str])
 
 
 def _narrow_target(
-    inputs: PlanInputs, view: WindowView, region: BoolGrid, goal_distance: Float32Grid, notes: list[str]
+    inputs: PlanInputs,
+    view: WindowView,
+    region: BoolGrid,
+    goal_distance: Float32Grid,
+    notes: list[str],
+    from_agent: bool = False,
 ) -> Target | None:
     """The goal through a narrow passage: reachable around obstacles grown by
     ``narrow_dilation_cells`` (a door the map draws too narrow), else None. The cells only that
-    opens cost :data:`SLOW_COST` each, so the path keeps the agent's margin wherever it can."""
+    opens cost :data:`SLOW_COST` each, so the path keeps the agent's margin wherever it can.
+    ``from_agent``: only from the agent's own cell (free at that dilation), none nearby."""
     options, grids, state = inputs.options, inputs.grids, inputs.state
     if options.narrow_dilation_cells >= options.obstacle_dilation_cells:
         return None
@@ -528,6 +541,8 @@ def _narrow_target(
         options.narrow_dilation_cells,
         state.visited_cells,
     )
+    if from_agent and not trav[view.agent]:
+        return None
     start = view.agent if trav[view.agent] else nearest_cell(trav, view.agent)
     seeds = region & trav
     if start is None or not seeds.any() or math.dist(start, view.agent) > ESCAPE_CELLS:
@@ -537,9 +552,16 @@ def _narrow_target(
         return None
     notes[:] = [note for note in notes if not note.startswith("agent in obstacle")]
     margin_m = options.narrow_dilation_cells * inputs.grids.geometry.cell_size_m
-    notes.append(
-        f"goal reachable only through a narrow passage: planning around obstacles grown by {margin_m:.2f} m"
-    )
+    if from_agent:
+        notes.append(
+            "agent inside the obstacles grown by its radius: planning from where it stands, around "
+            f"obstacles grown by {margin_m:.2f} m"
+        )
+    else:
+        notes.append(
+            "goal reachable only through a narrow passage: planning around obstacles grown by "
+            f"{margin_m:.2f} m"
+        )
     return Target(seeds, start, reach, goal_distance, narrow=trav, slow=trav & ~view.traversable)
 
 

@@ -655,3 +655,24 @@ def test_a_cached_field_of_another_map_size_is_not_reused() -> None:
         small, pose, GoalKind.OBJECT, np.array([[40, 70]]), PlanOptions(), EpisodeState(), cache_key="e"
     )
     assert plan.recomputed and plan.action == Action.MOVE_FORWARD
+
+
+def test_an_agent_inside_the_grown_obstacles_plans_from_where_it_stands_not_behind_a_wall() -> None:
+    # A corridor 8 cells wide that the map draws with walls 2 cells thick: around obstacles grown by
+    # the agent's radius it is closed, and the nearest free cell lies across a wall. Planning from
+    # that cell pushed the agent into the wall until the goal was unreachable; planning from its own
+    # cell around obstacles grown by one cell takes it out of the corridor's open end and round.
+    world = np.zeros((SIZE, SIZE), bool)
+    world[CENTRE - 12 : CENTRE + 11, CENTRE] = True
+    world[CENTRE - 12 : CENTRE + 11, CENTRE + 9] = True
+    world[CENTRE - 12, CENTRE : CENTRE + 10] = True
+    mapped = world.copy()
+    mapped[CENTRE - 12 : CENTRE + 11, CENTRE + 1] = True
+    mapped[CENTRE - 12 : CENTRE + 11, CENTRE + 8] = True
+    mapped[CENTRE - 11, CENTRE : CENTRE + 10] = True
+    pose = Pose(x_m=0.225, y_m=0.3, heading_rad=math.pi)  # mid-corridor, 6 cells north of the centre
+    goal = np.array([[CENTRE - 6, CENTRE - 25]])  # west of the corridor's west wall
+    _, plans, _, _ = run_episode(Planner(), mapped, world, pose, goal, kind=GoalKind.POINT)
+    assert any("planning from where it stands" in n for n in plans[0].notes), plans[0].notes
+    assert plans[0].start_cell == plans[0].agent_cell, "its own cell, not one across a wall"
+    assert plans[-1].status == PlanStatus.REACHED, [p.notes for p in plans[-3:]]
