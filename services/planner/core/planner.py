@@ -467,13 +467,6 @@ def _target(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[str])
     region = _goal_region(inputs, view)
     seeds = region & trav
     goal_distance = distance_to_mask_cells(region)
-    if start != view.agent:
-        # Inside the obstacles grown by the agent's radius: where the agent's own cell is free around
-        # obstacles grown less, plan from it through the narrow cells (at a cost), not from a
-        # substitute cell that may lie behind a wall.
-        from_agent = _narrow_target(inputs, view, region, goal_distance, notes, from_agent=True)
-        if from_agent is not None:
-            return from_agent
     substitute: str | None = None
     cell: Cell | None = None
     if not seeds.any():
@@ -486,10 +479,16 @@ def _target(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[str])
     labels = component_labels(trav)
     reach = reached_by(labels, seeds)
     moved_start = start != view.agent  # :func:`_start_cell` noted the nearest free cell
+    if moved_start or (not reach[start] and bool(view.walked_only[view.agent])):
+        # Inside the obstacles grown by the agent's radius (its nearest free cell may lie behind a
+        # wall), or on a walked path that does not lead out: where the agent's own cell is free
+        # around obstacles grown less, plan from it through the narrow cells, at a cost.
+        from_agent = _narrow_target(inputs, view, region, goal_distance, notes, from_agent=True)
+        if from_agent is not None:
+            return from_agent
     if not reach[start] and (moved_start or bool(view.walked_only[view.agent])):
-        # The nearest free cell is cut off (a pocket behind the noise), or the agent stands on a
-        # walked path inside the dilated obstacles that does not lead out: try the nearest free
-        # cell that does reach the goal.
+        # Else: the nearest free cell is cut off (a pocket behind the noise), or the walked path
+        # does not lead out: try the nearest free cell that does reach the goal.
         near = nearest_cell(reach, view.agent)
         if near is not None and math.dist(near, view.agent) <= ESCAPE_CELLS:
             start = near
