@@ -16,9 +16,7 @@ One call of :meth:`Planner.plan`:
 
 from __future__ import annotations
 
-import hashlib
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -26,35 +24,33 @@ import numpy.typing as npt
 from objnav.contracts.common import Action, Pose
 from objnav.contracts.planner import GoalKind, PlannerError, PlanOptions, PlanStatus
 from objnav.errors import ObjnavError
-from objnav.geometry import MapGeometry, grid_heading_rad, wrap_angle_rad
+from objnav.geometry import MapGeometry
 from objnav.grids import BoolGrid, Float32Grid
+from services.planner.core.actions import avoid_blocked_move, head_where_a_move_progresses
 from services.planner.core.cache import FieldCache, FieldEntry, field_still_valid
-from services.planner.core.field import component_labels, distance_field_over, reached_by
-from services.planner.core.grid import (
-    Cell,
-    dilate,
-    distance_to_mask_cells,
-    nearest_cell,
+from services.planner.core.field import distance_field_over
+from services.planner.core.grid import Cell, distance_to_mask_cells
+from services.planner.core.inputs import (
+    MapGrids,
+    Plan,
+    PlanInputs,
+    WindowView,
+    check_inputs,
+    fractional_cell,
+    goal_key_of,
 )
-from services.planner.core.motion import best_progress_heading, heading_toward, progresses
 from services.planner.core.policy import action_toward, path_waypoints, short_term_goal
 from services.planner.core.stuck import (
-    SAME_HEADING_RAD,
     EpisodeState,
-    blocked_headings,
     forward_failed,
-    free_heading,
     mark_collision,
     record_walk,
     remember_blocked_move,
 )
-from services.planner.core.window import (
-    Window,
-    argmin_where,
-    keeps_agent_inside,
-    plan_window,
-    traversable_in_window,
-)
+from services.planner.core.target import Target, choose_target, start_cell
+from services.planner.core.window import Window, keeps_agent_inside, plan_window, traversable_in_window
+
+__all__ = ["MapGrids", "Plan", "Planner"]
 
 PROGRESS_M = 0.05
 """Getting this much closer to the goal than ever before counts as progress."""
@@ -62,100 +58,6 @@ REBASE_M = 1.0
 """The remaining distance growing by more than this means the map changed: progress restarts."""
 MAX_CHECKED_POINTS = 5000
 """The cache's validity test follows the cached path this far (25 km at 5 cells a point)."""
-ESCAPE_CELLS = 20
-"""From inside an obstacle, step to a free cell up to this far (1 m) that can reach the goal."""
-
-
-@dataclass
-class MapGrids:
-    """The map channels the planner reads, shape (N, N) bool, and the stored map's version."""
-
-    obstacle: BoolGrid
-    collision: BoolGrid
-    geometry: MapGeometry
-    version: int | None = None
-
-
-@dataclass
-class Plan:
-    action: Action | None
-    status: PlanStatus
-    short_term_goal: Cell | None
-    path: list[Cell]
-    remaining_m: float | None
-    agent_cell: Cell
-    start_cell: Cell
-    goal_cells_used: int
-    failed_moves: int
-    collision_cells_marked: int
-    recomputed: bool
-    window: Window
-    notes: list[str] = field(default_factory=list)
-    field: Float32Grid | None = None
-    """Distance field over ``window`` (cells); for pictures, not for the wire."""
-    traversable: BoolGrid | None = None
-
-
-def goal_key_of(kind: GoalKind, cells: npt.NDArray[np.int64]) -> str:
-    digest = hashlib.blake2b(kind.value.encode(), digest_size=12)
-    digest.update(np.ascontiguousarray(np.unique(cells, axis=0), np.int64).tobytes())
-    return digest.hexdigest()
-
-
-def check_inputs(grids: MapGrids, pose: Pose, goal_cells: npt.NDArray[np.int64]) -> Cell:
-    """Typed errors for a pose or goal outside the map; returns the agent's cell."""
-    geo = grids.geometry
-    agent = geo.cell_of(pose.x_m, pose.y_m)
-    if not geo.contains(*agent):
-        raise ObjnavError(
-            PlannerError.POSE_OUTSIDE_MAP,
-            f"pose ({pose.x_m:.2f}, {pose.y_m:.2f}) m is cell {agent}, outside the "
-            f"{geo.size_cells}x{geo.size_cells} map",
-            cell=list(agent),
-        )
-    if goal_cells.ndim != 2 or goal_cells.shape[1] != 2 or len(goal_cells) == 0:
-        raise ObjnavError(PlannerError.GOAL_OUTSIDE_MAP, "the goal has no cells")
-    outside = (goal_cells < 0).any(axis=1) | (goal_cells >= geo.size_cells).any(axis=1)
-    if outside.any():
-        first = goal_cells[int(np.argmax(outside))]
-        raise ObjnavError(
-            PlannerError.GOAL_OUTSIDE_MAP,
-            f"{int(outside.sum())} goal cell(s) outside the {geo.size_cells}x{geo.size_cells} map, "
-            f"e.g. {first.tolist()}",
-            cells_outside=int(outside.sum()),
-        )
-    return agent
-
-
-@dataclass(frozen=True)
-class PlanInputs:
-    """One checked plan request: what every step of :meth:`Planner.plan` reads. ``state`` is
-    the working copy of the episode's stuck state (committed only when the plan succeeds)."""
-
-    grids: MapGrids
-    pose: Pose
-    agent: Cell
-    kind: GoalKind
-    goal_cells: npt.NDArray[np.int64]
-    field_key: str
-    options: PlanOptions
-    state: EpisodeState
-
-
-@dataclass(frozen=True)
-class WindowView:
-    """The window a plan is made in: its box in map cells and its traversable cells."""
-
-    window: Window
-    whole: bool
-    traversable: BoolGrid
-    agent: Cell
-    """The agent's cell in window coordinates."""
-    walked_only: BoolGrid
-    """Traversable cells only the agent's walked path opens (the dilated obstacles cover them)."""
-
-    def to_map(self, cell: Cell) -> Cell:
-        return cell[0] + self.window[0], cell[1] + self.window[1]
 
 
 @dataclass(frozen=True)
@@ -252,12 +154,12 @@ class Planner:
         view = _window_view(inputs, window)
         if view is None:
             return None
-        start, notes = _start_cell(inputs, view)
+        start, notes = start_cell(inputs, view)
         choice = None
         if entry is not None and entry.substitute_cell is None:
             choice = _reused_field(inputs, view, start, entry)
         if choice is None:
-            target = _target(inputs, view, start, notes)
+            target = choose_target(inputs, view, start, notes)
             if target is None:
                 return None
             if entry is not None and target.cell is not None and entry.substitute_cell == target.cell:
@@ -305,46 +207,6 @@ def _apply_stuck_limits(plan: Plan, state: EpisodeState, options: PlanOptions, c
         plan.notes.append(f"goal unreachable: {why}")
 
 
-def avoid_blocked_move(
-    plan: Plan, state: EpisodeState, pose: Pose, geometry: MapGeometry, options: PlanOptions
-) -> None:
-    """Where a forward move already failed from this pose (the agent pressed against something the
-    map does not hold, e.g. planning from the nearest free cell with the agent inside an obstacle),
-    this rule, not the planner's, turns the agent: to the heading nearest the short-term goal's in
-    which no move failed here, then forward, instead of trying the same move again (it fails again:
-    the world has not changed). It decides every action at such a pose, not only those into a failed
-    move: its target stays put while the agent turns on the spot, where the planner's shorter way
-    round (or its reading of a goal half-way between two headings) turns back into the failed move,
-    and the two rules taking turns would turn the agent to and fro."""
-    if plan.status != PlanStatus.MOVING or plan.action is None or plan.short_term_goal is None:
-        return
-    blocked = blocked_headings(state, pose)
-    if not blocked:
-        return
-    row, col = _fractional_cell(geometry, pose)
-    d_row, d_col = plan.short_term_goal[0] - row, plan.short_term_goal[1] - col
-    desired = grid_heading_rad(d_row, d_col) if (d_row, d_col) != (0, 0) else pose.heading_rad
-    turn_rad = math.radians(options.turn_angle_deg)
-    heading = free_heading(pose.heading_rad, desired, blocked, turn_rad)
-    if heading is None:
-        plan.status, plan.action = PlanStatus.UNREACHABLE, None
-        plan.notes.append("goal unreachable: a forward move failed from here in every heading")
-        return
-    plan.action = action_to_heading(pose.heading_rad, heading)
-    failed = ", ".join(f"{math.degrees(b):.0f}" for b in sorted(blocked))
-    plan.notes.append(
-        f"forward moves failed here heading {failed} deg: heading {math.degrees(heading):.0f} deg"
-    )
-
-
-def action_to_heading(heading_rad: float, target_rad: float) -> Action:
-    """Forward if ``target_rad`` is the present heading, else one turn the shorter way toward it."""
-    turn = wrap_angle_rad(target_rad - heading_rad)
-    if abs(turn) < SAME_HEADING_RAD:
-        return Action.MOVE_FORWARD
-    return Action.TURN_LEFT if turn > 0 else Action.TURN_RIGHT
-
-
 def _usable_entry(inputs: PlanInputs, entry: FieldEntry | None) -> FieldEntry | None:
     """The cached field, unless it is of another goal or map, or its window lost the agent."""
     if entry is None or entry.goal_key != inputs.field_key or entry.geometry != inputs.grids.geometry:
@@ -388,17 +250,6 @@ def _window_view(inputs: PlanInputs, window: Window) -> WindowView | None:
     return WindowView(window, whole, trav, agent_w, walked_only)
 
 
-def _start_cell(inputs: PlanInputs, view: WindowView) -> tuple[Cell, list[str]]:
-    """The agent's cell, or (the agent inside an obstacle) the nearest free one, with a note."""
-    if view.traversable[view.agent]:
-        return view.agent, []
-    start = nearest_cell(view.traversable, view.agent)
-    assert start is not None
-    away_m = math.dist(start, view.agent) * inputs.grids.geometry.cell_size_m
-    note = f"agent in obstacle: used nearest free cell {list(view.to_map(start))} ({away_m:.2f} m away)"
-    return start, [note]
-
-
 def _reused_field(
     inputs: PlanInputs, view: WindowView, start: Cell, entry: FieldEntry, substitute: str | None = None
 ) -> FieldChoice | None:
@@ -422,146 +273,6 @@ def _reuse(entry: FieldEntry, trav: BoolGrid, start: Cell, inputs: PlanInputs) -
     if same_map and inputs.state.collisions_marked == entry.collision_count:
         return path
     return path if field_still_valid(entry, trav, path, step_cells) else None
-
-
-def _goal_region(inputs: PlanInputs, view: WindowView) -> BoolGrid:
-    """The goal cells dilated (thesis: a disk of 10 cells), in the window."""
-    region = np.zeros(view.traversable.shape, bool)
-    r0, c0 = view.window[:2]
-    region[inputs.goal_cells[:, 0] - r0, inputs.goal_cells[:, 1] - c0] = True
-    return dilate(region, inputs.options.goal_dilation_cells)
-
-
-def _single_seed(like: BoolGrid, cell: Cell) -> BoolGrid:
-    seeds = np.zeros_like(like)
-    seeds[cell] = True
-    return seeds
-
-
-@dataclass(frozen=True)
-class Target:
-    """What a fresh field is computed towards, decided before any FMM run (see
-    :mod:`services.planner.core.field`): the seeds, the start cell, the cells the field will
-    reach, and, for a substitute goal, its cell and the note that says why."""
-
-    seeds: BoolGrid
-    start: Cell
-    reach: BoolGrid
-    goal_distance: Float32Grid
-    """Euclidean distance (cells) to the goal region: the cache's lower bound."""
-    substitute: str | None = None
-    cell: Cell | None = None
-    """The substitute cell (window cells), or None when the seeds are the goal region's."""
-    narrow: BoolGrid | None = None
-    """Through a narrow passage: the traversable cells around obstacles grown by
-    ``narrow_dilation_cells`` (replacing the view's), or None."""
-    slow: BoolGrid | None = None
-    """Of ``narrow``, the cells the agent-radius obstacles cover: crossed at a cost."""
-
-
-def _target(inputs: PlanInputs, view: WindowView, start: Cell, notes: list[str]) -> Target | None:
-    """The goal region's traversable cells, or a substitute goal (the nearest traversable cell
-    to the region, or the nearest cell the agent can reach); None if the goal is cut off in the
-    window. From connected components only: no FMM runs here."""
-    trav, cell_m = view.traversable, inputs.grids.geometry.cell_size_m
-    region = _goal_region(inputs, view)
-    seeds = region & trav
-    goal_distance = distance_to_mask_cells(region)
-    substitute: str | None = None
-    cell: Cell | None = None
-    if not seeds.any():
-        cell = argmin_where(goal_distance, trav)
-        seeds = _single_seed(trav, cell)
-        substitute = (
-            f"goal region has no traversable cell: planning to the nearest one {list(view.to_map(cell))}, "
-            f"{goal_distance[cell] * cell_m:.2f} m from the goal region"
-        )
-    labels = component_labels(trav)
-    reach = reached_by(labels, seeds)
-    moved_start = start != view.agent  # :func:`_start_cell` noted the nearest free cell
-    if moved_start or (not reach[start] and bool(view.walked_only[view.agent])):
-        # Inside the obstacles grown by the agent's radius (its nearest free cell may lie behind a
-        # wall), or on a walked path that does not lead out: where the agent's own cell is free
-        # around obstacles grown less, plan from it through the narrow cells, at a cost.
-        from_agent = _narrow_target(inputs, view, region, goal_distance, notes, from_agent=True)
-        if from_agent is not None:
-            return from_agent
-    if not reach[start] and (moved_start or bool(view.walked_only[view.agent])):
-        # Else: the nearest free cell is cut off (a pocket behind the noise), or the walked path
-        # does not lead out: try the nearest free cell that does reach the goal.
-        near = nearest_cell(reach, view.agent)
-        if near is not None and math.dist(near, view.agent) <= ESCAPE_CELLS:
-            start = near
-            note = (
-                f"agent in obstacle: used nearest free cell that reaches the goal {list(view.to_map(start))} "
-                f"({math.dist(near, view.agent) * cell_m:.2f} m away)"
-            )
-            if moved_start:
-                notes[-1] = note
-            else:
-                notes.append(note)
-    if not reach[start]:
-        if not view.whole:
-            return None
-        narrow = _narrow_target(inputs, view, region, goal_distance, notes)
-        if narrow is not None:
-            return narrow
-        reach = labels == labels[start]
-        cell = argmin_where(goal_distance, reach)
-        seeds = _single_seed(trav, cell)
-        substitute = (
-            "goal unreachable from the agent: planning to the nearest reachable cell "
-            f"{list(view.to_map(cell))}, "
-            f"{goal_distance[cell] * cell_m:.2f} m from the goal region"
-        )
-    return Target(seeds, start, reach, goal_distance, substitute, cell)
-
-
-def _narrow_target(
-    inputs: PlanInputs,
-    view: WindowView,
-    region: BoolGrid,
-    goal_distance: Float32Grid,
-    notes: list[str],
-    from_agent: bool = False,
-) -> Target | None:
-    """The goal through a narrow passage: reachable around obstacles grown by
-    ``narrow_dilation_cells`` (a door the map draws too narrow), else None. The cells only that
-    opens cost :data:`SLOW_COST` each, so the path keeps the agent's margin wherever it can.
-    ``from_agent``: only from the agent's own cell (free at that dilation), none nearby."""
-    options, grids, state = inputs.options, inputs.grids, inputs.state
-    if options.narrow_dilation_cells >= options.obstacle_dilation_cells:
-        return None
-    trav, _ = traversable_in_window(
-        grids.obstacle,
-        grids.collision,
-        state.collision_cells,
-        view.window,
-        options.narrow_dilation_cells,
-        state.visited_cells,
-    )
-    if from_agent and not trav[view.agent]:
-        return None
-    start = view.agent if trav[view.agent] else nearest_cell(trav, view.agent)
-    seeds = region & trav
-    if start is None or not seeds.any() or math.dist(start, view.agent) > ESCAPE_CELLS:
-        return None
-    reach = reached_by(component_labels(trav), seeds)
-    if not reach[start]:
-        return None
-    notes[:] = [note for note in notes if not note.startswith("agent in obstacle")]
-    margin_m = options.narrow_dilation_cells * inputs.grids.geometry.cell_size_m
-    if from_agent:
-        notes.append(
-            "agent inside the obstacles grown by its radius: planning from where it stands, around "
-            f"obstacles grown by {margin_m:.2f} m"
-        )
-    else:
-        notes.append(
-            "goal reachable only through a narrow passage: planning around obstacles grown by "
-            f"{margin_m:.2f} m"
-        )
-    return Target(seeds, start, reach, goal_distance, narrow=trav, slow=trav & ~view.traversable)
 
 
 def _fresh_field(inputs: PlanInputs, view: WindowView, target: Target) -> FieldChoice:
@@ -627,49 +338,9 @@ def _plan_on_field(inputs: PlanInputs, view: WindowView, choice: FieldChoice, no
     stg = short_term_goal(fld, start, options.step_cells, pose.heading_rad)
     plan.short_term_goal = view.to_map(stg)
     r0, c0 = view.window[:2]
-    agent_rc = _fractional_cell(inputs.grids.geometry, pose)
+    agent_rc = fractional_cell(inputs.grids.geometry, pose)
     agent_local = (agent_rc[0] - r0, agent_rc[1] - c0)
     plan.action = action_toward(agent_local, pose.heading_rad, stg, options.turn_angle_deg)
     if stg != start:
-        _head_where_a_move_progresses(inputs, view, plan, fld, start, stg, agent_local)
+        head_where_a_move_progresses(inputs, view, plan, fld, start, stg, agent_local)
     return plan
-
-
-def _head_where_a_move_progresses(
-    inputs: PlanInputs,
-    view: WindowView,
-    plan: Plan,
-    fld: Float32Grid,
-    start: Cell,
-    stg: Cell,
-    agent_local: tuple[float, float],
-) -> None:
-    """Where the forward move toward the short-term goal would land no nearer the goal (it
-    overshoots a gap the short-term goal lies in), turn to, and move in, the heading whose forward
-    move lands nearest instead (:mod:`services.planner.core.motion`). The test reads only the
-    agent's position and its heading lattice, so turning on the spot keeps the same answer."""
-    options, pose = inputs.options, inputs.pose
-    turn_rad = math.radians(options.turn_angle_deg)
-    forward_cells = options.forward_step_m / inputs.grids.geometry.cell_size_m
-    direction = grid_heading_rad(stg[0] - agent_local[0], stg[1] - agent_local[1])
-    toward = heading_toward(pose.heading_rad, direction, turn_rad)
-    here = float(fld[start])
-    if progresses(fld, agent_local, toward, here, forward_cells):
-        return
-    grids, state = inputs.grids, inputs.state
-    dilation = min(options.narrow_dilation_cells, options.obstacle_dilation_cells)
-    free, _ = traversable_in_window(
-        grids.obstacle, grids.collision, state.collision_cells, view.window, dilation, state.visited_cells
-    )
-    heading = best_progress_heading(fld, free, agent_local, pose.heading_rad, here, forward_cells, turn_rad)
-    if heading is None:
-        return
-    plan.action = action_to_heading(pose.heading_rad, heading)
-    plan.notes.append(
-        f"a forward move toward the short-term goal lands no nearer: heading {math.degrees(heading):.0f} deg"
-    )
-
-
-def _fractional_cell(geometry: MapGeometry, pose: Pose) -> tuple[float, float]:
-    row0, col0 = geometry.origin_cell
-    return row0 - pose.y_m / geometry.cell_size_m, col0 + pose.x_m / geometry.cell_size_m

@@ -13,9 +13,10 @@ from objnav.contracts.common import Action, Pose
 from objnav.contracts.planner import GoalKind, PlannerError, PlanOptions, PlanStatus
 from objnav.errors import ObjnavError
 from objnav.geometry import MapGeometry
+from services.planner.core.actions import avoid_blocked_move
 from services.planner.core.cache import FieldCache
 from services.planner.core.grid import dilate, traversable_mask
-from services.planner.core.planner import MapGrids, Plan, Planner, avoid_blocked_move
+from services.planner.core.planner import MapGrids, Plan, Planner
 from services.planner.core.policy import action_toward, short_term_goal
 from services.planner.core.stuck import EpisodeState, record_walk
 from tests.unit.planner.kinematics import step
