@@ -40,6 +40,22 @@ def test_closed_room_has_no_frontier() -> None:
     assert find_frontiers(layout, (480, 480), CONFIG) == []
 
 
+def test_holes_in_the_explored_floor_of_a_room_are_no_frontiers() -> None:
+    """Unexplored cells inside explored space (under a table, a strip along a wall the camera
+    only grazed) are no candidates: only the explored area's outline is, so the one frontier of
+    a room with a doorway stays the doorway."""
+    layout = walled_room(440, 440, 520, 520)
+    layout.explored[470:486, 460:476] = False  # under a table: 0.8 m square never seen
+    layout.obstacle[470, 460:476] = True  # the table's edge seen from one side
+    layout.explored[441:519, 441:444] = False  # a 3-cell strip along the west wall
+    layout.explored[500:505, 490:495] = False  # a small hole in open floor
+    assert find_frontiers(layout, (480, 500), CONFIG) == []
+    layout.obstacle[470:491, 520] = False  # open a 1 m doorway in the east wall
+    frontiers = find_frontiers(layout, (480, 500), CONFIG)
+    assert len(frontiers) == 1
+    assert set(frontiers[0].cols.tolist()) == {520}
+
+
 def test_chains_of_four_cells_or_fewer_are_dropped() -> None:
     layout = walled_room(440, 440, 520, 520)
     layout.obstacle[478:485, 520] = False  # 7 open cells; the dilated wall ends leave 5
