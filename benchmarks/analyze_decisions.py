@@ -41,7 +41,7 @@ from objnav.contracts.common import AGENT_HEIGHT_M, AGENT_RADIUS_M  # noqa: E402
 from objnav.contracts.sim import ScenePose  # noqa: E402
 from objnav.geometry import MapGeometry  # noqa: E402
 from services.orchestrator.core.selection import ScoredFrontier, order_by_utility, select_frontier  # noqa: E402
-from services.orchestrator.core.value import ValueConfig, priority  # noqa: E402
+from services.orchestrator.core.value import UNIFORM, ValueConfig, priority  # noqa: E402
 from services.sim.core import episode as ep  # noqa: E402
 from services.sim.core.geodesic import below_sight, goal_field  # noqa: E402
 from services.sim.core.navgrid import build_navgrid  # noqa: E402
@@ -162,6 +162,10 @@ VALUE_EXPONENTS = (0.0, 0.5, 1.0, 2.0, 3.0, 4.0)
 """0 is nearest-frontier's choice (with the room discount); the policy's own is ValueConfig.exponent."""
 
 
+Combination = Callable[[dict[str, float]], float]
+"""An llm-value offer's value from its recorded contexts (source -> goal probability)."""
+
+
 def has_evidence(row: dict[str, Any]) -> bool:
     """Scored from some context: llm-value rows with no source carry only the prior."""
     if "sources" in row:
@@ -169,14 +173,40 @@ def has_evidence(row: dict[str, Any]) -> bool:
     return row.get("score") is not None
 
 
-def value_rule(rows: list[dict[str, Any]], exponent: float) -> str:
-    """llm-value's selection from the recorded value, discount and utility of each offer."""
+def value_rule(rows: list[dict[str, Any]], exponent: float, value_of: Combination | None = None) -> str:
+    """llm-value's selection from the recorded value (or ``value_of`` its recorded contexts),
+    discount and utility of each offer."""
     config = ValueConfig(exponent=exponent)
 
     def of(row: dict[str, Any]) -> float:
-        return priority(float(row["score"]), float(row.get("discount", 1.0)), float(row["utility"]), config)
+        value = float(row["score"]) if value_of is None else value_of(row.get("sources") or {})
+        return priority(value, float(row.get("discount", 1.0)), float(row["utility"]), config)
 
     return min(rows, key=lambda r: (-of(r), int(r["rank"])))["id"]
+
+
+def _only(source: str) -> Combination:
+    return lambda sources: float(sources.get(source, UNIFORM))
+
+
+def _mean_without(source: str) -> Combination:
+    def of(sources: dict[str, float]) -> float:
+        rest = [v for k, v in sources.items() if k != source]
+        return sum(rest) / len(rest) if rest else UNIFORM
+
+    return of
+
+
+COMBINATIONS: dict[str, Combination] = {
+    "mean of the contexts (the policy's)": lambda s: sum(s.values()) / len(s) if s else UNIFORM,
+    "views only": _only("views"),
+    "map-objects only": _only("map-objects"),
+    "region only": _only("region"),
+    "mean without region": _mean_without("region"),
+    "max of the contexts": lambda s: max(s.values()) if s else UNIFORM,
+}
+"""Other ways to combine an llm-value offer's recorded contexts (a missing one: the prior 1/6),
+compared on the same decisions: which combination ranks the frontier nearer the goal higher."""
 
 
 def truth_of(
@@ -230,6 +260,8 @@ def main() -> None:
     scores_other: list[float] = []
     source_scores: dict[str, dict[str, float]] = defaultdict(dict)
     source_pairs: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    combination_pairs: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    combination_hits: dict[str, list[float]] = defaultdict(list)
     mismatched = used = offered = offered_scored = offered_unobserved = 0
     decisions = decisions_of(args.run_dir, args.policy, args.per_episode or None)
     for result, decision in decisions:
@@ -269,6 +301,16 @@ def main() -> None:
                 name = f"llm-value rule, exponent {exponent:g}"
                 hits[name].append(float(finite[pick] == best))
                 regrets[name].append(finite[pick] - best)
+            for name, value_of in COMBINATIONS.items():
+                pick = value_rule(rows, ValueConfig().exponent, value_of)
+                combination_hits[name].append(float(finite[pick] == best))
+                values = {f["id"]: value_of(f.get("sources") or {}) for f in rows}
+                combination_pairs[name] += [
+                    (values[a], values[b])
+                    for a in values
+                    for b in values
+                    if finite[a] < finite[b] - 0.25
+                ]
         chosen = decision.get("chosen")
         if chosen in finite:
             chosen_hits.append(float(finite[chosen] == best))
@@ -306,6 +348,11 @@ def main() -> None:
     )
     for source, pairs in sorted(source_pairs.items()):
         print(f"  context {source!r}: AUC {pairwise_auc(pairs):.3f} over {len(pairs)} pairs")
+    if combination_pairs:
+        header = f"{'llm-value contexts combined as':<40} {'AUC, all offer pairs':>22}"
+        print(f"{header} {'picks nearest-to-goal':>22}")
+        for name, pairs in combination_pairs.items():
+            print(f"{name:<40} {pairwise_auc(pairs):>22.3f} {statistics.mean(combination_hits[name]):>22.3f}")
 
 
 if __name__ == "__main__":
