@@ -18,7 +18,7 @@ from objnav.contracts.common import Action, Detection
 from objnav.contracts.mapper import Frontier, ObjectsResponse, Region
 from objnav.contracts.orchestrator import Policy
 from objnav.contracts.planner import Goal, GoalKind
-from objnav.contracts.scorer import FrontierObjects, ScoreDescriptionsRequest, ScoreResponse
+from objnav.contracts.scorer import FrontierObjects, FrontierScore, ScoreDescriptionsRequest, ScoreResponse
 from objnav.geometry import MapGeometry
 from services.orchestrator.core.selection import ScoredFrontier, select_frontier, select_max_score
 from services.orchestrator.core.value import (
@@ -27,6 +27,7 @@ from services.orchestrator.core.value import (
     RegionFacts,
     ScoreCache,
     ValueConfig,
+    among_unseen_labels,
     frontier_values,
     select_by_value,
 )
@@ -120,7 +121,8 @@ VALUE_POLICIES = (Policy.LLM_VALUE, Policy.LLM_VALUE_RANDOM_RGB)
 
 
 def score_words_with(ctx: PolicyContext) -> Callable[[Sequence[tuple[str, ...]]], list[float]]:
-    """The scorer asked for the goal probability of many object lists, ``max_batch`` per request."""
+    """The scorer asked for the goal probability of many object lists, ``max_batch`` per request
+    (among the labels each list does not name, unless ``value_config.among_unseen_labels`` is off)."""
 
     def score(contexts: Sequence[tuple[str, ...]], max_batch: int = 32) -> list[float]:
         out: list[float] = []
@@ -130,11 +132,18 @@ def score_words_with(ctx: PolicyContext) -> Callable[[Sequence[tuple[str, ...]]]
                 goal=ctx.goal_category,
                 frontiers=[FrontierObjects(id=f"c{i}", objects=list(w)) for i, w in enumerate(chunk)],
             )
-            by_id = {s.id: s.goal_probability for s in ctx.score(request).frontiers}
+            by_id = {s.id: _goal_value(ctx, s) for s in ctx.score(request).frontiers}
             out += [by_id[f"c{i}"] for i in range(len(chunk))]
         return out
 
     return score
+
+
+def _goal_value(ctx: PolicyContext, scored: FrontierScore) -> float:
+    if not ctx.value_config.among_unseen_labels:
+        return scored.goal_probability
+    named = [o.name for o in scored.description.objects]
+    return among_unseen_labels(scored.distribution, ctx.goal_category, named)
 
 
 def _random_words(ctx: PolicyContext) -> Callable[[], tuple[str, ...]]:

@@ -11,6 +11,10 @@ Three contexts describe a frontier, each scored once by the language model again
 * ``map-objects``: the objects localised within a 4 m box around the frontier (L3MVN).
 
 The frontier's value is the mean of the contexts it has (``prior``, 1/6, when it has none).
+A context's goal probability is read among the labels it does not name
+(:func:`among_unseen_labels`): the scorer's softmax over the six labels gives most of its mass to
+labels the sentence names (a room "containing couch and tv" is scored as a couch or tv room), so
+without this a frontier seen beside other goal categories looked less likely to lead to the goal.
 Negative evidence: a room observed from inside at least ``seen_observations`` times, in which
 the goal was not found, discounts the frontiers that open from it. Selection: the highest
 ``ratio ** exponent x discount x utility``, where ``ratio`` is the value over 1/6 and utility is
@@ -47,6 +51,9 @@ class ValueConfig:
     """Weight of the language signal against cost-utility."""
     min_ratio: float = 0.1
     """Ratios are clipped to [min_ratio, 1 / UNIFORM] (a zero would veto a frontier)."""
+    among_unseen_labels: bool = True
+    """Read each context's goal probability among the labels it does not name (False: the
+    scorer's ``goal_probability`` over all six, as the first pilot did)."""
 
 
 @dataclass(frozen=True)
@@ -103,6 +110,20 @@ class ScoreCache:
             self.asked += len(missing)
             self.known.update(zip(missing, self.score(missing), strict=True))
         return {words: self.known[tuple(sorted(words))] for words in contexts if words}
+
+
+def among_unseen_labels(distribution: Mapping[str, float], goal: str, named: Sequence[str]) -> float:
+    """The goal's probability among the labels the context does not name (the goal always counts),
+    on the scale of the full label set: ``P(goal) / P(unnamed labels) x unnamed / labels``. A
+    context that says nothing about the goal beyond its named labels gets ``1 / labels`` (1/6),
+    the prior of a context with no object, whatever it names."""
+    named_set = set(named) - {goal}
+    unnamed = [label for label in distribution if label not in named_set]
+    mass = sum(distribution[label] for label in unnamed)
+    p_goal = distribution.get(goal, 0.0)
+    if mass <= 0.0 or goal not in distribution:
+        return p_goal
+    return p_goal / mass * len(unnamed) / len(distribution)
 
 
 def box_words(frontier: FrontierFacts, objects: Sequence[PlacedObject], half_m: float) -> Words:

@@ -13,6 +13,7 @@ from services.orchestrator.core.value import (
     RegionFacts,
     ScoreCache,
     ValueConfig,
+    among_unseen_labels,
     frontier_values,
     select_by_value,
 )
@@ -129,3 +130,23 @@ def test_each_object_list_is_scored_once_per_episode() -> None:
 def test_select_needs_an_offer() -> None:
     with pytest.raises(ValueError):
         select_by_value([], [])
+
+
+COPYING = {"chair": 0.02, "couch": 0.45, "potted plant": 0.03, "bed": 0.02, "toilet": 0.03, "tv": 0.45}
+"""The label softmax for "A room containing couch and tv": the labels it names take the mass."""
+
+
+def test_a_contexts_goal_probability_is_read_among_the_labels_it_does_not_name() -> None:
+    # 0.03 of the 0.10 left to the four unnamed labels: 0.3 among them, x 4/6 on the six-label scale
+    assert among_unseen_labels(COPYING, "toilet", ["couch", "tv"]) == pytest.approx(0.2)
+    assert among_unseen_labels(COPYING, "toilet", []) == pytest.approx(0.03)  # nothing named
+    # words that are no label, and the goal named (a false detection), change nothing
+    assert among_unseen_labels(COPYING, "toilet", ["couch", "tv", "sink", "toilet"]) == pytest.approx(0.2)
+
+
+def test_naming_other_goal_categories_is_no_evidence_against_the_goal() -> None:
+    # the unnamed labels equally likely: the prior of a context with no object, 1/6
+    level = {"couch": 0.4, "tv": 0.4, "chair": 0.05, "potted plant": 0.05, "bed": 0.05, "toilet": 0.05}
+    assert among_unseen_labels(level, "toilet", ["couch", "tv"]) == pytest.approx(UNIFORM)
+    # read over all six labels it would have been 0.05, a third of an empty frame's 1/6
+    assert level["toilet"] < UNIFORM / 3 + 1e-9
