@@ -54,6 +54,7 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks import scorer_sim_contexts as sim_contexts  # noqa: E402
 from objnav.contracts.scorer import ScoreMode  # noqa: E402
+from services.orchestrator.core.value import among_unseen_labels  # noqa: E402
 from services.scorer.core.descriptions import describe_words  # noqa: E402
 from services.scorer.core.lm import PACKAGED_SMOLLM2, load_causal_lm  # noqa: E402
 from services.scorer.core.modes import EmbeddingScorer, LanguageScorer, ensemble  # noqa: E402
@@ -72,10 +73,13 @@ def frontier_ranking(
     labels: list[str],
     draws: int = 2000,
     extra_negatives: list[dict[str, Any]] | None = None,
+    skip_named: bool = False,
 ) -> tuple[float, float, dict[str, tuple[float, float]]]:
     """Mean over goals of the pairwise AUC, the pick-1-of-4 rate (seeded draws), and both per goal.
 
-    ``extra_negatives``: contexts that are negatives of every goal (rooms holding none)."""
+    ``extra_negatives``: contexts that are negatives of every goal (rooms holding none).
+    ``skip_named``: leave out of a goal's pairs the contexts that name it (seen through a door):
+    an agent that sees the goal goes to it, no frontier is chosen."""
     rng = random.Random(0)
     per_goal: dict[str, tuple[float, float]] = {}
     aucs: list[float] = []
@@ -84,6 +88,9 @@ def frontier_ranking(
         pos = [c["id"] for c in rows if c["expected"] == label]
         neg = [c["id"] for c in rows if c["expected"] != label and label not in c["also"]]
         neg += [c["id"] for c in extra_negatives or []]
+        if skip_named:
+            named = {c["id"] for c in [*rows, *(extra_negatives or [])] if label in c["objects"]}
+            pos, neg = [i for i in pos if i not in named], [i for i in neg if i not in named]
         if not pos or len(neg) < 3:
             continue
         pairs = [(probs[i][g] > probs[j][g]) + 0.5 * (probs[i][g] == probs[j][g]) for i in pos for j in neg]
@@ -125,6 +132,12 @@ def evaluate(score: Any, contexts: list[dict[str, Any]], labels: list[str]) -> d
         by_kind[c["kind"]].append(int(hit))
         p_expected.append(p[labels.index(c["expected"])])
     auc, pick, per_goal = frontier_ranking(probs, rows, labels)
+    unseen: dict[str, list[float]] = {}
+    for c in scored:
+        distribution = dict(zip(labels, probs[c["id"]], strict=True))
+        unseen[c["id"]] = [among_unseen_labels(distribution, g, c["objects"]) for g in labels]
+    auc_unnamed, _, _ = frontier_ranking(probs, rows, labels, skip_named=True)
+    auc_unseen, pick_unseen, _ = frontier_ranking(unseen, rows, labels, skip_named=True)
     auc_ng, pick_ng, _ = (
         frontier_ranking(probs, rows, labels, extra_negatives=no_goal) if no_goal else (None,) * 3
     )
@@ -145,6 +158,9 @@ def evaluate(score: Any, contexts: list[dict[str, Any]], labels: list[str]) -> d
         "p_expected": statistics.mean(p_expected),
         "frontier_auc": auc,
         "pick_1_of_4": pick,
+        "frontier_auc_goal_unnamed": auc_unnamed,
+        "frontier_auc_among_unseen": auc_unseen,
+        "pick_1_of_4_among_unseen": pick_unseen,
         "per_goal_auc_pick4": per_goal,
         "no_goal_contexts": len(no_goal),
         "frontier_auc_with_no_goal": auc_ng,
@@ -222,7 +238,7 @@ def print_table(title: str, contexts: list[dict[str, Any]], results: dict[str, d
     extra = f" {'AUC+ng':>7} {'pick4+ng':>8}" if no_goal else ""
     print(
         f"{'mode':<54} {'top1':>5} {'top1+':>6} {'clear':>6} {'ambig':>6} {'P(exp)':>7} {'AUC':>6} "
-        f"{'pick4':>6} {'ms/req':>7}{extra}"
+        f"{'pick4':>6} {'ms/req':>7}{extra} {'AUC-n':>6} {'AUC-u':>6} {'pick4-u':>7}"
     )
     for name, r in results.items():
         row = (
@@ -232,7 +248,14 @@ def print_table(title: str, contexts: list[dict[str, Any]], results: dict[str, d
         )
         if no_goal:
             row += f" {r['frontier_auc_with_no_goal']:>7.3f} {r['pick_1_of_4_with_no_goal']:>8.3f}"
+        row += f" {r['frontier_auc_goal_unnamed']:>6.3f}"
+        row += f" {r['frontier_auc_among_unseen']:>6.3f} {r['pick_1_of_4_among_unseen']:>7.3f}"
         print(row)
+    print(
+        "AUC-n: AUC over the contexts that do not name the goal; AUC-u, pick4-u: the same contexts, the "
+        "goal's probability read among the labels a context does not name (llm-value's reading, "
+        "services/orchestrator/core/value.py: among_unseen_labels)"
+    )
     goals = list(next(iter(results.values()))["per_goal_auc_pick4"])
     print(f"{'per goal: AUC / pick4':<54} " + " ".join(f"{g:>13}" for g in goals))
     for name, r in results.items():
