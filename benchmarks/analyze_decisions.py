@@ -41,7 +41,7 @@ from objnav.contracts.common import AGENT_HEIGHT_M, AGENT_RADIUS_M  # noqa: E402
 from objnav.contracts.sim import ScenePose  # noqa: E402
 from objnav.geometry import MapGeometry  # noqa: E402
 from services.orchestrator.core.selection import ScoredFrontier, order_by_utility, select_frontier  # noqa: E402
-from services.orchestrator.core.value import UNIFORM, ValueConfig, priority  # noqa: E402
+from services.orchestrator.core.value import UNIFORM, ValueConfig, mean_of_contexts, priority  # noqa: E402
 from services.sim.core import episode as ep  # noqa: E402
 from services.sim.core.geodesic import below_sight, goal_field  # noqa: E402
 from services.sim.core.navgrid import build_navgrid  # noqa: E402
@@ -190,15 +190,11 @@ def _only(source: str) -> Combination:
 
 
 def _mean_without(source: str) -> Combination:
-    def of(sources: dict[str, float]) -> float:
-        rest = [v for k, v in sources.items() if k != source]
-        return sum(rest) / len(rest) if rest else UNIFORM
-
-    return of
+    return lambda sources: mean_of_contexts({k: v for k, v in sources.items() if k != source})
 
 
 COMBINATIONS: dict[str, Combination] = {
-    "mean of the contexts (the policy's)": lambda s: sum(s.values()) / len(s) if s else UNIFORM,
+    "mean of the contexts (the policy's)": mean_of_contexts,
     "views only": _only("views"),
     "map-objects only": _only("map-objects"),
     "region only": _only("region"),

@@ -158,7 +158,7 @@ def frontier_values(
     out = []
     for frontier, ctx in zip(frontiers, contexts, strict=True):
         sources = ctx.sources(known)
-        value = sum(sources.values()) / len(sources) if sources else UNIFORM
+        value = mean_of_contexts(sources)
         seen_without_goal = (
             ctx.region is not None
             and ctx.region.observations >= config.seen_observations
@@ -171,6 +171,11 @@ def frontier_values(
             )
         )
     return out
+
+
+def mean_of_contexts(sources: Mapping[str, float]) -> float:
+    """A frontier's value: the mean of its contexts' goal probabilities (none: the prior 1/6)."""
+    return sum(sources.values()) / len(sources) if sources else UNIFORM
 
 
 def priority(value: float, discount: float, utility: float, config: ValueConfig) -> float:

@@ -148,5 +148,7 @@ def test_naming_other_goal_categories_is_no_evidence_against_the_goal() -> None:
     # the unnamed labels equally likely: the prior of a context with no object, 1/6
     level = {"couch": 0.4, "tv": 0.4, "chair": 0.05, "potted plant": 0.05, "bed": 0.05, "toilet": 0.05}
     assert among_unseen_labels(level, "toilet", ["couch", "tv"]) == pytest.approx(UNIFORM)
-    # read over all six labels it would have been 0.05, a third of an empty frame's 1/6
-    assert level["toilet"] < UNIFORM / 3 + 1e-9
+    # the goal ahead of the other unnamed labels: above the prior (read over all six it was 0.08)
+    leaning = {**level, "toilet": 0.08, "bed": 0.02}
+    assert among_unseen_labels(leaning, "toilet", ["couch", "tv"]) == pytest.approx(0.08 / 0.20 * 4 / 6)
+    assert among_unseen_labels(leaning, "toilet", ["couch", "tv"]) > UNIFORM > leaning["toilet"]
